@@ -1,0 +1,81 @@
+//! Preallocated scratch for the algorithms (Pinocchio's `Data`): made once per model by
+//! [`Data::new`], reused by every call so that a dynamics step allocates nothing.
+
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+use crate::Model;
+
+/// Per-link and per-joint working storage. Unless noted, vectors are in the link's own frame.
+#[derive(Debug, Clone)]
+pub struct Data {
+    /// Rotation of link i's frame in its parent's frame, at the current q.
+    pub rot: Vec<Matrix3<f64>>,
+    /// Origin of link i's frame in its parent's frame, m.
+    pub pos: Vec<Vector3<f64>>,
+    /// Rotation of link i's frame in the root frame.
+    pub world_rot: Vec<Matrix3<f64>>,
+    /// Origin of link i's frame in the root frame, m.
+    pub world_pos: Vec<Vector3<f64>>,
+    /// Angular velocity of link i, rad/s.
+    pub omega: Vec<Vector3<f64>>,
+    /// Linear velocity of link i's frame origin, m/s.
+    pub vel: Vec<Vector3<f64>>,
+    /// Angular acceleration of link i, rad/s².
+    pub omega_dot: Vec<Vector3<f64>>,
+    /// Linear acceleration of link i's origin (gravity included as a base acceleration), m/s².
+    pub acc: Vec<Vector3<f64>>,
+    /// Force on link i from its parent (Eq. (1)), N.
+    pub force: Vec<Vector3<f64>>,
+    /// Moment on link i from its parent about its origin (Eq. (2)), N·m.
+    pub moment: Vec<Vector3<f64>>,
+    /// Composite inertia of the subtree at i, about the root origin, root frame: mass.
+    pub(crate) comp_mass: Vec<f64>,
+    /// Composite first moment m·c, root frame, kg·m.
+    pub(crate) comp_first: Vec<Vector3<f64>>,
+    /// Composite rotational inertia about the root origin, root frame, kg·m².
+    pub(crate) comp_inertia: Vec<Matrix3<f64>>,
+    /// Joint axes in the root frame.
+    pub(crate) world_axis: Vec<Vector3<f64>>,
+    /// Joint-space mass matrix M(q) (filled by [`crate::crba`]), n×n.
+    pub mass_matrix: DMatrix<f64>,
+    /// Its sparse L^T D L factor (filled by [`crate::forward_dynamics`]), n×n.
+    pub factor: DMatrix<f64>,
+    /// Joint torques or forces from the last inverse dynamics call.
+    pub tau: Vec<f64>,
+    /// Bias h(q, q̇) + g(q) + D q̇ from the last forward dynamics call.
+    pub bias: Vec<f64>,
+    /// Joint accelerations from the last forward dynamics call.
+    pub qdd: Vec<f64>,
+    pub(crate) zeros: Vec<f64>,
+}
+
+impl Data {
+    /// Scratch sized for `model`.
+    pub fn new(model: &Model) -> Self {
+        let n = model.nq();
+        let v3 = vec![Vector3::zeros(); n];
+        let m3 = vec![Matrix3::identity(); n];
+        Self {
+            rot: m3.clone(),
+            pos: v3.clone(),
+            world_rot: m3.clone(),
+            world_pos: v3.clone(),
+            omega: v3.clone(),
+            vel: v3.clone(),
+            omega_dot: v3.clone(),
+            acc: v3.clone(),
+            force: v3.clone(),
+            moment: v3.clone(),
+            comp_mass: vec![0.0; n],
+            comp_first: v3.clone(),
+            comp_inertia: m3,
+            world_axis: v3,
+            mass_matrix: DMatrix::zeros(n, n),
+            factor: DMatrix::zeros(n, n),
+            tau: vec![0.0; n],
+            bias: vec![0.0; n],
+            qdd: vec![0.0; n],
+            zeros: vec![0.0; n],
+        }
+    }
+}

@@ -1,0 +1,34 @@
+//! The plant: the paper's 17-link humanoid and its dynamics.
+//!
+//! - [`Model`] / [`Data`]: the immutable kinematic tree loaded from the URDF model file, and
+//!   preallocated scratch (Pinocchio's shape).
+//! - One algorithm per module: [`forward_kinematics`], [`rnea`] (Newton–Euler, Eqs. (1)–(4)),
+//!   [`crba`] (M(q)), [`forward_dynamics`] (Eq. (5) solved for q̈), [`energy`], [`Rk4`].
+//! - [`Humanoid`]: the model rooted at either foot, re-rooting of model and state at a support
+//!   switch, and the planar floating base the contact simulation uses.
+//!
+//! Frames: x forward, y left, z up; pitch joints turn about −y (see `model/humanoid.urdf`).
+
+pub mod cli;
+pub mod crba;
+pub mod data;
+pub mod energy;
+pub mod error;
+pub mod fd;
+pub mod humanoid;
+pub mod integrate;
+pub mod kinematics;
+pub mod model;
+pub mod rnea;
+pub mod urdf;
+
+pub use crba::crba;
+pub use data::Data;
+pub use energy::energy;
+pub use error::{DynamicsError, ModelError};
+pub use fd::forward_dynamics;
+pub use humanoid::{Humanoid, DEFAULT_URDF};
+pub use integrate::Rk4;
+pub use kinematics::{forward_kinematics, point_jacobian, point_position, world_velocities};
+pub use model::{JointKind, Model};
+pub use rnea::{gravity_torques, inverse_dynamics_with_friction, rnea};
