@@ -13,7 +13,10 @@ use clap::{Parser, Subcommand, ValueEnum};
 use common::Side;
 use serde::{Deserialize, Serialize};
 
-use crate::{crba, gravity_torques, inverse_dynamics_with_friction, point_jacobian, point_position, Data, Humanoid};
+use crate::{
+    crba, gravity_torques, inverse_dynamics_with_friction, point_jacobian, point_position, Data,
+    Humanoid,
+};
 
 /// The plant: the paper's humanoid and its Newton–Euler dynamics.
 #[derive(Debug, Parser)]
@@ -99,8 +102,10 @@ pub fn load(model: &Option<PathBuf>) -> Result<Humanoid> {
     match model {
         None => Ok(Humanoid::default_model().context("the shipped model file is invalid")?),
         Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read model file {}", path.display()))?;
-            Ok(Humanoid::from_urdf(&text).with_context(|| format!("model file {}", path.display()))?)
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read model file {}", path.display()))?;
+            Ok(Humanoid::from_urdf(&text)
+                .with_context(|| format!("model file {}", path.display()))?)
         }
     }
 }
@@ -118,7 +123,9 @@ pub fn run(args: Args) -> Result<()> {
         }
         Command::Dynamics { support } => {
             let mut text = String::new();
-            std::io::stdin().read_to_string(&mut text).context("cannot read stdin")?;
+            std::io::stdin()
+                .read_to_string(&mut text)
+                .context("cannot read stdin")?;
             let out = dynamics(&humanoid, support.into(), &text)?;
             let mut stdout = std::io::stdout().lock();
             serde_json::to_writer(&mut stdout, &out).context("cannot write stdout")?;
@@ -129,7 +136,8 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 fn dynamics(humanoid: &Humanoid, support: Side, text: &str) -> Result<Output> {
-    let input: Input = serde_json::from_str(text).context("stdin is not {\"states\":[{\"q\":[17],\"qd\":[17],\"qdd\":[17]}]}")?;
+    let input: Input = serde_json::from_str(text)
+        .context("stdin is not {\"states\":[{\"q\":[17],\"qd\":[17],\"qdd\":[17]}]}")?;
     let model = humanoid.fixed(support);
     let (head_link, head_pos) = humanoid.head_point(support);
     let n = model.nq();
@@ -143,14 +151,18 @@ fn dynamics(humanoid: &Humanoid, support: Side, text: &str) -> Result<Output> {
         crba(model, &mut data, &s.q).with_context(ctx)?;
         let head = point_position(&data, head_link, &head_pos);
         point_jacobian(model, &data, head_link, &head, &mut jac);
-        let m = (0..n).map(|i| (0..n).map(|j| data.mass_matrix[(i, j)]).collect()).collect();
+        let m = (0..n)
+            .map(|i| (0..n).map(|j| data.mass_matrix[(i, j)]).collect())
+            .collect();
         inverse_dynamics_with_friction(model, &mut data, &s.q, &s.qd, &s.qdd).with_context(ctx)?;
         results.push(Result17 {
             tau: data.tau.clone(),
             m,
             g,
             head_position: [head.x, head.y, head.z],
-            head_jacobian: (0..3).map(|r| (0..n).map(|c| jac[3 * c + r]).collect()).collect(),
+            head_jacobian: (0..3)
+                .map(|r| (0..n).map(|c| jac[3 * c + r]).collect())
+                .collect(),
         });
     }
     Ok(Output { results })

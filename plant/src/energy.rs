@@ -5,7 +5,12 @@ use crate::{Data, DynamicsError, Model};
 
 /// Kinetic and potential energy (J) at (q, q̇): Σ ½ m |v_c|² + ½ ωᵀ I ω and Σ −m g·c, with
 /// the potential zero at the root origin. Fills the kinematics of `data`.
-pub fn energy(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<(f64, f64), DynamicsError> {
+pub fn energy(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+) -> Result<(f64, f64), DynamicsError> {
     forward_kinematics(model, data, q)?;
     world_velocities(model, data, qd)?;
     let (mut kin, mut pot) = (0.0, 0.0);

@@ -69,7 +69,9 @@ pub enum ModelError {
     #[error("the joints do not form a tree: {0}")]
     NotATree(String),
     /// A joint type we do not simulate.
-    #[error("joint `{joint}` has type `{kind}`; supported: revolute, continuous, prismatic, fixed")]
+    #[error(
+        "joint `{joint}` has type `{kind}`; supported: revolute, continuous, prismatic, fixed"
+    )]
     UnsupportedJoint {
         /// The joint.
         joint: String,

@@ -11,7 +11,13 @@ use crate::{Data, DynamicsError, Model};
 
 /// Accelerations for torques `tau` (N·m); result in `data.qdd`, M(q) in `data.mass_matrix`,
 /// h + g + D q̇ in `data.bias`.
-pub fn forward_dynamics(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], tau: &[f64]) -> Result<(), DynamicsError> {
+pub fn forward_dynamics(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    tau: &[f64],
+) -> Result<(), DynamicsError> {
     let n = model.nq();
     check("q", q, n)?;
     check("qd", qd, n)?;
@@ -38,7 +44,7 @@ pub fn ltdl(model: &Model, h: &mut nalgebra::DMatrix<f64>) -> Result<(), Dynamic
     let n = model.nq();
     for k in (0..n).rev() {
         let d = h[(k, k)];
-        if !(d > 0.0) || !d.is_finite() {
+        if d.is_nan() || d <= 0.0 || d.is_infinite() {
             return Err(DynamicsError::NotPositiveDefinite { joint: k, pivot: d });
         }
         let mut i = model.joints[k].parent;

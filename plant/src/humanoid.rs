@@ -27,8 +27,11 @@ pub struct Humanoid {
     floating: [Model; 2],
     /// For the model rooted at side s (index 0 right, 1 left): new joint k ← (old joint, sign)
     /// of the model rooted at the other side.
-    from_other: [Vec<Option<(usize, f64)>>; 2],
+    from_other: [crate::model::JointMap; 2],
     head: [(usize, Vector3<f64>); 2],
+    /// For the model rooted at side s: index of the frame where joint 1 goes when the free
+    /// foot becomes the supporting foot (the other foot's sole frame).
+    next_pivot: [usize; 2],
 }
 
 fn idx(side: Side) -> usize {
@@ -49,41 +52,75 @@ fn prefix(side: Side) -> &'static str {
 fn check_humanoid(m: &Model) -> Result<Side, ModelError> {
     let bad = |s: String| Err(ModelError::NotTheHumanoid(s));
     if m.nq() != N_JOINTS {
-        return bad(format!("it has {} movable joints, the paper's model has {N_JOINTS}", m.nq()));
+        return bad(format!(
+            "it has {} movable joints, the paper's model has {N_JOINTS}",
+            m.nq()
+        ));
     }
     for (i, j) in m.joints.iter().enumerate() {
         let want = common::joints::joint_name(i);
         if j.name != want {
-            let found = m.joint_index(&want).map_or("is missing".to_string(), |k| format!("is number {} in tree order", k + 1));
-            return bad(format!("joint {} in tree order is `{}`, expected `{want}` (`{want}` {found})", i + 1, j.name));
+            let found = m.joint_index(&want).map_or("is missing".to_string(), |k| {
+                format!("is number {} in tree order", k + 1)
+            });
+            return bad(format!(
+                "joint {} in tree order is `{}`, expected `{want}` (`{want}` {found})",
+                i + 1,
+                j.name
+            ));
         }
     }
     let support = match m.links[0].name.as_str() {
         "r_foot" => Side::Right,
         "l_foot" => Side::Left,
-        other => return bad(format!("link 1 (the supporting foot) is `{other}`, expected `r_foot` or `l_foot`")),
+        other => {
+            return bad(format!(
+                "link 1 (the supporting foot) is `{other}`, expected `r_foot` or `l_foot`"
+            ))
+        }
     };
     let free_foot = format!("{}_foot", prefix(support.other()));
     if m.links[6].name != free_foot {
-        return bad(format!("link 7 (the free foot) is `{}`, expected `{free_foot}`", m.links[6].name));
+        return bad(format!(
+            "link 7 (the free foot) is `{}`, expected `{free_foot}`",
+            m.links[6].name
+        ));
     }
     let sole = format!("{}_sole", prefix(support.other()));
     match m.frame_index(&sole) {
         Some(f) if m.frames[f].link == 6 => {}
-        _ => return bad(format!("frame `{sole}` (the free foot's ground pivot) is missing or not on link 7")),
+        _ => {
+            return bad(format!(
+                "frame `{sole}` (the free foot's ground pivot) is missing or not on link 7"
+            ))
+        }
     }
     match m.frame_index("head_point") {
         Some(f) if m.frames[f].link == 16 => {}
         _ => return bad("frame `head_point` is missing or not on link 17 (the head)".into()),
     }
-    for (k, want) in [(0usize, None), (3, Some(2usize)), (4, Some(3)), (7, Some(3)), (10, Some(9)), (13, Some(9)), (16, Some(9))] {
+    for (k, want) in [
+        (0usize, None),
+        (3, Some(2usize)),
+        (4, Some(3)),
+        (7, Some(3)),
+        (10, Some(9)),
+        (13, Some(9)),
+        (16, Some(9)),
+    ] {
         if m.joints[k].parent != want && !(k == 0 && m.joints[0].parent.is_none()) {
-            return bad(format!("joint {} is not attached where Fig. 1 attaches it", k + 1));
+            return bad(format!(
+                "joint {} is not attached where Fig. 1 attaches it",
+                k + 1
+            ));
         }
     }
     for foot in [0usize, 6] {
         if m.links[foot].collision.is_empty() {
-            return bad(format!("foot `{}` has no collision box (its sole)", m.links[foot].name));
+            return bad(format!(
+                "foot `{}` has no collision box (its sole)",
+                m.links[foot].name
+            ));
         }
     }
     Ok(support)
@@ -91,7 +128,10 @@ fn check_humanoid(m: &Model) -> Result<Side, ModelError> {
 
 /// Role renaming at a support switch: joint k ↔ joint 9 − k for k in 2..=7.
 fn swap_name(name: &str, reversed: bool) -> String {
-    match name.strip_prefix("joint").and_then(|k| k.parse::<usize>().ok()) {
+    match name
+        .strip_prefix("joint")
+        .and_then(|k| k.parse::<usize>().ok())
+    {
         Some(k) if reversed && (2..=7).contains(&k) => format!("joint{}", 9 - k),
         _ => name.to_string(),
     }
@@ -122,7 +162,10 @@ pub fn with_planar_base(m: &Model) -> Model {
         effort: 0.0,
         damping: 0.0,
     };
-    let mut joints = vec![slide("base_x", Vector3::x(), None, j1.placement_pos), slide("base_z", Vector3::z(), Some(0), Vector3::zeros())];
+    let mut joints = vec![
+        slide("base_x", Vector3::x(), None, j1.placement_pos),
+        slide("base_z", Vector3::z(), Some(0), Vector3::zeros()),
+    ];
     let mut links = vec![massless("base_x_link"), massless("base_z_link")];
     for (i, j) in m.joints.iter().enumerate() {
         let mut j = j.clone();
@@ -136,7 +179,14 @@ pub fn with_planar_base(m: &Model) -> Model {
     Model {
         joints,
         links,
-        frames: m.frames.iter().map(|f| Frame { link: f.link + 2, ..f.clone() }).collect(),
+        frames: m
+            .frames
+            .iter()
+            .map(|f| Frame {
+                link: f.link + 2,
+                ..f.clone()
+            })
+            .collect(),
         ..m.clone()
     }
 }
@@ -153,11 +203,16 @@ impl Humanoid {
         let m = urdf::parse(text)?;
         let side = check_humanoid(&m)?;
         let other = side.other();
-        let pivot = m.frame_index(&format!("{}_sole", prefix(other))).unwrap_or(0);
+        let pivot = m
+            .frame_index(&format!("{}_sole", prefix(other)))
+            .unwrap_or(0);
         let (o, map_to_other) = m.reroot(6, pivot, &format!("{}_sole", prefix(side)), swap_name)?;
         check_humanoid(&o)?;
-        let pivot_back = o.frame_index(&format!("{}_sole", prefix(side))).unwrap_or(0);
-        let (_, map_back) = o.reroot(6, pivot_back, &format!("{}_sole", prefix(other)), swap_name)?;
+        let pivot_back = o
+            .frame_index(&format!("{}_sole", prefix(side)))
+            .unwrap_or(0);
+        let (_, map_back) =
+            o.reroot(6, pivot_back, &format!("{}_sole", prefix(other)), swap_name)?;
         let head_of = |mm: &Model| {
             let f = &mm.frames[mm.frame_index("head_point").unwrap_or(0)];
             (f.link, f.pos)
@@ -168,7 +223,18 @@ impl Humanoid {
         maps[idx(side)] = map_back;
         let floating = [with_planar_base(&fixed[0]), with_planar_base(&fixed[1])];
         let head = [head_of(&fixed[0]), head_of(&fixed[1])];
-        Ok(Self { fixed, floating, from_other: maps, head })
+        let next_pivot = [Side::Right, Side::Left].map(|s| {
+            let m = &fixed[idx(s)];
+            m.frame_index(&format!("{}_sole", prefix(s.other())))
+                .unwrap_or(0)
+        });
+        Ok(Self {
+            fixed,
+            floating,
+            from_other: maps,
+            head,
+            next_pivot,
+        })
     }
 
     /// The 17-joint model rooted at the `support` foot (joint 1 fixed to the root frame).
@@ -214,8 +280,7 @@ impl Humanoid {
         }
         // The new root: link 7 of the old tree (index 6 + 2), pivot at the new model's joint 1.
         let foot = 8;
-        let pivot_name = format!("{}_sole", prefix(from.other()));
-        let f = &old.frames[old.frame_index(&pivot_name).unwrap_or(0)];
+        let f = &old.frames[self.next_pivot[idx(from)]];
         let r = data_from.world_rot[foot];
         let p = data_from.world_pos[foot] + r * f.pos;
         let w = data_from.omega[foot];

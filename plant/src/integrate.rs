@@ -41,15 +41,14 @@ impl Rk4 {
     ) -> Result<(), DynamicsError> {
         self.q0.copy_from_slice(q);
         self.v0.copy_from_slice(qd);
-        let c = [0.0, 0.5, 0.5, 1.0];
-        for s in 0..4 {
+        for (s, c) in [0.0, 0.5, 0.5, 1.0].into_iter().enumerate() {
             if s == 0 {
                 self.qt.copy_from_slice(&self.q0);
                 self.vt.copy_from_slice(&self.v0);
             } else {
                 for i in 0..q.len() {
-                    self.qt[i] = self.q0[i] + c[s] * dt * self.kq[s - 1][i];
-                    self.vt[i] = self.v0[i] + c[s] * dt * self.kv[s - 1][i];
+                    self.qt[i] = self.q0[i] + c * dt * self.kq[s - 1][i];
+                    self.vt[i] = self.v0[i] + c * dt * self.kv[s - 1][i];
                 }
             }
             forward_dynamics(model, data, &self.qt, &self.vt, tau)?;
@@ -57,8 +56,12 @@ impl Rk4 {
             self.kv[s].copy_from_slice(&data.qdd);
         }
         for i in 0..q.len() {
-            q[i] = self.q0[i] + dt / 6.0 * (self.kq[0][i] + 2.0 * self.kq[1][i] + 2.0 * self.kq[2][i] + self.kq[3][i]);
-            qd[i] = self.v0[i] + dt / 6.0 * (self.kv[0][i] + 2.0 * self.kv[1][i] + 2.0 * self.kv[2][i] + self.kv[3][i]);
+            q[i] = self.q0[i]
+                + dt / 6.0
+                    * (self.kq[0][i] + 2.0 * self.kq[1][i] + 2.0 * self.kq[2][i] + self.kq[3][i]);
+            qd[i] = self.v0[i]
+                + dt / 6.0
+                    * (self.kv[0][i] + 2.0 * self.kv[1][i] + 2.0 * self.kv[2][i] + self.kv[3][i]);
         }
         Ok(())
     }

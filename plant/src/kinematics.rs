@@ -8,7 +8,11 @@ use crate::{Data, DynamicsError, Model};
 
 pub(crate) fn check(what: &'static str, v: &[f64], n: usize) -> Result<(), DynamicsError> {
     if v.len() != n {
-        return Err(DynamicsError::SizeMismatch { what, expected: n, got: v.len() });
+        return Err(DynamicsError::SizeMismatch {
+            what,
+            expected: n,
+            got: v.len(),
+        });
     }
     if let Some((index, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
         return Err(DynamicsError::NotFinite { what, index, value });
@@ -62,7 +66,13 @@ pub fn point_position(data: &Data, link: usize, point: &Vector3<f64>) -> Vector3
 /// Linear-velocity Jacobian (3×n, root frame, m/rad or m/m) of a point fixed to link `link`
 /// at `world_point` (root frame): column k is ∂ṗ/∂q̇_k. Written column-major into `out`
 /// (`out[3k..3k+3]` is column k). Needs [`forward_kinematics`] first.
-pub fn point_jacobian(model: &Model, data: &Data, link: usize, world_point: &Vector3<f64>, out: &mut [f64]) {
+pub fn point_jacobian(
+    model: &Model,
+    data: &Data,
+    link: usize,
+    world_point: &Vector3<f64>,
+    out: &mut [f64],
+) {
     out.iter_mut().for_each(|x| *x = 0.0);
     let mut k = Some(link);
     while let Some(i) = k {

@@ -165,12 +165,17 @@ impl Model {
         pivot: usize,
         old_pivot_name: &str,
         rename: impl Fn(&str, bool) -> String,
-    ) -> Result<(Model, Vec<Option<(usize, f64)>>), crate::ModelError> {
+    ) -> Result<(Model, JointMap), crate::ModelError> {
         use crate::ModelError::NotATree;
         let n = self.nq();
-        let roots: Vec<usize> = (0..n).filter(|&i| self.joints[i].parent.is_none()).collect();
+        let roots: Vec<usize> = (0..n)
+            .filter(|&i| self.joints[i].parent.is_none())
+            .collect();
         if roots.len() != 1 {
-            return Err(NotATree(format!("re-rooting needs one root joint, found {}", roots.len())));
+            return Err(NotATree(format!(
+                "re-rooting needs one root joint, found {}",
+                roots.len()
+            )));
         }
         let old_root = roots[0];
         if self.frames[pivot].link != new_root {
@@ -213,7 +218,9 @@ impl Model {
             }
         }
         if order.len() != n {
-            return Err(NotATree("not every link is reachable from the new root".into()));
+            return Err(NotATree(
+                "not every link is reachable from the new root".into(),
+            ));
         }
         let mut new_index = vec![usize::MAX; n];
         for (ni, &(old, _, _)) in order.iter().enumerate() {
@@ -248,9 +255,17 @@ impl Model {
             } else {
                 joint_axis_w(src)
             };
-            let (lower, upper) = if reversed { (-j.upper, -j.lower) } else { (j.lower, j.upper) };
+            let (lower, upper) = if reversed {
+                (-j.upper, -j.lower)
+            } else {
+                (j.lower, j.upper)
+            };
             joints.push(crate::model::Joint {
-                name: if edge.is_none() { j.name.clone() } else { rename(&j.name, reversed) },
+                name: if edge.is_none() {
+                    j.name.clone()
+                } else {
+                    rename(&j.name, reversed)
+                },
                 kind: j.kind,
                 parent: parent.map(|p| new_index[p]),
                 axis: r_child.transpose() * axis_w,
@@ -264,7 +279,10 @@ impl Model {
             map.push(edge.map(|e| (e, if reversed { -1.0 } else { 1.0 })));
             let l = &self.links[old];
             let shift = r_child.transpose() * (zero[old].1 - origin_w[ni]);
-            let moved = |b: &BoxShape| BoxShape { pos: b.pos + shift, ..*b };
+            let moved = |b: &BoxShape| BoxShape {
+                pos: b.pos + shift,
+                ..*b
+            };
             links.push(Link {
                 name: l.name.clone(),
                 mass: l.mass,
@@ -280,7 +298,12 @@ impl Model {
             .map(|f| {
                 let nl = new_index[f.link];
                 let shift = zero[f.link].0.transpose() * (zero[f.link].1 - origin_w[nl]);
-                Frame { name: f.name.clone(), link: nl, pos: f.pos + shift, rot: f.rot }
+                Frame {
+                    name: f.name.clone(),
+                    link: nl,
+                    pos: f.pos + shift,
+                    rot: f.rot,
+                }
             })
             .collect();
         // The old root joint's location, as a frame on the old root link.
@@ -307,6 +330,10 @@ impl Model {
     }
 }
 
+/// For each joint of a re-rooted model: `Some((old joint index, sign))` with
+/// q_new = sign · q_old, or `None` for the new root joint.
+pub type JointMap = Vec<Option<(usize, f64)>>;
+
 /// Skew-symmetric matrix of `v`: `skew(v) * w == v × w`.
 pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
@@ -321,7 +348,9 @@ pub fn axis_angle(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
 
 /// Rotation from URDF roll-pitch-yaw (fixed axes x, then y, then z): Rz(y) Ry(p) Rx(r).
 pub fn rpy(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
-    axis_angle(&Vector3::z(), yaw) * axis_angle(&Vector3::y(), pitch) * axis_angle(&Vector3::x(), roll)
+    axis_angle(&Vector3::z(), yaw)
+        * axis_angle(&Vector3::y(), pitch)
+        * axis_angle(&Vector3::x(), roll)
 }
 
 /// URDF roll-pitch-yaw of a rotation matrix (inverse of [`rpy`]).
@@ -349,6 +378,7 @@ pub fn combine_inertia(
         return (0.0, Vector3::zeros(), Matrix3::zeros());
     }
     let c = (a.1 * a.0 + b.1 * b.0) / m;
-    let shift = |mass: f64, d: Vector3<f64>| (Matrix3::identity() * d.dot(&d) - d * d.transpose()) * mass;
+    let shift =
+        |mass: f64, d: Vector3<f64>| (Matrix3::identity() * d.dot(&d) - d * d.transpose()) * mass;
     (m, c, a.2 + shift(a.0, a.1 - c) + b.2 + shift(b.0, b.1 - c))
 }

@@ -16,7 +16,13 @@ use crate::{Data, DynamicsError, Model};
 /// τ = M(q) q̈ + h(q, q̇) + g(q): the joint torques (N·m) or forces (N) that produce `qdd`.
 /// Viscous friction is *not* included (see [`inverse_dynamics_with_friction`]). Result in
 /// `data.tau`; link forces and moments in `data.force`, `data.moment`.
-pub fn rnea(model: &Model, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f64]) -> Result<(), DynamicsError> {
+pub fn rnea(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+) -> Result<(), DynamicsError> {
     let n = model.nq();
     check("q", q, n)?;
     check("qd", qd, n)?;
@@ -57,9 +63,17 @@ pub(crate) fn rnea_passes(model: &Model, data: &mut Data, qd: &[f64], qdd: &[f64
         let (w, wd, a) = match j.kind {
             JointKind::Revolute => {
                 let w = w_in + z * qd[i];
-                (w, rt * wd_p + w_in.cross(&(z * qd[i])) + z * qdd[i], a_origin)
+                (
+                    w,
+                    rt * wd_p + w_in.cross(&(z * qd[i])) + z * qdd[i],
+                    a_origin,
+                )
             }
-            JointKind::Prismatic => (w_in, rt * wd_p, a_origin + w_in.cross(&(z * qd[i])) * 2.0 + z * qdd[i]),
+            JointKind::Prismatic => (
+                w_in,
+                rt * wd_p,
+                a_origin + w_in.cross(&(z * qd[i])) * 2.0 + z * qdd[i],
+            ),
         };
         data.omega[i] = w;
         data.omega_dot[i] = wd;

@@ -37,14 +37,20 @@ struct RawJoint {
 }
 
 fn attr<'a>(node: Node<'a, 'a>, name: &str, context: &str) -> Result<&'a str, ModelError> {
-    node.attribute(name).ok_or_else(|| ModelError::MissingAttribute {
-        element: node.tag_name().name().to_string(),
-        context: context.to_string(),
-        attribute: name.to_string(),
-    })
+    node.attribute(name)
+        .ok_or_else(|| ModelError::MissingAttribute {
+            element: node.tag_name().name().to_string(),
+            context: context.to_string(),
+            attribute: name.to_string(),
+        })
 }
 
-fn numbers<const N: usize>(node: Node, name: &str, context: &str, default: Option<[f64; N]>) -> Result<[f64; N], ModelError> {
+fn numbers<const N: usize>(
+    node: Node,
+    name: &str,
+    context: &str,
+    default: Option<[f64; N]>,
+) -> Result<[f64; N], ModelError> {
     let text = match (node.attribute(name), default) {
         (Some(t), _) => t,
         (None, Some(d)) => return Ok(d),
@@ -55,7 +61,11 @@ fn numbers<const N: usize>(node: Node, name: &str, context: &str, default: Optio
         context: context.to_string(),
         attribute: name.to_string(),
         value: text.to_string(),
-        expected: if N == 1 { "a finite number".to_string() } else { format!("{N} finite numbers") },
+        expected: if N == 1 {
+            "a finite number".to_string()
+        } else {
+            format!("{N} finite numbers")
+        },
     };
     let parts: Vec<&str> = text.split_whitespace().collect();
     if parts.len() != N {
@@ -115,7 +125,7 @@ fn parse_link(node: Node) -> Result<RawLink, ModelError> {
             attribute: "mass".into(),
         })?;
         mass = number(m, "value", &context, None)?;
-        if !(mass > 0.0) {
+        if mass.is_nan() || mass <= 0.0 {
             return Err(ModelError::BadMass { link: name, mass });
         }
         let i = child(inl, "inertia").ok_or_else(|| ModelError::MissingAttribute {
@@ -124,7 +134,11 @@ fn parse_link(node: Node) -> Result<RawLink, ModelError> {
             attribute: "inertia".into(),
         })?;
         let g = |k: &str| number(i, k, &context, Some(0.0));
-        let (ixx, iyy, izz) = (number(i, "ixx", &context, None)?, number(i, "iyy", &context, None)?, number(i, "izz", &context, None)?);
+        let (ixx, iyy, izz) = (
+            number(i, "ixx", &context, None)?,
+            number(i, "iyy", &context, None)?,
+            number(i, "izz", &context, None)?,
+        );
         let (ixy, ixz, iyz) = (g("ixy")?, g("ixz")?, g("iyz")?);
         let local = Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
         check_inertia(&name, &local)?;
@@ -144,16 +158,25 @@ fn parse_link(node: Node) -> Result<RawLink, ModelError> {
 /// A physical inertia tensor is symmetric positive semi-definite and its principal moments
 /// obey the triangle inequality.
 fn check_inertia(link: &str, i: &Matrix3<f64>) -> Result<(), ModelError> {
-    let bad = |reason: String| ModelError::BadInertia { link: link.to_string(), reason };
+    let bad = |reason: String| ModelError::BadInertia {
+        link: link.to_string(),
+        reason,
+    };
     let eig = i.symmetric_eigen().eigenvalues;
     let scale = eig.amax().max(1e-12);
     if eig.iter().any(|&e| e < -1e-9 * scale) {
-        return Err(bad(format!("principal moments {:?} include a negative one", eig.as_slice())));
+        return Err(bad(format!(
+            "principal moments {:?} include a negative one",
+            eig.as_slice()
+        )));
     }
     let (a, b, c) = (eig[0], eig[1], eig[2]);
     let tol = 1e-9 * scale;
     if a + b < c - tol || a + c < b - tol || b + c < a - tol {
-        return Err(bad(format!("principal moments {:?} violate the triangle inequality", eig.as_slice())));
+        return Err(bad(format!(
+            "principal moments {:?} violate the triangle inequality",
+            eig.as_slice()
+        )));
     }
     Ok(())
 }
@@ -166,7 +189,12 @@ fn parse_joint(node: Node) -> Result<RawJoint, ModelError> {
         "revolute" | "continuous" => Some(JointKind::Revolute),
         "prismatic" => Some(JointKind::Prismatic),
         "fixed" => None,
-        other => return Err(ModelError::UnsupportedJoint { joint: name, kind: other.to_string() }),
+        other => {
+            return Err(ModelError::UnsupportedJoint {
+                joint: name,
+                kind: other.to_string(),
+            })
+        }
     };
     let link_of = |tag: &str| -> Result<String, ModelError> {
         let n = child(node, tag).ok_or_else(|| ModelError::MissingAttribute {
@@ -245,7 +273,10 @@ pub fn parse(text: &str) -> Result<Model, ModelError> {
         }
         for l in [&j.parent, &j.child] {
             if !by_name.contains_key(l) {
-                return Err(ModelError::UnknownLink { joint: j.name.clone(), link: l.clone() });
+                return Err(ModelError::UnknownLink {
+                    joint: j.name.clone(),
+                    link: l.clone(),
+                });
             }
         }
         let c = by_name[&j.child];
@@ -256,18 +287,30 @@ pub fn parse(text: &str) -> Result<Model, ModelError> {
             )));
         }
         if j.parent == j.child {
-            return Err(ModelError::NotATree(format!("joint `{}` connects link `{}` to itself", j.name, j.child)));
+            return Err(ModelError::NotATree(format!(
+                "joint `{}` connects link `{}` to itself",
+                j.name, j.child
+            )));
         }
         parent_of[c] = Some(joints.len());
         joints.push(j);
     }
-    let roots: Vec<usize> = (0..links.len()).filter(|&i| parent_of[i].is_none()).collect();
+    let roots: Vec<usize> = (0..links.len())
+        .filter(|&i| parent_of[i].is_none())
+        .collect();
     let root = match roots.as_slice() {
         [r] => *r,
-        [] => return Err(ModelError::NotATree("every link has a parent: the joints form a cycle".into())),
+        [] => {
+            return Err(ModelError::NotATree(
+                "every link has a parent: the joints form a cycle".into(),
+            ))
+        }
         many => {
             let names: Vec<&str> = many.iter().map(|&i| links[i].name.as_str()).collect();
-            return Err(ModelError::NotATree(format!("several root links (no parent): {}", names.join(", "))));
+            return Err(ModelError::NotATree(format!(
+                "several root links (no parent): {}",
+                names.join(", ")
+            )));
         }
     };
 
@@ -284,36 +327,29 @@ pub fn parse(text: &str) -> Result<Model, ModelError> {
 }
 
 /// Depth-first construction of the movable tree with fixed joints merged.
-fn build(
-    links: &[RawLink],
-    joints: &[RawJoint],
-    by_name: &HashMap<String, usize>,
-    root: usize,
-    model: &mut Model,
-) -> Result<(), ModelError> {
-    let mut children: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
-    for (k, j) in joints.iter().enumerate() {
-        children[by_name[&j.parent]].push(k);
-    }
-    let mut reached = 0usize;
-    // Recursive DFS (the tree is shallow).
+struct Builder<'a> {
+    links: &'a [RawLink],
+    joints: &'a [RawJoint],
+    by_name: &'a HashMap<String, usize>,
+    children: Vec<Vec<usize>>,
+    reached: usize,
+}
+
+impl Builder<'_> {
+    /// Visit URDF link `li`, whose frame is (`rot`, `pos`) in the frame of movable link `owner`.
     fn visit(
+        &mut self,
+        model: &mut Model,
         li: usize,
         owner: Option<usize>,
         rot: Matrix3<f64>,
         pos: Vector3<f64>,
-        links: &[RawLink],
-        joints: &[RawJoint],
-        by_name: &HashMap<String, usize>,
-        children: &[Vec<usize>],
-        model: &mut Model,
-        reached: &mut usize,
     ) {
-        *reached += 1;
-        for &k in &children[li] {
-            let j = &joints[k];
-            let ci = by_name[&j.child];
-            let c = &links[ci];
+        self.reached += 1;
+        for k in self.children[li].clone() {
+            let j = &self.joints[k];
+            let ci = self.by_name[&j.child];
+            let c = &self.links[ci];
             let (jrot, jpos) = (rot * j.rot, pos + rot * j.pos);
             match j.kind {
                 None => {
@@ -321,17 +357,28 @@ fn build(
                         let ol = &mut model.links[o];
                         let (m, com, inertia) = combine_inertia(
                             (ol.mass, ol.com, ol.inertia),
-                            (c.mass, jpos + jrot * c.com, jrot * c.inertia * jrot.transpose()),
+                            (
+                                c.mass,
+                                jpos + jrot * c.com,
+                                jrot * c.inertia * jrot.transpose(),
+                            ),
                         );
                         (ol.mass, ol.com, ol.inertia) = (m, com, inertia);
-                        let place = |b: &BoxShape| BoxShape { pos: jpos + jrot * b.pos, rot: jrot * b.rot, size: b.size };
+                        let place = |b: &BoxShape| BoxShape {
+                            pos: jpos + jrot * b.pos,
+                            rot: jrot * b.rot,
+                            size: b.size,
+                        };
                         ol.visual.extend(c.visual.iter().map(place));
                         ol.collision.extend(c.collision.iter().map(place));
+                        model.frames.push(Frame {
+                            name: c.name.clone(),
+                            link: o,
+                            pos: jpos,
+                            rot: jrot,
+                        });
                     }
-                    if let Some(o) = owner {
-                        model.frames.push(Frame { name: c.name.clone(), link: o, pos: jpos, rot: jrot });
-                    }
-                    visit(ci, owner, jrot, jpos, links, joints, by_name, children, model, reached);
+                    self.visit(model, ci, owner, jrot, jpos);
                 }
                 Some(kind) => {
                     let index = model.joints.len();
@@ -355,16 +402,42 @@ fn build(
                         visual: c.visual.clone(),
                         collision: c.collision.clone(),
                     });
-                    visit(ci, Some(index), Matrix3::identity(), Vector3::zeros(), links, joints, by_name, children, model, reached);
+                    self.visit(
+                        model,
+                        ci,
+                        Some(index),
+                        Matrix3::identity(),
+                        Vector3::zeros(),
+                    );
                 }
             }
         }
     }
-    visit(root, None, Matrix3::identity(), Vector3::zeros(), links, joints, by_name, &children, model, &mut reached);
-    if reached != links.len() {
+}
+
+fn build(
+    links: &[RawLink],
+    joints: &[RawJoint],
+    by_name: &HashMap<String, usize>,
+    root: usize,
+    model: &mut Model,
+) -> Result<(), ModelError> {
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
+    for (k, j) in joints.iter().enumerate() {
+        children[by_name[&j.parent]].push(k);
+    }
+    let mut b = Builder {
+        links,
+        joints,
+        by_name,
+        children,
+        reached: 0,
+    };
+    b.visit(model, root, None, Matrix3::identity(), Vector3::zeros());
+    if b.reached != links.len() {
         return Err(ModelError::NotATree(format!(
             "{} of {} links are not reachable from the root `{}` (a cycle)",
-            links.len() - reached,
+            links.len() - b.reached,
             links.len(),
             links[root].name
         )));
@@ -378,7 +451,13 @@ fn xyz(v: &Vector3<f64>) -> String {
 
 fn origin_tag(rot: &Matrix3<f64>, pos: &Vector3<f64>) -> String {
     let (r, p, y) = to_rpy(rot);
-    format!("<origin xyz=\"{}\" rpy=\"{} {} {}\"/>", xyz(pos), r + 0.0, p + 0.0, y + 0.0)
+    format!(
+        "<origin xyz=\"{}\" rpy=\"{} {} {}\"/>",
+        xyz(pos),
+        r + 0.0,
+        p + 0.0,
+        y + 0.0
+    )
 }
 
 /// Write a model as URDF: movable joints, their links with inertial, visual and collision
@@ -386,7 +465,11 @@ fn origin_tag(rot: &Matrix3<f64>, pos: &Vector3<f64>) -> String {
 /// precision, so parsing the output gives back the same model.
 pub fn write(model: &Model) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "<?xml version=\"1.0\"?>\n<robot name=\"{}\">", model.name);
+    let _ = writeln!(
+        s,
+        "<?xml version=\"1.0\"?>\n<robot name=\"{}\">",
+        model.name
+    );
     let _ = writeln!(s, "  <link name=\"{}\"/>", model.root_name);
     for l in &model.links {
         let _ = writeln!(s, "  <link name=\"{}\">", l.name);
@@ -421,7 +504,9 @@ pub fn write(model: &Model) -> String {
         let _ = writeln!(s, "  <link name=\"{}\"/>", f.name);
     }
     for (j, link) in model.joints.iter().zip(&model.links) {
-        let parent = j.parent.map_or(model.root_name.as_str(), |p| model.links[p].name.as_str());
+        let parent = j
+            .parent
+            .map_or(model.root_name.as_str(), |p| model.links[p].name.as_str());
         let child = &link.name;
         let kind = match j.kind {
             JointKind::Revolute if j.lower.is_finite() || j.upper.is_finite() => "revolute",
@@ -429,16 +514,27 @@ pub fn write(model: &Model) -> String {
             JointKind::Prismatic => "prismatic",
         };
         let _ = writeln!(s, "  <joint name=\"{}\" type=\"{kind}\">", j.name);
-        let _ = writeln!(s, "    <parent link=\"{parent}\"/>\n    <child link=\"{child}\"/>");
+        let _ = writeln!(
+            s,
+            "    <parent link=\"{parent}\"/>\n    <child link=\"{child}\"/>"
+        );
         let _ = writeln!(s, "    {}", origin_tag(&j.placement_rot, &j.placement_pos));
         let _ = writeln!(s, "    <axis xyz=\"{}\"/>", xyz(&j.axis));
         let effort = if j.effort.is_finite() { j.effort } else { 1e9 };
         if kind == "continuous" {
             let _ = writeln!(s, "    <limit effort=\"{effort}\" velocity=\"30\"/>");
         } else {
-            let _ = writeln!(s, "    <limit lower=\"{}\" upper=\"{}\" effort=\"{effort}\" velocity=\"30\"/>", j.lower, j.upper);
+            let _ = writeln!(
+                s,
+                "    <limit lower=\"{}\" upper=\"{}\" effort=\"{effort}\" velocity=\"30\"/>",
+                j.lower, j.upper
+            );
         }
-        let _ = writeln!(s, "    <dynamics damping=\"{}\" friction=\"0\"/>\n  </joint>", j.damping);
+        let _ = writeln!(
+            s,
+            "    <dynamics damping=\"{}\" friction=\"0\"/>\n  </joint>",
+            j.damping
+        );
     }
     for f in &model.frames {
         let _ = writeln!(
