@@ -4,8 +4,12 @@
 //!
 //! The wire contract (iceoryx2 message types) will live in a `msg` module here.
 
+pub mod contact;
 pub mod joints;
 pub mod rng;
+pub mod scene;
 
+pub use contact::ContactPhase;
 pub use joints::{Side, N_JOINTS};
 pub use rng::SplitMix64;
+pub use scene::Scene;

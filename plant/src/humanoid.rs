@@ -237,6 +237,18 @@ impl Humanoid {
         })
     }
 
+    /// The same humanoid with link `name`'s mass and inertia multiplied by `scale` (its centre of
+    /// mass stays), for robustness experiments.
+    pub fn with_link_mass_scaled(&self, name: &str, scale: f64) -> Result<Self, ModelError> {
+        let mut out = self.clone();
+        for m in out.fixed.iter_mut().chain(out.floating.iter_mut()) {
+            let i = m.link_index(name).ok_or_else(|| ModelError::NotTheHumanoid(format!("no link `{name}` to scale")))?;
+            m.links[i].mass *= scale;
+            m.links[i].inertia *= scale;
+        }
+        Ok(out)
+    }
+
     /// The 17-joint model rooted at the `support` foot (joint 1 fixed to the root frame).
     pub fn fixed(&self, support: Side) -> &Model {
         &self.fixed[idx(support)]

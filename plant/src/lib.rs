@@ -10,6 +10,7 @@
 //! Frames: x forward, y left, z up; pitch joints turn about −y (see `model/humanoid.urdf`).
 
 pub mod cli;
+pub mod contact;
 pub mod crba;
 pub mod data;
 pub mod energy;
@@ -20,6 +21,7 @@ pub mod integrate;
 pub mod kinematics;
 pub mod model;
 pub mod rnea;
+pub mod sim;
 pub mod urdf;
 
 pub use crba::crba;
@@ -31,4 +33,5 @@ pub use humanoid::{Humanoid, DEFAULT_URDF};
 pub use integrate::Rk4;
 pub use kinematics::{forward_kinematics, point_jacobian, point_position, world_velocities};
 pub use model::{JointKind, Model};
+pub use sim::{Fall, FootContact, Plant, PlantConfig, PlantState, Push, SimError, StepInfo};
 pub use rnea::{gravity_torques, inverse_dynamics_with_friction, rnea};

@@ -1,0 +1,12 @@
+//! Experiments with the paper's humanoid: the run configuration, the in-process runner
+//! (plant + control law in one loop), reports, logs and pictures, and the `biped` command.
+
+pub mod cli;
+pub mod config;
+pub mod log;
+pub mod report;
+pub mod runner;
+pub mod svg;
+
+pub use config::RunConfig;
+pub use runner::{observe, Outcome, Runner};

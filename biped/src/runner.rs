@@ -1,0 +1,262 @@
+//! The in-process runner: plant and control law in one loop, ψ from the true head pose.
+//! The three-process version runs the same [`observe`] → law → [`Plant::step`] sequence.
+
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use common::{Scene, Side, N_JOINTS};
+use controller::{ControlLaw, Observation, Psi, Terms, Vla};
+use plant::{Humanoid, Plant, PlantState, StepInfo};
+
+use crate::config::RunConfig;
+use crate::log::CsvLog;
+
+/// What the controller sees of the plant this period, with ψ from the true head pose.
+pub fn observe(plant: &Plant, scene: &Scene) -> Observation {
+    let s = &plant.state;
+    let (head_p, head_r) = plant.head_pose();
+    Observation {
+        t: s.t,
+        t_switch: s.t_switch,
+        support: s.support,
+        switches: s.switches,
+        q: s.joints(),
+        qd: s.joint_rates(),
+        free_foot: s.free_contact().phase,
+        psi: Some(Psi::from_head_pose(&head_p, &head_r, scene)),
+    }
+}
+
+/// One recorded instant for the stick figure: each link's segment in the sagittal plane
+/// (x, z of both ends of its visual box's long axis, m) and which body side it is on.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Time, s.
+    pub t: f64,
+    /// (x0, z0, x1, z1) per link, in the order of the right-rooted model's links.
+    pub segments: Vec<[f64; 4]>,
+    /// Which foot supports.
+    pub support: Side,
+}
+
+/// A time series of one joint for the phase portraits.
+#[derive(Debug, Clone, Default)]
+pub struct Series {
+    /// Time, s.
+    pub t: Vec<f64>,
+    /// Angle, rad.
+    pub q: Vec<f64>,
+    /// Rate, rad/s.
+    pub qd: Vec<f64>,
+}
+
+/// What a run produced.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// Forward steps (support switches whose new support foot landed ahead of the old one).
+    pub steps: u32,
+    /// All support switches.
+    pub switches: u32,
+    /// Step length of every switch, m (new support pivot x − old).
+    pub step_lengths: Vec<f64>,
+    /// Times of the switches, s.
+    pub switch_times: Vec<f64>,
+    /// How it fell, if it did.
+    pub fall: Option<String>,
+    /// A simulation error that stopped the run, if any.
+    pub error: Option<String>,
+    /// Simulated time, s.
+    pub sim_time: f64,
+    /// Wall-clock time of the loop, s.
+    pub wall_time: f64,
+    /// Joint 8 (waist twist), 11 (right shoulder), 14 (left shoulder).
+    pub waist: Series,
+    /// Right shoulder (joint 11).
+    pub shoulder_right: Series,
+    /// Left shoulder (joint 14).
+    pub shoulder_left: Series,
+    /// Stick-figure frames.
+    pub frames: Vec<Frame>,
+    /// Torques clamped at their limits, count.
+    pub clamped: u64,
+    /// Largest penetration of a sole point into the floor seen, m.
+    pub max_penetration: f64,
+}
+
+/// Segments of every link for the stick figure, in the right-rooted model's link order.
+fn segments(plant: &Plant, order: &[usize]) -> Vec<[f64; 4]> {
+    let d = plant.data();
+    let m = plant.humanoid().floating(plant.state.support);
+    order
+        .iter()
+        .map(|&i| {
+            let l = &m.links[i];
+            let b = l.visual[0];
+            // Along the box's longest edge (the foot's is its length, the others' their height).
+            let k = if b.size.x > b.size.z { 0 } else { 2 };
+            let mut half = nalgebra::Vector3::zeros();
+            half[k] = b.size[k] * 0.5;
+            let axis = b.rot * half;
+            let (a, c) = (b.pos - axis, b.pos + axis);
+            let (pa, pc) = (d.world_pos[i] + d.world_rot[i] * a, d.world_pos[i] + d.world_rot[i] * c);
+            [pa.x, pa.z, pc.x, pc.z]
+        })
+        .collect()
+}
+
+/// The in-process experiment.
+pub struct Runner {
+    /// The plant.
+    pub plant: Plant,
+    /// The control law.
+    pub law: Vla,
+    cfg: RunConfig,
+    link_order: [Vec<usize>; 2],
+}
+
+impl Runner {
+    /// Build plant and controller from a validated config.
+    pub fn new(cfg: &RunConfig) -> Result<Self> {
+        let humanoid = Humanoid::default_model().context("model")?;
+        let plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
+        let law = Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene).context("controller")?;
+        let names: Vec<String> = humanoid.fixed(Side::Right).links.iter().map(|l| l.name.clone()).collect();
+        let link_order = [Side::Right, Side::Left].map(|s| {
+            let m = humanoid.floating(s);
+            names.iter().map(|n| m.link_index(n).unwrap_or(0)).collect()
+        });
+        Ok(Self { plant, law, cfg: cfg.clone(), link_order })
+    }
+
+    /// Run until the configured number of steps, the time limit, a fall or an error. Writes the
+    /// CSV log to `csv` as it goes (flushed on every exit path); `progress` is called about once
+    /// per simulated second.
+    pub fn run(&mut self, csv: Option<&Path>, mut progress: impl FnMut(&PlantState, u32)) -> Result<Outcome> {
+        let mut log = match csv {
+            Some(p) => Some(CsvLog::create(p)?),
+            None => None,
+        };
+        let dt = self.plant.config().dt;
+        let run = self.cfg.run.clone();
+        let mut out = Outcome {
+            steps: 0,
+            switches: 0,
+            step_lengths: vec![],
+            switch_times: vec![],
+            fall: None,
+            error: None,
+            sim_time: 0.0,
+            wall_time: 0.0,
+            waist: Series::default(),
+            shoulder_right: Series::default(),
+            shoulder_left: Series::default(),
+            frames: vec![],
+            clamped: 0,
+            max_penetration: 0.0,
+        };
+        let frame_every = ((1.0 / run.frame_rate) / dt).round().max(1.0) as u64;
+        let max_periods = (run.max_time / dt).ceil() as u64;
+        let start = Instant::now();
+        let mut next_progress = 1.0;
+        for k in 0..max_periods {
+            let obs = observe(&self.plant, &self.cfg.scene);
+            let tau = self.law.torque(&obs);
+            if let Some(l) = log.as_mut() {
+                if k % u64::from(run.log_every) == 0 {
+                    l.row(&self.plant, &tau, &self.law.terms)?;
+                }
+            }
+            if k % frame_every == 0 {
+                let order = &self.link_order[plant::sim::side_index(self.plant.state.support)];
+                out.frames.push(Frame { t: self.plant.state.t, segments: segments(&self.plant, order), support: self.plant.state.support });
+            }
+            record(&mut out, &obs);
+            let info: StepInfo = match self.plant.step(&tau) {
+                Ok(i) => i,
+                Err(e) => {
+                    out.error = Some(e.to_string());
+                    break;
+                }
+            };
+            out.clamped += u64::from(info.clamped);
+            for c in &self.plant.state.contact {
+                if c.phase.touching() {
+                    out.max_penetration = out.max_penetration.max(-c.lowest);
+                }
+            }
+            if info.switched {
+                out.switches += 1;
+                out.step_lengths.push(info.step_length);
+                out.switch_times.push(self.plant.state.t);
+                if info.step_length > 0.0 {
+                    out.steps += 1;
+                }
+            }
+            if self.plant.state.t >= next_progress {
+                next_progress += 1.0;
+                progress(&self.plant.state, out.steps);
+            }
+            if let Some(f) = &self.plant.state.fall {
+                out.fall = Some(f.to_string());
+                break;
+            }
+            if out.steps >= run.steps {
+                break;
+            }
+        }
+        out.sim_time = self.plant.state.t;
+        out.wall_time = start.elapsed().as_secs_f64();
+        if let Some(l) = log.as_mut() {
+            l.flush()?;
+        }
+        Ok(out)
+    }
+}
+
+fn record(out: &mut Outcome, obs: &Observation) {
+    use common::joints::{LEFT_SHOULDER, RIGHT_SHOULDER, WAIST_TWIST};
+    for (s, j) in [(&mut out.waist, WAIST_TWIST), (&mut out.shoulder_right, RIGHT_SHOULDER), (&mut out.shoulder_left, LEFT_SHOULDER)] {
+        s.t.push(obs.t);
+        s.q.push(obs.q[j]);
+        s.qd.push(obs.qd[j]);
+    }
+}
+
+/// Torques, terms and state of one period as a CSV row's fields (for the log).
+pub fn csv_header() -> String {
+    let mut h = vec!["t".to_string(), "support".into(), "switches".into(), "base_x".into(), "base_z".into()];
+    for p in ["q", "qd", "tau", "tau_h", "tau_t", "tau_w"] {
+        for i in 1..=N_JOINTS {
+            h.push(format!("{p}{i}"));
+        }
+    }
+    for p in ["head_x", "head_y", "head_z", "dpsi_x", "dpsi_y", "dpsi_z"] {
+        h.push(p.into());
+    }
+    for f in ["right", "left"] {
+        for k in ["phase", "fn_heel", "fn_toe", "ft_heel", "ft_toe", "slide", "lowest"] {
+            h.push(format!("{f}_{k}"));
+        }
+    }
+    h.join(",")
+}
+
+/// Write one CSV row.
+pub fn csv_row(w: &mut impl Write, plant: &Plant, tau: &[f64; N_JOINTS], terms: &Terms) -> std::io::Result<()> {
+    let s = &plant.state;
+    let (head, _) = plant.head_pose();
+    write!(w, "{},{},{},{},{}", s.t, s.support.name(), s.switches, s.q[0], s.q[1])?;
+    for v in s.q[2..].iter().chain(&s.qd[2..]).chain(tau).chain(&terms.head).chain(&terms.feedforward).chain(&terms.waist) {
+        write!(w, ",{v}")?;
+    }
+    write!(w, ",{},{},{}", head.x, head.y, head.z)?;
+    for v in terms.delta_psi {
+        write!(w, ",{v}")?;
+    }
+    for c in &s.contact {
+        write!(w, ",{},{},{},{},{},{},{}", c.phase.name(), c.normal[0], c.normal[1], c.friction[0], c.friction[1], c.slide_speed, c.lowest)?;
+    }
+    writeln!(w)
+}

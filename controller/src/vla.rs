@@ -1,0 +1,277 @@
+//! The Visual Lifting Approach of the paper, Section 4: τ = τh + τt + τw (Eq. (18)).
+//!
+//! - τh = J_h(q)ᵀ K_p δψ (Eq. (7)): a force on the head, proportional to the position part of
+//!   δψ = ψd − ψ taken from ᴴT_Hd = ᴴT_R(ψ) · (ᴴᵈT_R(ψd))⁻¹ (Eq. (6)), mapped to the joints of the
+//!   chain 1, 2, 3, 4, 8, 9, 10, 17 by the head Jacobian; τh1 = 0 (joint 1 is free).
+//! - τt (Eqs. (8), (10)–(17)): feedback to set-points for t < 1.5 s, feed-forward after.
+//! - τw8 (Eq. (9)): ±D sin(2π(t − t2)/1.85), + with the right foot supporting.
+//!
+//! Where the paper is silent (all configurable, see [`VlaConfig`]): K_p; how ψd(t) moves;
+//! what "point contacting" means; the arms (joints 11–16) get no torque, as the paper says.
+
+use common::joints::{FREE_ANKLE, FREE_HIP, FREE_KNEE, SUPPORT_ANKLE, SUPPORT_KNEE, WAIST_TWIST};
+use common::{ContactPhase, Scene, Side, N_JOINTS};
+use nalgebra::{Isometry3, Translation3, Vector3};
+use plant::{Data, Humanoid};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+use crate::{target_pose, ControlLaw, Observation};
+
+/// What "point contacting" in Eq. (17) means.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PointContact {
+    /// The free foot touches the floor with its toe or its heel edge only (not flat).
+    Edge,
+    /// The free foot touches the floor at all.
+    Any,
+}
+
+/// How the desired head position of ψd(t) moves.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DesiredHead {
+    /// Forward speed of the desired head position, m/s.
+    pub speed: f64,
+    /// Time it starts moving, s.
+    pub start: f64,
+    /// Offset of the desired head height from the initial head height, m.
+    pub height_offset: f64,
+}
+
+impl Default for DesiredHead {
+    fn default() -> Self {
+        Self { speed: 0.0, start: 1.5, height_offset: 0.0 }
+    }
+}
+
+/// The controller's configuration (the `[controller]` section).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VlaConfig {
+    /// K_p of Eq. (7): head-frame gains along x (forward), y (left), z (up), N/m.
+    pub kp: [f64; 3],
+    /// D of Eq. (9), N·m.
+    pub d: f64,
+    /// ψd(t).
+    pub desired_head: DesiredHead,
+    /// Meaning of "point contacting" in Eq. (17).
+    pub point_contact: PointContact,
+    /// Include τt (Eqs. (8), (10)–(17)).
+    pub feedforward: bool,
+    /// Include τw (Eq. (9)).
+    pub waist: bool,
+    /// Include τh (Eq. (7)).
+    pub head: bool,
+}
+
+impl Default for VlaConfig {
+    fn default() -> Self {
+        Self {
+            kp: [10000.0; 3],
+            d: 25.0,
+            desired_head: DesiredHead::default(),
+            point_contact: PointContact::Edge,
+            feedforward: true,
+            waist: true,
+            head: true,
+        }
+    }
+}
+
+/// A configuration value that cannot be used.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[error("controller config: `{key}` = {value}: {expected}")]
+pub struct ConfigError {
+    /// The key.
+    pub key: String,
+    /// Its value.
+    pub value: String,
+    /// What it must be.
+    pub expected: String,
+}
+
+impl VlaConfig {
+    /// Check every value; the first bad one is named.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, v: f64, e: &str| Err(ConfigError { key: format!("controller.{key}"), value: v.to_string(), expected: e.into() });
+        for (i, k) in self.kp.iter().enumerate() {
+            if !(k.is_finite() && *k >= 0.0) {
+                return bad(&format!("kp[{i}]"), *k, "must be a finite gain >= 0 N/m");
+            }
+        }
+        if !self.d.is_finite() {
+            return bad("d", self.d, "must be finite");
+        }
+        let h = &self.desired_head;
+        for (k, v) in [("desired_head.speed", h.speed), ("desired_head.start", h.start), ("desired_head.height_offset", h.height_offset)] {
+            if !v.is_finite() {
+                return bad(k, v, "must be finite");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The three terms of the last torque, for logging.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Terms {
+    /// τh, N·m.
+    pub head: [f64; N_JOINTS],
+    /// τt, N·m.
+    pub feedforward: [f64; N_JOINTS],
+    /// τw, N·m.
+    pub waist: [f64; N_JOINTS],
+    /// δψ, position part in the head frame, m.
+    pub delta_psi: [f64; 3],
+}
+
+/// The VLA controller.
+#[derive(Debug, Clone)]
+pub struct Vla {
+    cfg: VlaConfig,
+    humanoid: Humanoid,
+    data: [Data; 2],
+    jac: Vec<f64>,
+    target: Isometry3<f64>,
+    /// Desired head pose in the world at t = 0 (the first valid ψ).
+    head0: Option<Isometry3<f64>>,
+    /// The last valid ψ, used while none is available.
+    last_psi: Option<Isometry3<f64>>,
+    /// The terms of the last call.
+    pub terms: Terms,
+}
+
+fn side_index(s: Side) -> usize {
+    match s {
+        Side::Right => 0,
+        Side::Left => 1,
+    }
+}
+
+impl Vla {
+    /// A controller for `humanoid` (its kinematics give J_h) looking at `scene`'s target.
+    pub fn new(humanoid: Humanoid, cfg: VlaConfig, scene: &Scene) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        let data = [Data::new(humanoid.fixed(Side::Right)), Data::new(humanoid.fixed(Side::Left))];
+        Ok(Self {
+            cfg,
+            humanoid,
+            data,
+            jac: vec![0.0; 3 * N_JOINTS],
+            target: target_pose(scene),
+            head0: None,
+            last_psi: None,
+            terms: Terms::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &VlaConfig {
+        &self.cfg
+    }
+
+    /// Desired head pose in the world at time t (ψd(t) expressed as W_T_Hd).
+    fn desired_head(&self, head0: &Isometry3<f64>, t: f64) -> Isometry3<f64> {
+        let h = &self.cfg.desired_head;
+        let dx = h.speed * (t - h.start).max(0.0);
+        Translation3::new(dx, 0.0, h.height_offset) * head0
+    }
+
+    fn head_torque(&mut self, obs: &Observation, out: &mut [f64; N_JOINTS]) {
+        let psi = match obs.psi {
+            Some(p) => p.to_isometry(),
+            None => match self.last_psi {
+                Some(p) => p,
+                None => return,
+            },
+        };
+        self.last_psi = Some(psi);
+        // Head pose in the world from ψ: W_T_H = W_T_R · (H_T_R)⁻¹.
+        let head = self.target * psi.inverse();
+        let head0 = *self.head0.get_or_insert(head);
+        let desired = self.desired_head(&head0, obs.t);
+        // Eq. (6): H_T_Hd = H_T_R(ψ) · (Hd_T_R(ψd))⁻¹, with Hd_T_R = (W_T_Hd)⁻¹ W_T_R.
+        let hd_t_r = desired.inverse() * self.target;
+        let h_t_hd = psi * hd_t_r.inverse();
+        let dpsi = h_t_hd.translation.vector;
+        let f_head = Vector3::new(self.cfg.kp[0] * dpsi.x, self.cfg.kp[1] * dpsi.y, self.cfg.kp[2] * dpsi.z);
+        let f_world = head.rotation * f_head;
+        // J_h of the tree rooted at the supporting foot (root frame parallel to the world's).
+        let s = side_index(obs.support);
+        let model = self.humanoid.fixed(obs.support);
+        let (link, p) = self.humanoid.head_point(obs.support);
+        let data = &mut self.data[s];
+        if plant::forward_kinematics(model, data, &obs.q).is_err() {
+            return;
+        }
+        let ph = plant::point_position(data, link, &p);
+        plant::point_jacobian(model, data, link, &ph, &mut self.jac);
+        for (k, o) in out.iter_mut().enumerate().skip(1) {
+            *o = self.jac[3 * k] * f_world.x + self.jac[3 * k + 1] * f_world.y + self.jac[3 * k + 2] * f_world.z;
+        }
+        out[0] = 0.0; // τh1 = 0: joint 1 is free.
+        self.terms.delta_psi = [dpsi.x, dpsi.y, dpsi.z];
+    }
+
+    fn feedforward_torque(&self, obs: &Observation, out: &mut [f64; N_JOINTS]) {
+        let (t, tr) = (obs.t, obs.t - obs.t_switch);
+        let q = &obs.q;
+        // Eq. (8).
+        out[FREE_HIP] = if t < 1.0 { 20.0 * (2.0 * PI * tr / 1.45).cos() } else { 15.0 * (2.0 * PI * tr / 1.85).cos() };
+        if t < 1.5 {
+            // Eqs. (10)–(13): feedback to set-points.
+            out[SUPPORT_ANKLE] = 40.0 * (-0.2 - q[SUPPORT_ANKLE]);
+            out[SUPPORT_KNEE] = 50.0 * (0.3 - q[SUPPORT_KNEE]);
+            out[FREE_KNEE] = 100.0 * (-0.4 - q[FREE_KNEE]);
+            out[FREE_ANKLE] = if obs.switches == 0 { 60.0 * (0.6 - q[FREE_ANKLE]) } else { 20.0 * (0.35 - q[FREE_ANKLE]) };
+        } else {
+            // Eqs. (14)–(17): feed-forward.
+            out[SUPPORT_ANKLE] = 10.0 * (2.0 * PI * tr).sin();
+            out[SUPPORT_KNEE] = -10.0 + 10.0 * (2.0 * PI * tr).sin();
+            out[FREE_KNEE] = -20.0 + 20.0 * (PI * tr).sin();
+            let floating = obs.free_foot == ContactPhase::Swing;
+            let point = match self.cfg.point_contact {
+                PointContact::Edge => matches!(obs.free_foot, ContactPhase::Toe | ContactPhase::Heel),
+                PointContact::Any => obs.free_foot.touching(),
+            };
+            let q7 = q[FREE_ANKLE];
+            out[FREE_ANKLE] = if floating && q7 <= 0.6 {
+                60.0
+            } else if point && q7 >= 0.35 {
+                -40.0
+            } else {
+                0.0
+            };
+        }
+    }
+}
+
+impl ControlLaw for Vla {
+    fn torque(&mut self, obs: &Observation) -> [f64; N_JOINTS] {
+        let mut terms = Terms::default();
+        if self.cfg.head {
+            self.head_torque(obs, &mut terms.head);
+            terms.delta_psi = self.terms.delta_psi;
+        }
+        if self.cfg.feedforward {
+            self.feedforward_torque(obs, &mut terms.feedforward);
+        }
+        if self.cfg.waist {
+            // Eq. (9).
+            let sign = match obs.support {
+                Side::Right => 1.0,
+                Side::Left => -1.0,
+            };
+            terms.waist[WAIST_TWIST] = sign * self.cfg.d * (2.0 * PI * (obs.t - obs.t_switch) / 1.85).sin();
+        }
+        self.terms = terms;
+        let mut tau = [0.0; N_JOINTS];
+        for (k, t) in tau.iter_mut().enumerate() {
+            *t = terms.head[k] + terms.feedforward[k] + terms.waist[k];
+        }
+        tau[0] = 0.0;
+        tau
+    }
+}

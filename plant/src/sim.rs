@@ -1,0 +1,650 @@
+//! The simulated robot on the floor: the floating-base humanoid rooted at the supporting
+//! foot, ground contact with Coulomb friction, joint limits, support switching by the paper's
+//! rule, and fall detection. One [`Plant::step`] advances one control period.
+//!
+//! Each step (time-stepping, semi-implicit Euler with implicit joint damping):
+//! 1. M(q), h + g by the Newton–Euler passes, H = M + dt·D;
+//! 2. the free velocity v* = H⁻¹ (M v + dt (τ − h − g));
+//! 3. contact and limit impulses λ by projected Gauss–Seidel ([`crate::contact`]):
+//!    unilateral normal impulses, friction inside the cone, a small penetration correction;
+//! 4. v⁺ = v* + H⁻¹ Jᵀ λ, q⁺ = q + dt v⁺;
+//! 5. contact phases, the support switch, falls.
+//!
+//! The paper's joint 1 is the supporting foot's pitch; its "prismatic joint while slipping" is
+//! the base x coordinate of the floating base (joint 1's origin slides along the floor).
+
+use common::{ContactPhase, Side, N_JOINTS};
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::contact::{Constraints, RowKind};
+use crate::crba::crba_from_poses;
+use crate::fd::{ltdl, ltdl_solve};
+use crate::humanoid::NQ_BASE;
+use crate::kinematics::{point_jacobian, relative_poses, world_poses, world_velocities};
+use crate::rnea::rnea_passes;
+use crate::{Data, DynamicsError, Humanoid};
+
+/// A horizontal or vertical push on a link, for robustness experiments.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Push {
+    /// Link name (e.g. `upper_body`).
+    pub link: String,
+    /// Start time, s.
+    pub start: f64,
+    /// Duration, s.
+    pub duration: f64,
+    /// Force in the world frame, N, applied at the link's centre of mass.
+    pub force: [f64; 3],
+}
+
+/// The plant's configuration (the `[plant]` section of the run config).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlantConfig {
+    /// Integration step = control period, s.
+    pub dt: f64,
+    /// Coulomb friction coefficient μ between sole and floor (the paper gives none).
+    pub friction: f64,
+    /// Projected Gauss–Seidel sweeps per step.
+    pub solver_iterations: usize,
+    /// Fraction of a penetration removed per step (Baumgarte-style), 0..1.
+    pub stabilization: f64,
+    /// Sole points closer to the floor than this (m) enter the contact solve (speculatively).
+    pub contact_margin: f64,
+    /// A touching sole point sliding faster than this (m/s) is slipping.
+    pub slip_speed: f64,
+    /// The contacting foot must carry at least this normal force (N) to become the support.
+    pub switch_min_force: f64,
+    /// The free foot counts as having left the floor (which arms the next switch) once its
+    /// lowest sole point is this high, m.
+    pub lift_height: f64,
+    /// A fall: the head reference point below this height, m.
+    pub fall_head_height: f64,
+    /// Which foot supports at t = 0.
+    pub initial_support: Side,
+    /// Joint angles q1..q17 at t = 0, rad; the base is placed so the support sole is flat on the floor.
+    pub initial_q: [f64; N_JOINTS],
+    /// Forward speed of the whole body at t = 0, m/s.
+    pub initial_speed: f64,
+    /// Scale of the trunk (upper body) mass, for robustness experiments (1 = Table 1).
+    pub trunk_mass_scale: f64,
+    /// Pushes applied during the run.
+    pub pushes: Vec<Push>,
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        // Standing with slightly bent knees, both feet flat side by side (q5..q7 mirror q4..q2).
+        let mut q = [0.0; N_JOINTS];
+        q[1] = -0.1;
+        q[2] = 0.2;
+        q[3] = -0.1;
+        q[4] = 0.1;
+        q[5] = -0.2;
+        q[6] = 0.1;
+        Self {
+            dt: 1e-3,
+            friction: 0.8,
+            solver_iterations: 40,
+            stabilization: 0.2,
+            contact_margin: 0.01,
+            slip_speed: 0.01,
+            switch_min_force: 50.0,
+            lift_height: 0.005,
+            fall_head_height: 1.0,
+            initial_support: Side::Right,
+            initial_q: q,
+            initial_speed: 0.0,
+            trunk_mass_scale: 1.0,
+            pushes: Vec::new(),
+        }
+    }
+}
+
+/// A configuration value that cannot be used.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("plant config: `{key}` = {value}: {expected}")]
+pub struct ConfigError {
+    /// The key, e.g. `plant.friction`.
+    pub key: String,
+    /// Its value.
+    pub value: String,
+    /// What it must be.
+    pub expected: String,
+}
+
+impl PlantConfig {
+    /// Check every value; the first bad one is named.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, value: f64, expected: &str| {
+            Err(ConfigError { key: format!("plant.{key}"), value: value.to_string(), expected: expected.into() })
+        };
+        let pos = [
+            ("dt", self.dt),
+            ("friction", self.friction),
+            ("contact_margin", self.contact_margin),
+            ("slip_speed", self.slip_speed),
+            ("lift_height", self.lift_height),
+            ("fall_head_height", self.fall_head_height),
+            ("trunk_mass_scale", self.trunk_mass_scale),
+        ];
+        for (k, v) in pos {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(k, v, "must be a finite number > 0");
+            }
+        }
+        if self.dt > 0.01 {
+            return bad("dt", self.dt, "must be at most 0.01 s");
+        }
+        if !(0.0..=1.0).contains(&self.stabilization) {
+            return bad("stabilization", self.stabilization, "must be within 0..1");
+        }
+        if !(self.switch_min_force.is_finite() && self.switch_min_force >= 0.0) {
+            return bad("switch_min_force", self.switch_min_force, "must be a finite number >= 0");
+        }
+        if !self.initial_speed.is_finite() {
+            return bad("initial_speed", self.initial_speed, "must be finite");
+        }
+        if self.solver_iterations == 0 {
+            return bad("solver_iterations", 0.0, "must be at least 1");
+        }
+        if let Some((i, v)) = self.initial_q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return bad(&format!("initial_q[{i}]"), *v, "must be finite");
+        }
+        for (i, p) in self.pushes.iter().enumerate() {
+            if !(p.start.is_finite() && p.duration.is_finite() && p.duration >= 0.0 && p.force.iter().all(|f| f.is_finite())) {
+                return bad(&format!("pushes[{i}]"), p.start, "start, duration >= 0 and force must be finite");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why the simulation stopped.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SimError {
+    /// A torque is NaN or infinite: it is never integrated.
+    #[error("torque for joint {joint} is not finite ({value}); not applied")]
+    NonFiniteTorque {
+        /// 1-based joint number.
+        joint: usize,
+        /// The value.
+        value: f64,
+    },
+    /// The state became NaN, infinite or absurdly fast.
+    #[error("the simulation diverged at t = {t:.4} s: {what}")]
+    Diverged {
+        /// Simulation time, s.
+        t: f64,
+        /// What was found.
+        what: String,
+    },
+    /// The dynamics could not be evaluated.
+    #[error(transparent)]
+    Dynamics(#[from] DynamicsError),
+    /// A configuration problem found at start.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The model file.
+    #[error(transparent)]
+    Model(#[from] crate::ModelError),
+}
+
+/// How the robot fell.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum Fall {
+    /// The head reference point went below `fall_head_height`.
+    HeadLow {
+        /// Head height, m.
+        height: f64,
+    },
+    /// A link other than a foot touched the floor.
+    LinkOnFloor {
+        /// The link's name.
+        link: String,
+    },
+}
+
+impl std::fmt::Display for Fall {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fall::HeadLow { height } => write!(f, "head dropped to {height:.3} m"),
+            Fall::LinkOnFloor { link } => write!(f, "link `{link}` touched the floor"),
+        }
+    }
+}
+
+/// Contact of one physical foot with the floor after a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct FootContact {
+    /// Phase.
+    pub phase: ContactPhase,
+    /// Normal force at the heel and toe points, N (impulse / dt).
+    pub normal: [f64; 2],
+    /// Friction force along x at the heel and toe, N.
+    pub friction: [f64; 2],
+    /// Largest sliding speed of a touching sole point, m/s.
+    pub slide_speed: f64,
+    /// Lowest sole point height, m (negative: penetration).
+    pub lowest: f64,
+}
+
+/// The plant's state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantState {
+    /// Simulation time, s.
+    pub t: f64,
+    /// Which foot is link 1.
+    pub support: Side,
+    /// Floating-base coordinates: base x, base z (m) of joint 1's origin, then q1..q17 (rad).
+    pub q: [f64; NQ_BASE],
+    /// Their rates.
+    pub qd: [f64; NQ_BASE],
+    /// Time of the last support switch t2, s.
+    pub t_switch: f64,
+    /// Support switches so far.
+    pub switches: u32,
+    /// Whether the free foot has left the floor since the last switch.
+    pub free_foot_lifted: bool,
+    /// Contact by physical foot: index 0 right, 1 left.
+    pub contact: [FootContact; 2],
+    /// Set when the robot has fallen.
+    pub fall: Option<Fall>,
+}
+
+impl PlantState {
+    /// q1..q17, rad.
+    pub fn joints(&self) -> [f64; N_JOINTS] {
+        let mut out = [0.0; N_JOINTS];
+        out.copy_from_slice(&self.q[2..]);
+        out
+    }
+
+    /// q̇1..q̇17, rad/s.
+    pub fn joint_rates(&self) -> [f64; N_JOINTS] {
+        let mut out = [0.0; N_JOINTS];
+        out.copy_from_slice(&self.qd[2..]);
+        out
+    }
+
+    /// Contact of the supporting foot.
+    pub fn support_contact(&self) -> &FootContact {
+        &self.contact[side_index(self.support)]
+    }
+
+    /// Contact of the free foot.
+    pub fn free_contact(&self) -> &FootContact {
+        &self.contact[side_index(self.support.other())]
+    }
+}
+
+/// 0 for the right foot, 1 for the left.
+pub fn side_index(s: Side) -> usize {
+    match s {
+        Side::Right => 0,
+        Side::Left => 1,
+    }
+}
+
+/// What happened in one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepInfo {
+    /// A support switch happened in this step.
+    pub switched: bool,
+    /// The step length of that switch: new support pivot x − old, m.
+    pub step_length: f64,
+    /// Torques that exceeded their joint's limit and were clamped.
+    pub clamped: u32,
+}
+
+/// Links of the floating model: support foot and free foot.
+const SUPPORT_FOOT: usize = 2;
+const FREE_FOOT: usize = 8;
+
+/// The simulated robot.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    humanoid: Humanoid,
+    cfg: PlantConfig,
+    data: [Data; 2],
+    cons: Constraints,
+    /// Current state.
+    pub state: PlantState,
+    /// Sole points (heel, toe) of each foot link in its frame, for the model rooted at each side:
+    /// [side][0 support foot, 1 free foot][heel, toe].
+    soles: [[[Vector3<f64>; 2]; 2]; 2],
+    /// Links that must not touch the floor, per rooted model, with their visual boxes.
+    no_touch: [Vec<(usize, Vector3<f64>, Matrix3<f64>, Vector3<f64>)>; 2],
+    warm: [[f64; 4]; 2],
+    rhs: Vec<f64>,
+    tau: Vec<f64>,
+    jac: Vec<f64>,
+    q_swap: Vec<f64>,
+    qd_swap: Vec<f64>,
+}
+
+impl Plant {
+    /// A plant at its initial state. Validates `cfg` first.
+    pub fn new(humanoid: Humanoid, cfg: PlantConfig) -> Result<Self, SimError> {
+        cfg.validate()?;
+        let mut humanoid = humanoid;
+        if cfg.trunk_mass_scale != 1.0 {
+            humanoid = humanoid.with_link_mass_scaled("upper_body", cfg.trunk_mass_scale)?;
+        }
+        let n = NQ_BASE;
+        let sides = [Side::Right, Side::Left];
+        let data = sides.map(|s| Data::new(humanoid.floating(s)));
+        let soles = sides.map(|s| {
+            let m = humanoid.floating(s);
+            [SUPPORT_FOOT, FREE_FOOT].map(|l| {
+                let b = &m.links[l].collision[0];
+                let half = b.rot * b.size * 0.5;
+                let bottom = b.pos.z - half.z.abs();
+                [Vector3::new(b.pos.x - half.x.abs(), 0.0, bottom), Vector3::new(b.pos.x + half.x.abs(), 0.0, bottom)]
+            })
+        });
+        let no_touch = sides.map(|s| {
+            let m = humanoid.floating(s);
+            let mut v = Vec::new();
+            for (i, l) in m.links.iter().enumerate() {
+                if i == SUPPORT_FOOT || i == FREE_FOOT {
+                    continue;
+                }
+                for b in &l.visual {
+                    v.push((i, b.pos, b.rot, b.size));
+                }
+            }
+            v
+        });
+        for p in &cfg.pushes {
+            if humanoid.fixed(Side::Right).link_index(&p.link).is_none() {
+                return Err(ConfigError {
+                    key: "plant.pushes.link".into(),
+                    value: p.link.clone(),
+                    expected: "the name of a link of the model".into(),
+                }
+                .into());
+            }
+        }
+        let mut q = [0.0; NQ_BASE];
+        q[2..].copy_from_slice(&cfg.initial_q);
+        let mut qd = [0.0; NQ_BASE];
+        qd[0] = cfg.initial_speed;
+        let mut plant = Self {
+            state: PlantState {
+                t: 0.0,
+                support: cfg.initial_support,
+                q,
+                qd,
+                t_switch: 0.0,
+                switches: 0,
+                free_foot_lifted: false,
+                contact: [FootContact::default(); 2],
+                fall: None,
+            },
+            humanoid,
+            data,
+            cons: Constraints::new(n),
+            soles,
+            no_touch,
+            warm: [[0.0; 4]; 2],
+            rhs: vec![0.0; n],
+            tau: vec![0.0; n],
+            jac: vec![0.0; 3 * n],
+            q_swap: vec![0.0; n],
+            qd_swap: vec![0.0; n],
+            cfg,
+        };
+        plant.place_on_floor()?;
+        Ok(plant)
+    }
+
+    /// The model (for kinematics of observers).
+    pub fn humanoid(&self) -> &Humanoid {
+        &self.humanoid
+    }
+
+    /// The configuration in force.
+    pub fn config(&self) -> &PlantConfig {
+        &self.cfg
+    }
+
+    /// Lift or lower the base so the lowest sole point of the support foot is on the floor.
+    fn place_on_floor(&mut self) -> Result<(), SimError> {
+        self.kinematics()?;
+        let s = side_index(self.state.support);
+        let d = &self.data[s];
+        let low = self.soles[s][0]
+            .iter()
+            .map(|p| (d.world_pos[SUPPORT_FOOT] + d.world_rot[SUPPORT_FOOT] * p).z)
+            .fold(f64::INFINITY, f64::min);
+        self.state.q[1] -= low;
+        self.kinematics()?;
+        Ok(())
+    }
+
+    fn kinematics(&mut self) -> Result<(), SimError> {
+        let s = side_index(self.state.support);
+        let m = self.humanoid.floating(self.state.support);
+        crate::forward_kinematics(m, &mut self.data[s], &self.state.q)?;
+        world_velocities(m, &mut self.data[s], &self.state.qd)?;
+        Ok(())
+    }
+
+    /// World position (m) and rotation of the head reference frame at the current state.
+    pub fn head_pose(&self) -> (Vector3<f64>, Matrix3<f64>) {
+        let s = side_index(self.state.support);
+        let (link, p) = self.humanoid.head_point(self.state.support);
+        let d = &self.data[s];
+        (d.world_pos[link + 2] + d.world_rot[link + 2] * p, d.world_rot[link + 2])
+    }
+
+    /// Scratch data of the current rooting, with kinematics and world velocities of the
+    /// current state filled in.
+    pub fn data(&self) -> &Data {
+        &self.data[side_index(self.state.support)]
+    }
+
+    /// Advance one step of `dt` under joint torques `tau` (N·m, q1..q17; τ1 is ignored: joint 1
+    /// is unactuated). Torques beyond a joint's effort limit are clamped and counted.
+    pub fn step(&mut self, tau: &[f64; N_JOINTS]) -> Result<StepInfo, SimError> {
+        if let Some((i, &v)) = tau.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(SimError::NonFiniteTorque { joint: i + 1, value: v });
+        }
+        let cfg = &self.cfg;
+        let dt = cfg.dt;
+        let support = self.state.support;
+        let s = side_index(support);
+        let model = self.humanoid.floating(support);
+        let n = NQ_BASE;
+        let mut info = StepInfo::default();
+        self.tau.iter_mut().for_each(|x| *x = 0.0);
+        for k in 1..N_JOINTS {
+            let lim = model.joints[k + 2].effort;
+            let v = tau[k];
+            self.tau[k + 2] = if v.abs() > lim {
+                info.clamped += 1;
+                v.clamp(-lim, lim)
+            } else {
+                v
+            };
+        }
+        let data = &mut self.data[s];
+        let (q, qd) = (&mut self.state.q, &mut self.state.qd);
+        relative_poses(model, data, q);
+        world_poses(model, data);
+        crba_from_poses(model, data);
+        // Pushes: τ += Jᵀ F at the link's centre of mass.
+        for p in &cfg.pushes {
+            if self.state.t >= p.start && self.state.t < p.start + p.duration {
+                let link = model.link_index(&p.link).unwrap_or(0);
+                let c = data.world_pos[link] + data.world_rot[link] * model.links[link].com;
+                point_jacobian(model, data, link, &c, &mut self.jac);
+                let f = Vector3::from(p.force);
+                for i in 0..n {
+                    self.tau[i] += self.jac[3 * i] * f.x + self.jac[3 * i + 1] * f.y + self.jac[3 * i + 2] * f.z;
+                }
+            }
+        }
+        let zeros = std::mem::take(&mut data.zeros);
+        rnea_passes(model, data, qd, &zeros);
+        data.zeros = zeros;
+        // rhs = M v + dt (τ − h − g); H = M + dt D.
+        for i in 0..n {
+            let mut mv = 0.0;
+            for j in 0..n {
+                mv += data.mass_matrix[(i, j)] * qd[j];
+            }
+            self.rhs[i] = mv + dt * (self.tau[i] - data.tau[i]);
+        }
+        data.factor.copy_from(&data.mass_matrix);
+        for i in 0..n {
+            data.factor[(i, i)] += dt * model.joints[i].damping;
+        }
+        ltdl(model, &mut data.factor)?;
+        ltdl_solve(model, &data.factor, &mut self.rhs);
+
+        // Constraint rows at the current configuration.
+        let cons = &mut self.cons;
+        cons.clear();
+        let mut foot_rows = [[None::<usize>; 2]; 2]; // [physical side][heel, toe] -> normal row
+        for (slot, link) in [SUPPORT_FOOT, FREE_FOOT].into_iter().enumerate() {
+            let phys = if slot == 0 { support } else { support.other() };
+            let ps = side_index(phys);
+            for (pt, local) in self.soles[s][slot].iter().enumerate() {
+                let p = data.world_pos[link] + data.world_rot[link] * local;
+                if p.z > cfg.contact_margin {
+                    self.warm[ps][2 * pt] = 0.0;
+                    self.warm[ps][2 * pt + 1] = 0.0;
+                    continue;
+                }
+                let target = if p.z > 0.0 { -p.z / dt } else { -cfg.stabilization * p.z / dt };
+                point_jacobian(model, data, link, &p, &mut self.jac);
+                let Some(rn) = cons.push(RowKind::Normal, target, self.warm[ps][2 * pt]) else { continue };
+                {
+                    let row = cons.row_jacobian(rn);
+                    for i in 0..n {
+                        row[i] = self.jac[3 * i + 2];
+                    }
+                }
+                let Some(rt) = cons.push(RowKind::Friction { normal: rn }, 0.0, self.warm[ps][2 * pt + 1]) else { continue };
+                let row = cons.row_jacobian(rt);
+                for i in 0..n {
+                    row[i] = self.jac[3 * i];
+                }
+                foot_rows[ps][pt] = Some(rn);
+            }
+        }
+        for i in 2..n {
+            let j = &model.joints[i];
+            let margin = 0.05;
+            for (gap, sign) in [(q[i] - j.lower, 1.0), (j.upper - q[i], -1.0)] {
+                if gap.is_finite() && gap < margin {
+                    let target = if gap > 0.0 { -gap / dt } else { -cfg.stabilization * gap / dt };
+                    if let Some(r) = cons.push(RowKind::Limit, target, 0.0) {
+                        cons.row_jacobian(r)[i] = sign;
+                    }
+                }
+            }
+        }
+        cons.solve(model, &data.factor, &mut self.rhs, cfg.friction, cfg.solver_iterations);
+        qd.copy_from_slice(&self.rhs);
+        for i in 0..n {
+            q[i] += dt * qd[i];
+        }
+        self.state.t += dt;
+
+        // Contact phases from the impulses and the sliding velocities.
+        for ps in 0..2 {
+            let mut c = FootContact::default();
+            let mut touching = [false; 2];
+            for pt in 0..2 {
+                if let Some(rn) = foot_rows[ps][pt] {
+                    let (ln, lt) = (cons.impulse[rn], cons.impulse[rn + 1]);
+                    self.warm[ps][2 * pt] = ln;
+                    self.warm[ps][2 * pt + 1] = lt;
+                    c.normal[pt] = ln / dt;
+                    c.friction[pt] = lt / dt;
+                    if ln > 1e-9 {
+                        touching[pt] = true;
+                        c.slide_speed = c.slide_speed.max(cons.velocity[rn + 1].abs());
+                    }
+                }
+            }
+            c.phase = match touching {
+                [false, false] => ContactPhase::Swing,
+                _ if c.slide_speed > cfg.slip_speed => ContactPhase::Slipping,
+                [true, true] => ContactPhase::Flat,
+                [false, true] => ContactPhase::Toe,
+                [true, false] => ContactPhase::Heel,
+            };
+            self.state.contact[ps] = c;
+        }
+        if let Some((i, v)) = q.iter().chain(qd.iter()).enumerate().find(|(_, v)| !v.is_finite() || v.abs() > 1e4) {
+            return Err(SimError::Diverged { t: self.state.t, what: format!("coordinate {i} = {v}") });
+        }
+        self.kinematics()?;
+        let s = side_index(support);
+        {
+            let d = &self.data[s];
+            for (ps, slot) in [(side_index(support), 0usize), (side_index(support.other()), 1)] {
+                let link = if slot == 0 { SUPPORT_FOOT } else { FREE_FOOT };
+                self.state.contact[ps].lowest = self.soles[s][slot]
+                    .iter()
+                    .map(|p| (d.world_pos[link] + d.world_rot[link] * p).z)
+                    .fold(f64::INFINITY, f64::min);
+            }
+        }
+
+        // The paper's support switch: the contacting foot becomes the supporting foot when it
+        // stops slipping; the old one is then the free foot (it stays in double support until
+        // it leaves the floor, which re-arms the next switch).
+        let free = *self.state.free_contact();
+        if !free.phase.touching() && free.lowest > self.cfg.lift_height {
+            self.state.free_foot_lifted = true;
+        }
+        let load = free.normal[0] + free.normal[1];
+        if self.state.free_foot_lifted
+            && free.phase.touching()
+            && free.phase != ContactPhase::Slipping
+            && load >= self.cfg.switch_min_force
+        {
+            let old_x = self.state.q[0];
+            let (qs, qds) = (&mut self.q_swap, &mut self.qd_swap);
+            self.humanoid.reroot_state(support, &mut self.data[s], &self.state.q, &self.state.qd, qs, qds)?;
+            self.state.q.copy_from_slice(qs);
+            self.state.qd.copy_from_slice(qds);
+            self.state.support = support.other();
+            self.state.t_switch = self.state.t;
+            self.state.switches += 1;
+            self.state.free_foot_lifted = false;
+            info.switched = true;
+            info.step_length = self.state.q[0] - old_x;
+            self.kinematics()?;
+        }
+        self.check_fall();
+        Ok(info)
+    }
+
+    fn check_fall(&mut self) {
+        let (head, _) = self.head_pose();
+        if head.z < self.cfg.fall_head_height {
+            self.state.fall = Some(Fall::HeadLow { height: head.z });
+            return;
+        }
+        let s = side_index(self.state.support);
+        let d = &self.data[s];
+        let model = self.humanoid.floating(self.state.support);
+        for (link, pos, rot, size) in &self.no_touch[s] {
+            let (r, c) = (d.world_rot[*link] * rot, d.world_pos[*link] + d.world_rot[*link] * pos);
+            let reach = (r.row(2).abs() * size * 0.5)[(0, 0)];
+            if c.z - reach < 0.0 {
+                self.state.fall = Some(Fall::LinkOnFloor { link: model.links[*link].name.clone() });
+                return;
+            }
+        }
+    }
+}
