@@ -59,23 +59,63 @@ pub fn walk_one(cfg: &RunConfig, d: f64, dir: &Path) -> Result<(Outcome, Report)
     let mut runner = Runner::new(&cfg)?;
     let csv = dir.join("log.csv");
     let outcome = runner.run(Some(&csv), |s, steps| {
-        eprint!("\r  D = {d}: t = {:6.1} s, {steps} steps, support {}   ", s.t, s.support.name());
+        eprint!(
+            "\r  D = {d}: t = {:6.1} s, {steps} steps, support {}   ",
+            s.t,
+            s.support.name()
+        );
     })?;
     eprintln!();
     let report = Report::new(&cfg.name, d, &outcome, cfg.run.steady_after_switches);
     let path = dir.join("report.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n").with_context(|| format!("cannot write {}", path.display()))?;
-    write_pictures(dir, &[(d, &outcome)], cfg.run.frame_rate, report.steady_from_s)?;
-    std::fs::write(dir.join("gait.svg"), svg::strobe(&outcome.frames, (cfg.run.frame_rate / 4.0).max(1.0) as usize))?;
-    std::fs::write(dir.join("gait.html"), svg::animation(&format!("{} D = {d}", cfg.name), &outcome.frames, cfg.run.frame_rate))?;
+    std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    write_pictures(
+        dir,
+        &[(d, &outcome)],
+        cfg.run.frame_rate,
+        report.steady_from_s,
+    )?;
+    std::fs::write(
+        dir.join("gait.svg"),
+        svg::strobe(
+            &outcome.frames,
+            (cfg.run.frame_rate / 4.0).max(1.0) as usize,
+        ),
+    )?;
+    std::fs::write(
+        dir.join("gait.html"),
+        svg::animation(
+            &format!("{} D = {d}", cfg.name),
+            &outcome.frames,
+            cfg.run.frame_rate,
+        ),
+    )?;
     Ok((outcome, report))
 }
 
 const COLORS: [&str; 4] = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd"];
 
 /// Phase portraits (Figs. 4–6) and step lengths (Fig. 7) of one or more runs, overlaid.
-pub fn write_pictures(dir: &Path, runs: &[(f64, &Outcome)], _fps: f64, steady_from: f64) -> Result<()> {
-    let portraits = [("phase_waist.svg", "Waist joint 8 (Fig. 4)", 0usize), ("phase_shoulder_right.svg", "Right shoulder joint 11 (Fig. 5)", 1), ("phase_shoulder_left.svg", "Left shoulder joint 14 (Fig. 6)", 2)];
+pub fn write_pictures(
+    dir: &Path,
+    runs: &[(f64, &Outcome)],
+    _fps: f64,
+    steady_from: f64,
+) -> Result<()> {
+    let portraits = [
+        ("phase_waist.svg", "Waist joint 8 (Fig. 4)", 0usize),
+        (
+            "phase_shoulder_right.svg",
+            "Right shoulder joint 11 (Fig. 5)",
+            1,
+        ),
+        (
+            "phase_shoulder_left.svg",
+            "Left shoulder joint 14 (Fig. 6)",
+            2,
+        ),
+    ];
     for (file, title, which) in portraits {
         let lines: Vec<svg::Line> = runs
             .iter()
@@ -83,11 +123,24 @@ pub fn write_pictures(dir: &Path, runs: &[(f64, &Outcome)], _fps: f64, steady_fr
             .map(|(k, (d, o))| {
                 let s = [&o.waist, &o.shoulder_right, &o.shoulder_left][which];
                 let from = if runs.len() == 1 { steady_from } else { 0.0 };
-                let points = s.t.iter().zip(s.q.iter().zip(&s.qd)).filter(|(t, _)| **t >= from).map(|(_, (q, v))| (*q, *v)).collect();
-                svg::Line { name: format!("D = {d} N·m"), color: COLORS[k % 4], points, markers: false }
+                let points =
+                    s.t.iter()
+                        .zip(s.q.iter().zip(&s.qd))
+                        .filter(|(t, _)| **t >= from)
+                        .map(|(_, (q, v))| (*q, *v))
+                        .collect();
+                svg::Line {
+                    name: format!("D = {d} N·m"),
+                    color: COLORS[k % 4],
+                    points,
+                    markers: false,
+                }
             })
             .collect();
-        std::fs::write(dir.join(file), svg::plot(title, "angle [rad]", "angular velocity [rad/s]", &lines))?;
+        std::fs::write(
+            dir.join(file),
+            svg::plot(title, "angle [rad]", "angular velocity [rad/s]", &lines),
+        )?;
     }
     let lines: Vec<svg::Line> = runs
         .iter()
@@ -95,11 +148,19 @@ pub fn write_pictures(dir: &Path, runs: &[(f64, &Outcome)], _fps: f64, steady_fr
         .map(|(k, (d, o))| svg::Line {
             name: format!("D = {d} N·m"),
             color: COLORS[k % 4],
-            points: o.step_lengths.iter().enumerate().map(|(i, l)| ((i + 1) as f64, *l)).collect(),
+            points: o
+                .step_lengths
+                .iter()
+                .enumerate()
+                .map(|(i, l)| ((i + 1) as f64, *l))
+                .collect(),
             markers: true,
         })
         .collect();
-    std::fs::write(dir.join("step_lengths.svg"), svg::plot("Step length (Fig. 7)", "step", "step length [m]", &lines))?;
+    std::fs::write(
+        dir.join("step_lengths.svg"),
+        svg::plot("Step length (Fig. 7)", "step", "step length [m]", &lines),
+    )?;
     Ok(())
 }
 
@@ -116,12 +177,18 @@ fn walk(w: &WalkArgs) -> Result<()> {
     let single = w.d.len() == 1;
     let mut runs = Vec::new();
     for &d in &w.d {
-        let dir = if single { w.out.clone() } else { w.out.join(format!("d{d}")) };
+        let dir = if single {
+            w.out.clone()
+        } else {
+            w.out.join(format!("d{d}"))
+        };
         let (o, r) = walk_one(&cfg, d, &dir)?;
         println!(
             "D = {d}: {} steps, {}; {:.1} s simulated in {:.2} s ({:.0}x real time)",
             r.steps,
-            r.fall_reason.as_deref().map_or("did not fall".to_string(), |f| format!("stopped: {f}")),
+            r.fall_reason
+                .as_deref()
+                .map_or("did not fall".to_string(), |f| format!("stopped: {f}")),
             r.sim_time_s,
             r.wall_time_s,
             r.speed_x_real_time

@@ -31,7 +31,13 @@ pub struct RunSection {
 
 impl Default for RunSection {
     fn default() -> Self {
-        Self { steps: 100, max_time: 120.0, log_every: 1, frame_rate: 30.0, steady_after_switches: 11 }
+        Self {
+            steps: 100,
+            max_time: 120.0,
+            log_every: 1,
+            frame_rate: 30.0,
+            steady_after_switches: 11,
+        }
     }
 }
 
@@ -67,7 +73,10 @@ impl RunConfig {
         let path = Path::new(name_or_path);
         let text = std::fs::read_to_string(path).with_context(|| {
             let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
-            format!("`{name_or_path}` is neither a preset ({}) nor a readable file", names.join(", "))
+            format!(
+                "`{name_or_path}` is neither a preset ({}) nor a readable file",
+                names.join(", ")
+            )
         })?;
         Self::from_toml(&text, &path.display().to_string())
     }
@@ -78,13 +87,19 @@ impl RunConfig {
         self.controller.validate()?;
         let r = &self.run;
         if !(r.max_time.is_finite() && r.max_time > 0.0) {
-            anyhow::bail!("run config: `run.max_time` = {}: must be a finite time > 0 s", r.max_time);
+            anyhow::bail!(
+                "run config: `run.max_time` = {}: must be a finite time > 0 s",
+                r.max_time
+            );
         }
         if r.log_every == 0 {
             anyhow::bail!("run config: `run.log_every` = 0: must be at least 1");
         }
         if !(r.frame_rate.is_finite() && r.frame_rate > 0.0) {
-            anyhow::bail!("run config: `run.frame_rate` = {}: must be > 0", r.frame_rate);
+            anyhow::bail!(
+                "run config: `run.frame_rate` = {}: must be > 0",
+                r.frame_rate
+            );
         }
         for (i, v) in self.scene.target_position.iter().enumerate() {
             if !v.is_finite() {

@@ -53,16 +53,28 @@ pub struct Report {
 }
 
 fn range(s: &Series, from: f64) -> Option<Range> {
-    let mut it = s.t.iter().zip(s.q.iter().zip(&s.qd)).filter(|(t, _)| **t >= from).peekable();
+    let mut it =
+        s.t.iter()
+            .zip(s.q.iter().zip(&s.qd))
+            .filter(|(t, _)| **t >= from)
+            .peekable();
     it.peek()?;
-    let (mut qlo, mut qhi, mut vlo, mut vhi) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut qlo, mut qhi, mut vlo, mut vhi) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for (_, (q, v)) in it {
         qlo = qlo.min(*q);
         qhi = qhi.max(*q);
         vlo = vlo.min(*v);
         vhi = vhi.max(*v);
     }
-    Some(Range { dq: qhi - qlo, dqd: vhi - vlo })
+    Some(Range {
+        dq: qhi - qlo,
+        dqd: vhi - vlo,
+    })
 }
 
 /// Start of the steady phase: after `after` switches if the run got there, else the second half.
@@ -88,7 +100,11 @@ impl Report {
             fall_reason,
             sim_time_s: o.sim_time,
             wall_time_s: o.wall_time,
-            speed_x_real_time: if o.wall_time > 0.0 { o.sim_time / o.wall_time } else { 0.0 },
+            speed_x_real_time: if o.wall_time > 0.0 {
+                o.sim_time / o.wall_time
+            } else {
+                0.0
+            },
             steady_from_s: from,
             waist: range(&o.waist, from),
             shoulder_right: range(&o.shoulder_right, from),

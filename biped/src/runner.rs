@@ -100,7 +100,10 @@ fn segments(plant: &Plant, order: &[usize]) -> Vec<[f64; 4]> {
             half[k] = b.size[k] * 0.5;
             let axis = b.rot * half;
             let (a, c) = (b.pos - axis, b.pos + axis);
-            let (pa, pc) = (d.world_pos[i] + d.world_rot[i] * a, d.world_pos[i] + d.world_rot[i] * c);
+            let (pa, pc) = (
+                d.world_pos[i] + d.world_rot[i] * a,
+                d.world_pos[i] + d.world_rot[i] * c,
+            );
             [pa.x, pa.z, pc.x, pc.z]
         })
         .collect()
@@ -121,19 +124,34 @@ impl Runner {
     pub fn new(cfg: &RunConfig) -> Result<Self> {
         let humanoid = Humanoid::default_model().context("model")?;
         let plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
-        let law = Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene).context("controller")?;
-        let names: Vec<String> = humanoid.fixed(Side::Right).links.iter().map(|l| l.name.clone()).collect();
+        let law =
+            Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene).context("controller")?;
+        let names: Vec<String> = humanoid
+            .fixed(Side::Right)
+            .links
+            .iter()
+            .map(|l| l.name.clone())
+            .collect();
         let link_order = [Side::Right, Side::Left].map(|s| {
             let m = humanoid.floating(s);
             names.iter().map(|n| m.link_index(n).unwrap_or(0)).collect()
         });
-        Ok(Self { plant, law, cfg: cfg.clone(), link_order })
+        Ok(Self {
+            plant,
+            law,
+            cfg: cfg.clone(),
+            link_order,
+        })
     }
 
     /// Run until the configured number of steps, the time limit, a fall or an error. Writes the
     /// CSV log to `csv` as it goes (flushed on every exit path); `progress` is called about once
     /// per simulated second.
-    pub fn run(&mut self, csv: Option<&Path>, mut progress: impl FnMut(&PlantState, u32)) -> Result<Outcome> {
+    pub fn run(
+        &mut self,
+        csv: Option<&Path>,
+        mut progress: impl FnMut(&PlantState, u32),
+    ) -> Result<Outcome> {
         let mut log = match csv {
             Some(p) => Some(CsvLog::create(p)?),
             None => None,
@@ -170,7 +188,11 @@ impl Runner {
             }
             if k % frame_every == 0 {
                 let order = &self.link_order[plant::sim::side_index(self.plant.state.support)];
-                out.frames.push(Frame { t: self.plant.state.t, segments: segments(&self.plant, order), support: self.plant.state.support });
+                out.frames.push(Frame {
+                    t: self.plant.state.t,
+                    segments: segments(&self.plant, order),
+                    support: self.plant.state.support,
+                });
             }
             record(&mut out, &obs);
             let info: StepInfo = match self.plant.step(&tau) {
@@ -217,7 +239,11 @@ impl Runner {
 
 fn record(out: &mut Outcome, obs: &Observation) {
     use common::joints::{LEFT_SHOULDER, RIGHT_SHOULDER, WAIST_TWIST};
-    for (s, j) in [(&mut out.waist, WAIST_TWIST), (&mut out.shoulder_right, RIGHT_SHOULDER), (&mut out.shoulder_left, LEFT_SHOULDER)] {
+    for (s, j) in [
+        (&mut out.waist, WAIST_TWIST),
+        (&mut out.shoulder_right, RIGHT_SHOULDER),
+        (&mut out.shoulder_left, LEFT_SHOULDER),
+    ] {
         s.t.push(obs.t);
         s.q.push(obs.q[j]);
         s.qd.push(obs.qd[j]);
@@ -226,7 +252,13 @@ fn record(out: &mut Outcome, obs: &Observation) {
 
 /// Torques, terms and state of one period as a CSV row's fields (for the log).
 pub fn csv_header() -> String {
-    let mut h = vec!["t".to_string(), "support".into(), "switches".into(), "base_x".into(), "base_z".into()];
+    let mut h = vec![
+        "t".to_string(),
+        "support".into(),
+        "switches".into(),
+        "base_x".into(),
+        "base_z".into(),
+    ];
     for p in ["q", "qd", "tau", "tau_h", "tau_t", "tau_w"] {
         for i in 1..=N_JOINTS {
             h.push(format!("{p}{i}"));
@@ -236,7 +268,9 @@ pub fn csv_header() -> String {
         h.push(p.into());
     }
     for f in ["right", "left"] {
-        for k in ["phase", "fn_heel", "fn_toe", "ft_heel", "ft_toe", "slide", "lowest"] {
+        for k in [
+            "phase", "fn_heel", "fn_toe", "ft_heel", "ft_toe", "slide", "lowest",
+        ] {
             h.push(format!("{f}_{k}"));
         }
     }
@@ -244,11 +278,31 @@ pub fn csv_header() -> String {
 }
 
 /// Write one CSV row.
-pub fn csv_row(w: &mut impl Write, plant: &Plant, tau: &[f64; N_JOINTS], terms: &Terms) -> std::io::Result<()> {
+pub fn csv_row(
+    w: &mut impl Write,
+    plant: &Plant,
+    tau: &[f64; N_JOINTS],
+    terms: &Terms,
+) -> std::io::Result<()> {
     let s = &plant.state;
     let (head, _) = plant.head_pose();
-    write!(w, "{},{},{},{},{}", s.t, s.support.name(), s.switches, s.q[0], s.q[1])?;
-    for v in s.q[2..].iter().chain(&s.qd[2..]).chain(tau).chain(&terms.head).chain(&terms.feedforward).chain(&terms.waist) {
+    write!(
+        w,
+        "{},{},{},{},{}",
+        s.t,
+        s.support.name(),
+        s.switches,
+        s.q[0],
+        s.q[1]
+    )?;
+    for v in s.q[2..]
+        .iter()
+        .chain(&s.qd[2..])
+        .chain(tau)
+        .chain(&terms.head)
+        .chain(&terms.feedforward)
+        .chain(&terms.waist)
+    {
         write!(w, ",{v}")?;
     }
     write!(w, ",{},{},{}", head.x, head.y, head.z)?;
@@ -256,7 +310,17 @@ pub fn csv_row(w: &mut impl Write, plant: &Plant, tau: &[f64; N_JOINTS], terms: 
         write!(w, ",{v}")?;
     }
     for c in &s.contact {
-        write!(w, ",{},{},{},{},{},{},{}", c.phase.name(), c.normal[0], c.normal[1], c.friction[0], c.friction[1], c.slide_speed, c.lowest)?;
+        write!(
+            w,
+            ",{},{},{},{},{},{},{}",
+            c.phase.name(),
+            c.normal[0],
+            c.normal[1],
+            c.friction[0],
+            c.friction[1],
+            c.slide_speed,
+            c.lowest
+        )?;
     }
     writeln!(w)
 }

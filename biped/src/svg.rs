@@ -24,7 +24,11 @@ fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let span = (hi - lo).max(1e-12);
     let raw = span / 5.0;
     let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| span / s <= 6.0).unwrap_or(10.0 * mag);
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| span / s <= 6.0)
+        .unwrap_or(10.0 * mag);
     let mut t = (lo / step).ceil() * step;
     let mut out = vec![];
     while t <= hi + 1e-12 {
@@ -38,7 +42,12 @@ fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
 pub fn plot(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> String {
     let (w, h, ml, mr, mt, mb) = (640.0, 480.0, 70.0, 20.0, 40.0, 55.0);
     let pts = lines.iter().flat_map(|l| l.points.iter());
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for &(x, y) in pts {
         if x.is_finite() && y.is_finite() {
             x0 = x0.min(x);
@@ -58,34 +67,91 @@ pub fn plot(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> String {
     let sx = |x: f64| ml + (x - x0) / (x1 - x0) * (w - ml - mr);
     let sy = |y: f64| h - mb - (y - y0) / (y1 - y0) * (h - mt - mb);
     let mut s = String::new();
-    let _ = writeln!(s, r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#);
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
+    );
     let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(s, r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#, w / 2.0);
-    let _ = writeln!(s, r#"<rect x="{ml}" y="{mt}" width="{}" height="{}" fill="none" stroke="black"/>"#, w - ml - mr, h - mt - mb);
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
+        w / 2.0
+    );
+    let _ = writeln!(
+        s,
+        r#"<rect x="{ml}" y="{mt}" width="{}" height="{}" fill="none" stroke="black"/>"#,
+        w - ml - mr,
+        h - mt - mb
+    );
     for t in nice_ticks(x0, x1) {
         let x = sx(t);
-        let _ = writeln!(s, r##"<line x1="{x:.1}" y1="{}" x2="{x:.1}" y2="{mt}" stroke="#ddd"/><text x="{x:.1}" y="{}" text-anchor="middle">{t}</text>"##, h - mb, h - mb + 16.0);
+        let _ = writeln!(
+            s,
+            r##"<line x1="{x:.1}" y1="{}" x2="{x:.1}" y2="{mt}" stroke="#ddd"/><text x="{x:.1}" y="{}" text-anchor="middle">{t}</text>"##,
+            h - mb,
+            h - mb + 16.0
+        );
     }
     for t in nice_ticks(y0, y1) {
         let y = sy(t);
-        let _ = writeln!(s, r##"<line x1="{ml}" y1="{y:.1}" x2="{}" y2="{y:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">{t}</text>"##, w - mr, ml - 6.0, y + 4.0);
+        let _ = writeln!(
+            s,
+            r##"<line x1="{ml}" y1="{y:.1}" x2="{}" y2="{y:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">{t}</text>"##,
+            w - mr,
+            ml - 6.0,
+            y + 4.0
+        );
     }
-    let _ = writeln!(s, r#"<text x="{}" y="{}" text-anchor="middle">{xlabel}</text>"#, (ml + w - mr) / 2.0, h - 12.0);
-    let _ = writeln!(s, r#"<text transform="translate(16 {}) rotate(-90)" text-anchor="middle">{ylabel}</text>"#, (mt + h - mb) / 2.0);
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="{}" text-anchor="middle">{xlabel}</text>"#,
+        (ml + w - mr) / 2.0,
+        h - 12.0
+    );
+    let _ = writeln!(
+        s,
+        r#"<text transform="translate(16 {}) rotate(-90)" text-anchor="middle">{ylabel}</text>"#,
+        (mt + h - mb) / 2.0
+    );
     for (k, l) in lines.iter().enumerate() {
         if l.markers {
             for &(x, y) in &l.points {
-                let _ = writeln!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="3" fill="{}"/>"#, sx(x), sy(y), l.color);
+                let _ = writeln!(
+                    s,
+                    r#"<circle cx="{:.1}" cy="{:.1}" r="3" fill="{}"/>"#,
+                    sx(x),
+                    sy(y),
+                    l.color
+                );
             }
         } else {
             let mut d = String::new();
             for (i, &(x, y)) in l.points.iter().enumerate() {
-                let _ = write!(d, "{}{:.1},{:.1} ", if i == 0 { "M" } else { "L" }, sx(x), sy(y));
+                let _ = write!(
+                    d,
+                    "{}{:.1},{:.1} ",
+                    if i == 0 { "M" } else { "L" },
+                    sx(x),
+                    sy(y)
+                );
             }
-            let _ = writeln!(s, r#"<path d="{d}" fill="none" stroke="{}" stroke-width="1.2"/>"#, l.color);
+            let _ = writeln!(
+                s,
+                r#"<path d="{d}" fill="none" stroke="{}" stroke-width="1.2"/>"#,
+                l.color
+            );
         }
         let ly = mt + 16.0 + 18.0 * k as f64;
-        let _ = writeln!(s, r#"<rect x="{}" y="{}" width="14" height="4" fill="{}"/><text x="{}" y="{}">{}</text>"#, ml + 12.0, ly - 6.0, l.color, ml + 32.0, ly, l.name);
+        let _ = writeln!(
+            s,
+            r#"<rect x="{}" y="{}" width="14" height="4" fill="{}"/><text x="{}" y="{}">{}</text>"#,
+            ml + 12.0,
+            ly - 6.0,
+            l.color,
+            ml + 32.0,
+            ly,
+            l.name
+        );
     }
     s.push_str("</svg>\n");
     s
@@ -120,8 +186,16 @@ pub fn strobe(frames: &[Frame], every: usize) -> String {
     let scale = 300.0; // px per m
     let (w, h) = ((x1 - x0 + 0.6) * scale, 2.0 * scale);
     let mut s = String::new();
-    let _ = writeln!(s, r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.0} {h:.0}" font-family="sans-serif" font-size="12">"#);
-    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="white"/><line x1="0" y1="{:.1}" x2="{w:.0}" y2="{:.1}" stroke="#666" stroke-width="2"/>"##, h - 0.1 * scale, h - 0.1 * scale);
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.0} {h:.0}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(
+        s,
+        r##"<rect width="100%" height="100%" fill="white"/><line x1="0" y1="{:.1}" x2="{w:.0}" y2="{:.1}" stroke="#666" stroke-width="2"/>"##,
+        h - 0.1 * scale,
+        h - 0.1 * scale
+    );
     for (k, f) in sel.iter().enumerate() {
         let opacity = 0.25 + 0.75 * (k as f64 + 1.0) / sel.len() as f64;
         let _ = writeln!(s, r#"<g opacity="{opacity:.2}">"#);
@@ -161,7 +235,10 @@ pub fn animation(title: &str, frames: &[Frame], fps: f64) -> String {
         data.push(']');
     }
     data.push(']');
-    let colors: String = (0..17).map(|i| format!("\"{}\"", link_color(i, Side::Right))).collect::<Vec<_>>().join(",");
+    let colors: String = (0..17)
+        .map(|i| format!("\"{}\"", link_color(i, Side::Right)))
+        .collect::<Vec<_>>()
+        .join(",");
     format!(
         r#"<!doctype html><html><head><meta charset="utf-8"><title>{title}</title></head>
 <body style="font-family:sans-serif"><h3>{title}</h3>

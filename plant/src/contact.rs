@@ -84,7 +84,9 @@ impl Constraints {
         self.kind[r] = kind;
         self.target[r] = target;
         self.impulse[r] = warm;
-        self.jac[r * self.n..(r + 1) * self.n].iter_mut().for_each(|x| *x = 0.0);
+        self.jac[r * self.n..(r + 1) * self.n]
+            .iter_mut()
+            .for_each(|x| *x = 0.0);
         self.rows += 1;
         Some(r)
     }
@@ -96,13 +98,23 @@ impl Constraints {
 
     /// Solve for the impulses with `iterations` sweeps of projected Gauss–Seidel, given the
     /// factor of H (from [`crate::fd::ltdl`]) and the free velocity. Adds H⁻¹ Jᵀ λ to `v`.
-    pub fn solve(&mut self, model: &Model, factor: &nalgebra::DMatrix<f64>, v: &mut [f64], mu: f64, iterations: usize) {
+    pub fn solve(
+        &mut self,
+        model: &Model,
+        factor: &nalgebra::DMatrix<f64>,
+        v: &mut [f64],
+        mu: f64,
+        iterations: usize,
+    ) {
         let (n, m) = (self.n, self.rows);
         if m == 0 {
             return;
         }
         for r in 0..m {
-            let (jr, yr) = (&self.jac[r * n..(r + 1) * n], &mut self.y[r * n..(r + 1) * n]);
+            let (jr, yr) = (
+                &self.jac[r * n..(r + 1) * n],
+                &mut self.y[r * n..(r + 1) * n],
+            );
             yr.copy_from_slice(jr);
             ltdl_solve(model, factor, yr);
             self.u_free[r] = jr.iter().zip(v.iter()).map(|(a, b)| a * b).sum();

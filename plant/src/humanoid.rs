@@ -242,7 +242,9 @@ impl Humanoid {
     pub fn with_link_mass_scaled(&self, name: &str, scale: f64) -> Result<Self, ModelError> {
         let mut out = self.clone();
         for m in out.fixed.iter_mut().chain(out.floating.iter_mut()) {
-            let i = m.link_index(name).ok_or_else(|| ModelError::NotTheHumanoid(format!("no link `{name}` to scale")))?;
+            let i = m
+                .link_index(name)
+                .ok_or_else(|| ModelError::NotTheHumanoid(format!("no link `{name}` to scale")))?;
             m.links[i].mass *= scale;
             m.links[i].inertia *= scale;
         }

@@ -33,5 +33,5 @@ pub use humanoid::{Humanoid, DEFAULT_URDF};
 pub use integrate::Rk4;
 pub use kinematics::{forward_kinematics, point_jacobian, point_position, world_velocities};
 pub use model::{JointKind, Model};
-pub use sim::{Fall, FootContact, Plant, PlantConfig, PlantState, Push, SimError, StepInfo};
 pub use rnea::{gravity_torques, inverse_dynamics_with_friction, rnea};
+pub use sim::{Fall, FootContact, Plant, PlantConfig, PlantState, Push, SimError, StepInfo};

@@ -120,7 +120,11 @@ impl PlantConfig {
     /// Check every value; the first bad one is named.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let bad = |key: &str, value: f64, expected: &str| {
-            Err(ConfigError { key: format!("plant.{key}"), value: value.to_string(), expected: expected.into() })
+            Err(ConfigError {
+                key: format!("plant.{key}"),
+                value: value.to_string(),
+                expected: expected.into(),
+            })
         };
         let pos = [
             ("dt", self.dt),
@@ -143,7 +147,11 @@ impl PlantConfig {
             return bad("stabilization", self.stabilization, "must be within 0..1");
         }
         if !(self.switch_min_force.is_finite() && self.switch_min_force >= 0.0) {
-            return bad("switch_min_force", self.switch_min_force, "must be a finite number >= 0");
+            return bad(
+                "switch_min_force",
+                self.switch_min_force,
+                "must be a finite number >= 0",
+            );
         }
         if !self.initial_speed.is_finite() {
             return bad("initial_speed", self.initial_speed, "must be finite");
@@ -151,12 +159,25 @@ impl PlantConfig {
         if self.solver_iterations == 0 {
             return bad("solver_iterations", 0.0, "must be at least 1");
         }
-        if let Some((i, v)) = self.initial_q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        if let Some((i, v)) = self
+            .initial_q
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+        {
             return bad(&format!("initial_q[{i}]"), *v, "must be finite");
         }
         for (i, p) in self.pushes.iter().enumerate() {
-            if !(p.start.is_finite() && p.duration.is_finite() && p.duration >= 0.0 && p.force.iter().all(|f| f.is_finite())) {
-                return bad(&format!("pushes[{i}]"), p.start, "start, duration >= 0 and force must be finite");
+            if !(p.start.is_finite()
+                && p.duration.is_finite()
+                && p.duration >= 0.0
+                && p.force.iter().all(|f| f.is_finite()))
+            {
+                return bad(
+                    &format!("pushes[{i}]"),
+                    p.start,
+                    "start, duration >= 0 and force must be finite",
+                );
             }
         }
         Ok(())
@@ -343,7 +364,10 @@ impl Plant {
                 let b = &m.links[l].collision[0];
                 let half = b.rot * b.size * 0.5;
                 let bottom = b.pos.z - half.z.abs();
-                [Vector3::new(b.pos.x - half.x.abs(), 0.0, bottom), Vector3::new(b.pos.x + half.x.abs(), 0.0, bottom)]
+                [
+                    Vector3::new(b.pos.x - half.x.abs(), 0.0, bottom),
+                    Vector3::new(b.pos.x + half.x.abs(), 0.0, bottom),
+                ]
             })
         });
         let no_touch = sides.map(|s| {
@@ -439,7 +463,10 @@ impl Plant {
         let s = side_index(self.state.support);
         let (link, p) = self.humanoid.head_point(self.state.support);
         let d = &self.data[s];
-        (d.world_pos[link + 2] + d.world_rot[link + 2] * p, d.world_rot[link + 2])
+        (
+            d.world_pos[link + 2] + d.world_rot[link + 2] * p,
+            d.world_rot[link + 2],
+        )
     }
 
     /// Scratch data of the current rooting, with kinematics and world velocities of the
@@ -452,7 +479,10 @@ impl Plant {
     /// is unactuated). Torques beyond a joint's effort limit are clamped and counted.
     pub fn step(&mut self, tau: &[f64; N_JOINTS]) -> Result<StepInfo, SimError> {
         if let Some((i, &v)) = tau.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(SimError::NonFiniteTorque { joint: i + 1, value: v });
+            return Err(SimError::NonFiniteTorque {
+                joint: i + 1,
+                value: v,
+            });
         }
         let cfg = &self.cfg;
         let dt = cfg.dt;
@@ -485,7 +515,9 @@ impl Plant {
                 point_jacobian(model, data, link, &c, &mut self.jac);
                 let f = Vector3::from(p.force);
                 for i in 0..n {
-                    self.tau[i] += self.jac[3 * i] * f.x + self.jac[3 * i + 1] * f.y + self.jac[3 * i + 2] * f.z;
+                    self.tau[i] += self.jac[3 * i] * f.x
+                        + self.jac[3 * i + 1] * f.y
+                        + self.jac[3 * i + 2] * f.z;
                 }
             }
         }
@@ -521,16 +553,28 @@ impl Plant {
                     self.warm[ps][2 * pt + 1] = 0.0;
                     continue;
                 }
-                let target = if p.z > 0.0 { -p.z / dt } else { -cfg.stabilization * p.z / dt };
+                let target = if p.z > 0.0 {
+                    -p.z / dt
+                } else {
+                    -cfg.stabilization * p.z / dt
+                };
                 point_jacobian(model, data, link, &p, &mut self.jac);
-                let Some(rn) = cons.push(RowKind::Normal, target, self.warm[ps][2 * pt]) else { continue };
+                let Some(rn) = cons.push(RowKind::Normal, target, self.warm[ps][2 * pt]) else {
+                    continue;
+                };
                 {
                     let row = cons.row_jacobian(rn);
                     for i in 0..n {
                         row[i] = self.jac[3 * i + 2];
                     }
                 }
-                let Some(rt) = cons.push(RowKind::Friction { normal: rn }, 0.0, self.warm[ps][2 * pt + 1]) else { continue };
+                let Some(rt) = cons.push(
+                    RowKind::Friction { normal: rn },
+                    0.0,
+                    self.warm[ps][2 * pt + 1],
+                ) else {
+                    continue;
+                };
                 let row = cons.row_jacobian(rt);
                 for i in 0..n {
                     row[i] = self.jac[3 * i];
@@ -543,14 +587,24 @@ impl Plant {
             let margin = 0.05;
             for (gap, sign) in [(q[i] - j.lower, 1.0), (j.upper - q[i], -1.0)] {
                 if gap.is_finite() && gap < margin {
-                    let target = if gap > 0.0 { -gap / dt } else { -cfg.stabilization * gap / dt };
+                    let target = if gap > 0.0 {
+                        -gap / dt
+                    } else {
+                        -cfg.stabilization * gap / dt
+                    };
                     if let Some(r) = cons.push(RowKind::Limit, target, 0.0) {
                         cons.row_jacobian(r)[i] = sign;
                     }
                 }
             }
         }
-        cons.solve(model, &data.factor, &mut self.rhs, cfg.friction, cfg.solver_iterations);
+        cons.solve(
+            model,
+            &data.factor,
+            &mut self.rhs,
+            cfg.friction,
+            cfg.solver_iterations,
+        );
         qd.copy_from_slice(&self.rhs);
         for i in 0..n {
             q[i] += dt * qd[i];
@@ -583,14 +637,25 @@ impl Plant {
             };
             self.state.contact[ps] = c;
         }
-        if let Some((i, v)) = q.iter().chain(qd.iter()).enumerate().find(|(_, v)| !v.is_finite() || v.abs() > 1e4) {
-            return Err(SimError::Diverged { t: self.state.t, what: format!("coordinate {i} = {v}") });
+        if let Some((i, v)) = q
+            .iter()
+            .chain(qd.iter())
+            .enumerate()
+            .find(|(_, v)| !v.is_finite() || v.abs() > 1e4)
+        {
+            return Err(SimError::Diverged {
+                t: self.state.t,
+                what: format!("coordinate {i} = {v}"),
+            });
         }
         self.kinematics()?;
         let s = side_index(support);
         {
             let d = &self.data[s];
-            for (ps, slot) in [(side_index(support), 0usize), (side_index(support.other()), 1)] {
+            for (ps, slot) in [
+                (side_index(support), 0usize),
+                (side_index(support.other()), 1),
+            ] {
                 let link = if slot == 0 { SUPPORT_FOOT } else { FREE_FOOT };
                 self.state.contact[ps].lowest = self.soles[s][slot]
                     .iter()
@@ -613,20 +678,69 @@ impl Plant {
             && load >= self.cfg.switch_min_force
         {
             let old_x = self.state.q[0];
-            let (qs, qds) = (&mut self.q_swap, &mut self.qd_swap);
-            self.humanoid.reroot_state(support, &mut self.data[s], &self.state.q, &self.state.qd, qs, qds)?;
-            self.state.q.copy_from_slice(qs);
-            self.state.qd.copy_from_slice(qds);
-            self.state.support = support.other();
-            self.state.t_switch = self.state.t;
-            self.state.switches += 1;
-            self.state.free_foot_lifted = false;
+            self.switch_support()?;
             info.switched = true;
             info.step_length = self.state.q[0] - old_x;
-            self.kinematics()?;
         }
         self.check_fall();
         Ok(info)
+    }
+
+    /// Make the free foot the supporting foot now: re-root the tree at it, carrying the state
+    /// over so that every link keeps its world pose and velocity; t2 becomes the current time.
+    pub fn switch_support(&mut self) -> Result<(), SimError> {
+        let support = self.state.support;
+        let s = side_index(support);
+        let (qs, qds) = (&mut self.q_swap, &mut self.qd_swap);
+        self.humanoid.reroot_state(
+            support,
+            &mut self.data[s],
+            &self.state.q,
+            &self.state.qd,
+            qs,
+            qds,
+        )?;
+        self.state.q.copy_from_slice(qs);
+        self.state.qd.copy_from_slice(qds);
+        self.state.support = support.other();
+        self.state.t_switch = self.state.t;
+        self.state.switches += 1;
+        self.state.free_foot_lifted = false;
+        self.kinematics()?;
+        Ok(())
+    }
+
+    /// Every link's centre of mass (m) and its velocity (m/s) in the world, by link name, at the
+    /// current state (for checks and observers; allocates).
+    pub fn link_states(&self) -> Vec<(String, Vector3<f64>, Vector3<f64>)> {
+        let d = self.data();
+        let m = self.humanoid.floating(self.state.support);
+        m.links
+            .iter()
+            .enumerate()
+            .skip(2)
+            .map(|(i, l)| {
+                let c = d.world_rot[i] * l.com;
+                (
+                    l.name.clone(),
+                    d.world_pos[i] + c,
+                    d.vel[i] + d.omega[i].cross(&c),
+                )
+            })
+            .collect()
+    }
+
+    /// Total mechanical energy (J) at the current state: kinetic + potential (zero at the floor).
+    pub fn energy(&mut self) -> Result<f64, SimError> {
+        let support = self.state.support;
+        let s = side_index(support);
+        let (k, u) = crate::energy(
+            self.humanoid.floating(support),
+            &mut self.data[s],
+            &self.state.q,
+            &self.state.qd,
+        )?;
+        Ok(k + u)
     }
 
     fn check_fall(&mut self) {
@@ -639,10 +753,15 @@ impl Plant {
         let d = &self.data[s];
         let model = self.humanoid.floating(self.state.support);
         for (link, pos, rot, size) in &self.no_touch[s] {
-            let (r, c) = (d.world_rot[*link] * rot, d.world_pos[*link] + d.world_rot[*link] * pos);
+            let (r, c) = (
+                d.world_rot[*link] * rot,
+                d.world_pos[*link] + d.world_rot[*link] * pos,
+            );
             let reach = (r.row(2).abs() * size * 0.5)[(0, 0)];
             if c.z - reach < 0.0 {
-                self.state.fall = Some(Fall::LinkOnFloor { link: model.links[*link].name.clone() });
+                self.state.fall = Some(Fall::LinkOnFloor {
+                    link: model.links[*link].name.clone(),
+                });
                 return;
             }
         }
