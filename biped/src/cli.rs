@@ -24,6 +24,58 @@ pub struct Args {
 pub enum Command {
     /// Walk in-process (plant + controller in one loop, ψ from the true head pose).
     Walk(WalkArgs),
+    /// Stand with τh alone (no τt, no τw, ψd fixed) for a range of K_p.
+    Stand(StandArgs),
+}
+
+/// `biped stand`.
+#[derive(Debug, clap::Args)]
+pub struct StandArgs {
+    /// K_p values to try, N/m (the same along x, y, z).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![1000.0, 2000.0, 3000.0, 4000.0, 6000.0, 8000.0, 10000.0, 15000.0, 20000.0, 40000.0])]
+    pub kp: Vec<f64>,
+    /// Seconds to stand.
+    #[arg(long, default_value_t = 30.0)]
+    pub seconds: f64,
+    /// A preset name or a TOML config (its controller terms are switched off but τh).
+    #[arg(long, default_value = "paper")]
+    pub config: String,
+}
+
+/// The config for standing with τh alone at gain `kp`.
+pub fn stand_config(base: &RunConfig, kp: f64, seconds: f64) -> RunConfig {
+    let mut cfg = base.clone();
+    cfg.controller.kp = [kp; 3];
+    cfg.controller.feedforward = false;
+    cfg.controller.waist = false;
+    cfg.controller.desired_head.speed = 0.0;
+    cfg.controller.desired_head.height_offset = 0.0;
+    cfg.run.max_time = seconds;
+    cfg.run.steps = u32::MAX;
+    cfg
+}
+
+fn stand(a: &StandArgs) -> Result<()> {
+    let base = RunConfig::load(&a.config)?;
+    println!(
+        "{:>10} {:>8} {:>10} {:>12}  outcome",
+        "Kp [N/m]", "stood", "time [s]", "sag [mm]"
+    );
+    for &kp in &a.kp {
+        let cfg = stand_config(&base, kp, a.seconds);
+        cfg.validate()?;
+        let mut r = Runner::new(&cfg)?;
+        let o = r.run(None, |_, _| {})?;
+        let why = o.fall.clone().or(o.error.clone());
+        println!(
+            "{kp:>10} {:>8} {:>10.2} {:>12.1}  {}",
+            why.is_none(),
+            o.sim_time,
+            (o.head_start - o.head_min) * 1000.0,
+            why.unwrap_or_else(|| "stood".into())
+        );
+    }
+    Ok(())
 }
 
 /// `biped walk`.
@@ -47,6 +99,7 @@ pub struct WalkArgs {
 pub fn run(args: Args) -> Result<()> {
     match args.command {
         Command::Walk(w) => walk(&w),
+        Command::Stand(a) => stand(&a),
     }
 }
 

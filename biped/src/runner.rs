@@ -83,6 +83,10 @@ pub struct Outcome {
     pub clamped: u64,
     /// Largest penetration of a sole point into the floor seen, m.
     pub max_penetration: f64,
+    /// Head height at the start, m.
+    pub head_start: f64,
+    /// Lowest head height during the run, m.
+    pub head_min: f64,
 }
 
 /// Segments of every link for the stick figure, in the right-rooted model's link order.
@@ -114,7 +118,7 @@ pub struct Runner {
     /// The plant.
     pub plant: Plant,
     /// The control law.
-    pub law: Vla,
+    pub law: Box<dyn ControlLaw>,
     cfg: RunConfig,
     link_order: [Vec<usize>; 2],
 }
@@ -124,8 +128,9 @@ impl Runner {
     pub fn new(cfg: &RunConfig) -> Result<Self> {
         let humanoid = Humanoid::default_model().context("model")?;
         let plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
-        let law =
-            Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene).context("controller")?;
+        let law: Box<dyn ControlLaw> = Box::new(
+            Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene).context("controller")?,
+        );
         let names: Vec<String> = humanoid
             .fixed(Side::Right)
             .links
@@ -173,17 +178,21 @@ impl Runner {
             frames: vec![],
             clamped: 0,
             max_penetration: 0.0,
+            head_start: 0.0,
+            head_min: 0.0,
         };
         let frame_every = ((1.0 / run.frame_rate) / dt).round().max(1.0) as u64;
         let max_periods = (run.max_time / dt).ceil() as u64;
         let start = Instant::now();
         let mut next_progress = 1.0;
+        out.head_start = self.plant.head_pose().0.z;
+        out.head_min = out.head_start;
         for k in 0..max_periods {
             let obs = observe(&self.plant, &self.cfg.scene);
             let tau = self.law.torque(&obs);
             if let Some(l) = log.as_mut() {
                 if k % u64::from(run.log_every) == 0 {
-                    l.row(&self.plant, &tau, &self.law.terms)?;
+                    l.row(&self.plant, &tau, &self.law.terms().unwrap_or_default())?;
                 }
             }
             if k % frame_every == 0 {
@@ -203,6 +212,7 @@ impl Runner {
                 }
             };
             out.clamped += u64::from(info.clamped);
+            out.head_min = out.head_min.min(self.plant.head_pose().0.z);
             for c in &self.plant.state.contact {
                 if c.phase.touching() {
                     out.max_penetration = out.max_penetration.max(-c.lowest);

@@ -21,7 +21,11 @@ pub struct Psi {
 
 impl Psi {
     /// ψ from a true head pose in the world (what a perfect camera would measure).
-    pub fn from_head_pose(head_position: &Vector3<f64>, head_rotation: &Matrix3<f64>, scene: &Scene) -> Self {
+    pub fn from_head_pose(
+        head_position: &Vector3<f64>,
+        head_rotation: &Matrix3<f64>,
+        scene: &Scene,
+    ) -> Self {
         let head = pose(head_position, head_rotation);
         Self::from_isometry(&(head.inverse() * target_pose(scene)))
     }
@@ -38,7 +42,10 @@ impl Psi {
     /// From an isometry H_T_R.
     pub fn from_isometry(t: &Isometry3<f64>) -> Self {
         let q = t.rotation.quaternion();
-        Self { position: [t.translation.x, t.translation.y, t.translation.z], orientation: [q.w, q.i, q.j, q.k] }
+        Self {
+            position: [t.translation.x, t.translation.y, t.translation.z],
+            orientation: [q.w, q.i, q.j, q.k],
+        }
     }
 }
 
@@ -84,4 +91,9 @@ pub struct Observation {
 pub trait ControlLaw {
     /// Torques for this period.
     fn torque(&mut self, obs: &Observation) -> [f64; N_JOINTS];
+
+    /// The parts of the last torque, for logging, if the law has them.
+    fn terms(&self) -> Option<Terms> {
+        None
+    }
 }

@@ -42,7 +42,11 @@ pub struct DesiredHead {
 
 impl Default for DesiredHead {
     fn default() -> Self {
-        Self { speed: 0.0, start: 1.5, height_offset: 0.0 }
+        Self {
+            speed: 0.0,
+            start: 1.5,
+            height_offset: 0.0,
+        }
     }
 }
 
@@ -95,7 +99,13 @@ pub struct ConfigError {
 impl VlaConfig {
     /// Check every value; the first bad one is named.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |key: &str, v: f64, e: &str| Err(ConfigError { key: format!("controller.{key}"), value: v.to_string(), expected: e.into() });
+        let bad = |key: &str, v: f64, e: &str| {
+            Err(ConfigError {
+                key: format!("controller.{key}"),
+                value: v.to_string(),
+                expected: e.into(),
+            })
+        };
         for (i, k) in self.kp.iter().enumerate() {
             if !(k.is_finite() && *k >= 0.0) {
                 return bad(&format!("kp[{i}]"), *k, "must be a finite gain >= 0 N/m");
@@ -105,7 +115,11 @@ impl VlaConfig {
             return bad("d", self.d, "must be finite");
         }
         let h = &self.desired_head;
-        for (k, v) in [("desired_head.speed", h.speed), ("desired_head.start", h.start), ("desired_head.height_offset", h.height_offset)] {
+        for (k, v) in [
+            ("desired_head.speed", h.speed),
+            ("desired_head.start", h.start),
+            ("desired_head.height_offset", h.height_offset),
+        ] {
             if !v.is_finite() {
                 return bad(k, v, "must be finite");
             }
@@ -154,7 +168,10 @@ impl Vla {
     /// A controller for `humanoid` (its kinematics give J_h) looking at `scene`'s target.
     pub fn new(humanoid: Humanoid, cfg: VlaConfig, scene: &Scene) -> Result<Self, ConfigError> {
         cfg.validate()?;
-        let data = [Data::new(humanoid.fixed(Side::Right)), Data::new(humanoid.fixed(Side::Left))];
+        let data = [
+            Data::new(humanoid.fixed(Side::Right)),
+            Data::new(humanoid.fixed(Side::Left)),
+        ];
         Ok(Self {
             cfg,
             humanoid,
@@ -196,7 +213,11 @@ impl Vla {
         let hd_t_r = desired.inverse() * self.target;
         let h_t_hd = psi * hd_t_r.inverse();
         let dpsi = h_t_hd.translation.vector;
-        let f_head = Vector3::new(self.cfg.kp[0] * dpsi.x, self.cfg.kp[1] * dpsi.y, self.cfg.kp[2] * dpsi.z);
+        let f_head = Vector3::new(
+            self.cfg.kp[0] * dpsi.x,
+            self.cfg.kp[1] * dpsi.y,
+            self.cfg.kp[2] * dpsi.z,
+        );
         let f_world = head.rotation * f_head;
         // J_h of the tree rooted at the supporting foot (root frame parallel to the world's).
         let s = side_index(obs.support);
@@ -209,7 +230,9 @@ impl Vla {
         let ph = plant::point_position(data, link, &p);
         plant::point_jacobian(model, data, link, &ph, &mut self.jac);
         for (k, o) in out.iter_mut().enumerate().skip(1) {
-            *o = self.jac[3 * k] * f_world.x + self.jac[3 * k + 1] * f_world.y + self.jac[3 * k + 2] * f_world.z;
+            *o = self.jac[3 * k] * f_world.x
+                + self.jac[3 * k + 1] * f_world.y
+                + self.jac[3 * k + 2] * f_world.z;
         }
         out[0] = 0.0; // τh1 = 0: joint 1 is free.
         self.terms.delta_psi = [dpsi.x, dpsi.y, dpsi.z];
@@ -219,13 +242,21 @@ impl Vla {
         let (t, tr) = (obs.t, obs.t - obs.t_switch);
         let q = &obs.q;
         // Eq. (8).
-        out[FREE_HIP] = if t < 1.0 { 20.0 * (2.0 * PI * tr / 1.45).cos() } else { 15.0 * (2.0 * PI * tr / 1.85).cos() };
+        out[FREE_HIP] = if t < 1.0 {
+            20.0 * (2.0 * PI * tr / 1.45).cos()
+        } else {
+            15.0 * (2.0 * PI * tr / 1.85).cos()
+        };
         if t < 1.5 {
             // Eqs. (10)–(13): feedback to set-points.
             out[SUPPORT_ANKLE] = 40.0 * (-0.2 - q[SUPPORT_ANKLE]);
             out[SUPPORT_KNEE] = 50.0 * (0.3 - q[SUPPORT_KNEE]);
             out[FREE_KNEE] = 100.0 * (-0.4 - q[FREE_KNEE]);
-            out[FREE_ANKLE] = if obs.switches == 0 { 60.0 * (0.6 - q[FREE_ANKLE]) } else { 20.0 * (0.35 - q[FREE_ANKLE]) };
+            out[FREE_ANKLE] = if obs.switches == 0 {
+                60.0 * (0.6 - q[FREE_ANKLE])
+            } else {
+                20.0 * (0.35 - q[FREE_ANKLE])
+            };
         } else {
             // Eqs. (14)–(17): feed-forward.
             out[SUPPORT_ANKLE] = 10.0 * (2.0 * PI * tr).sin();
@@ -233,7 +264,9 @@ impl Vla {
             out[FREE_KNEE] = -20.0 + 20.0 * (PI * tr).sin();
             let floating = obs.free_foot == ContactPhase::Swing;
             let point = match self.cfg.point_contact {
-                PointContact::Edge => matches!(obs.free_foot, ContactPhase::Toe | ContactPhase::Heel),
+                PointContact::Edge => {
+                    matches!(obs.free_foot, ContactPhase::Toe | ContactPhase::Heel)
+                }
                 PointContact::Any => obs.free_foot.touching(),
             };
             let q7 = q[FREE_ANKLE];
@@ -264,7 +297,8 @@ impl ControlLaw for Vla {
                 Side::Right => 1.0,
                 Side::Left => -1.0,
             };
-            terms.waist[WAIST_TWIST] = sign * self.cfg.d * (2.0 * PI * (obs.t - obs.t_switch) / 1.85).sin();
+            terms.waist[WAIST_TWIST] =
+                sign * self.cfg.d * (2.0 * PI * (obs.t - obs.t_switch) / 1.85).sin();
         }
         self.terms = terms;
         let mut tau = [0.0; N_JOINTS];
@@ -273,5 +307,9 @@ impl ControlLaw for Vla {
         }
         tau[0] = 0.0;
         tau
+    }
+
+    fn terms(&self) -> Option<Terms> {
+        Some(self.terms)
     }
 }

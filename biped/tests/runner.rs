@@ -1,0 +1,228 @@
+//! The in-process runner: standing, determinism, bad input, and what a failed run leaves.
+
+use std::process::Command;
+
+use biped::cli::stand_config;
+use biped::{RunConfig, Runner};
+use common::N_JOINTS;
+use controller::{ControlLaw, Observation};
+
+const BIPED: &str = env!("CARGO_BIN_EXE_biped");
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("biped-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("tmp dir");
+    d
+}
+
+#[test]
+fn head_lifting_alone_stands_for_30_seconds() {
+    let base = RunConfig::load("paper").expect("preset");
+    let cfg = stand_config(&base, 10000.0, 30.0);
+    let out = Runner::new(&cfg)
+        .expect("runner")
+        .run(None, |_, _| {})
+        .expect("run");
+    let sag = out.head_start - out.head_min;
+    println!(
+        "Kp = 10000 N/m: {:.1} s, head sag {:.1} mm",
+        out.sim_time,
+        sag * 1e3
+    );
+    assert!(
+        out.fall.is_none() && out.error.is_none(),
+        "fell: {:?} {:?}",
+        out.fall,
+        out.error
+    );
+    assert!(out.sim_time >= 30.0 - 1e-9);
+    assert!(sag > 0.0 && sag < 0.15, "head sagged {sag} m");
+    // Too weak a gain does not hold the robot up: the test can fail.
+    let weak = stand_config(&base, 500.0, 30.0);
+    let out = Runner::new(&weak)
+        .expect("runner")
+        .run(None, |_, _| {})
+        .expect("run");
+    assert!(out.fall.is_some(), "Kp = 500 N/m should not stand");
+}
+
+#[test]
+fn the_same_config_gives_a_byte_identical_log() {
+    let dir = tmp("determinism");
+    let mut cfg = RunConfig::load("paper").expect("preset");
+    cfg.run.max_time = 3.0;
+    let mut logs = vec![];
+    for k in 0..2 {
+        let path = dir.join(format!("log{k}.csv"));
+        Runner::new(&cfg)
+            .expect("runner")
+            .run(Some(&path), |_, _| {})
+            .expect("run");
+        logs.push(std::fs::read(&path).expect("log"));
+    }
+    assert!(
+        logs[0].len() > 100_000,
+        "log too short: {} bytes",
+        logs[0].len()
+    );
+    assert!(
+        logs[0] == logs[1],
+        "two runs of the same config wrote different logs"
+    );
+    // A different config gives a different log (the comparison can fail).
+    cfg.controller.d = 50.0;
+    let path = dir.join("log_d50.csv");
+    Runner::new(&cfg)
+        .expect("runner")
+        .run(Some(&path), |_, _| {})
+        .expect("run");
+    assert!(std::fs::read(&path).expect("log") != logs[0]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn walk(config_text: &str, name: &str) -> (std::process::Output, std::path::PathBuf) {
+    let dir = tmp(name);
+    let cfg = dir.join("run.toml");
+    std::fs::write(&cfg, config_text).expect("config");
+    let out_dir = dir.join("out");
+    let out = Command::new(BIPED)
+        .args([
+            "walk",
+            "--d",
+            "25",
+            "--config",
+            cfg.to_str().expect("utf8"),
+            "--out",
+            out_dir.to_str().expect("utf8"),
+        ])
+        .output()
+        .expect("run biped");
+    (out, out_dir)
+}
+
+#[test]
+fn bad_configs_are_refused_before_anything_runs() {
+    let cases = [
+        ("[plant]\nfrcition = 0.8\n", "unknown field `frcition`"),
+        ("[plant]\nfriction = 0.0\n", "plant.friction"),
+        ("[plant]\nfriction = -0.3\n", "plant.friction"),
+        (
+            "[controller]\nkp = [inf, 1000.0, 1000.0]\n",
+            "controller.kp[0]",
+        ),
+        (
+            "[controller]\nkp = [nan, 1000.0, 1000.0]\n",
+            "controller.kp[0]",
+        ),
+        ("[run]\nmax_time = 0\n", "run.max_time"),
+        ("[sceen]\n", "unknown field `sceen`"),
+    ];
+    for (k, (text, needle)) in cases.iter().enumerate() {
+        let (out, out_dir) = walk(text, &format!("bad{k}"));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{text}: {err}");
+        assert!(
+            err.contains(needle),
+            "{text}: stderr should name {needle:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            !out_dir.exists(),
+            "{text}: output written although the config is bad"
+        );
+    }
+}
+
+#[test]
+fn a_fall_stops_with_a_message_and_keeps_the_log_and_pictures() {
+    // The paper's law as printed falls within a few seconds on our body (see README).
+    let (out, dir) = walk("[run]\nmax_time = 20.0\n", "fall");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("report"))
+            .expect("json");
+    assert_eq!(
+        report["fell"].as_bool(),
+        Some(true),
+        "the printed law was expected to fall within 20 s: {stdout}"
+    );
+    assert!(stdout.contains("stopped:"), "{stdout}");
+    assert!(report["fall_reason"]
+        .as_str()
+        .is_some_and(|r| !r.is_empty()));
+    for key in [
+        "d",
+        "steps",
+        "fell",
+        "fall_reason",
+        "sim_time_s",
+        "wall_time_s",
+        "waist",
+        "shoulder_right",
+        "shoulder_left",
+        "step_lengths",
+    ] {
+        assert!(report.get(key).is_some(), "report.json lacks {key}");
+    }
+    let log = std::fs::read_to_string(dir.join("log.csv")).expect("log");
+    let rows = log.lines().count();
+    let t = report["sim_time_s"].as_f64().expect("time");
+    assert!(
+        (rows as f64 - 1.0 - t / 0.001).abs() < 2.0,
+        "{rows} rows for {t} s"
+    );
+    for f in [
+        "phase_waist.svg",
+        "phase_shoulder_right.svg",
+        "phase_shoulder_left.svg",
+        "step_lengths.svg",
+        "gait.svg",
+        "gait.html",
+    ] {
+        let meta = std::fs::metadata(dir.join(f)).unwrap_or_else(|_| panic!("{f} missing"));
+        assert!(meta.len() > 500, "{f} is nearly empty");
+    }
+}
+
+struct NanAfter(u32);
+impl ControlLaw for NanAfter {
+    fn torque(&mut self, _obs: &Observation) -> [f64; N_JOINTS] {
+        self.0 = self.0.saturating_sub(1);
+        let mut tau = [0.0; N_JOINTS];
+        if self.0 == 0 {
+            tau[7] = f64::NAN;
+        }
+        tau
+    }
+}
+
+#[test]
+fn a_nan_torque_stops_the_run_with_a_clear_message_and_keeps_the_log() {
+    let dir = tmp("nan");
+    let cfg = RunConfig::load("paper").expect("preset");
+    let mut r = Runner::new(&cfg).expect("runner");
+    r.law = Box::new(NanAfter(200));
+    let path = dir.join("log.csv");
+    let out = r
+        .run(Some(&path), |_, _| {})
+        .expect("run returns the outcome");
+    let err = out.error.expect("the run should stop on the NaN");
+    assert!(
+        err.contains("joint 8") && err.contains("not finite"),
+        "{err}"
+    );
+    let rows = std::fs::read_to_string(&path).expect("log").lines().count();
+    assert_eq!(
+        rows,
+        1 + 200,
+        "the log should hold every period before the NaN"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
