@@ -137,7 +137,9 @@ fn bad_configs_are_refused_before_anything_runs() {
 #[test]
 fn a_fall_stops_with_a_message_and_keeps_the_log_and_pictures() {
     // The paper's law as printed falls within a few seconds on our body (see README).
-    let (out, dir) = walk("[run]\nmax_time = 20.0\n", "fall");
+    let paper = include_str!("../../configs/paper.toml").replace("max_time = 120.0", "max_time = 20.0");
+    assert!(paper.contains("max_time = 20.0"));
+    let (out, dir) = walk(&paper, "fall");
     assert_eq!(
         out.status.code(),
         Some(0),
