@@ -2,10 +2,15 @@
 //! numbering, which foot supports, and a small seedable random generator so that every
 //! process is reproducible from a seed.
 //!
-//! The wire contract (iceoryx2 message types) will live in a `msg` module here.
+//! The wire contract between the processes is [`msg`]; [`service`] names the iceoryx2
+//! services of a run (`--domain`), and [`ipc`] is the typed transport over iceoryx2 that
+//! every process uses.
+
 
 pub mod joints;
+pub mod msg;
 pub mod rng;
+pub mod service;
 
 pub use joints::{Side, N_JOINTS};
 pub use rng::SplitMix64;
