@@ -6,7 +6,7 @@
 //! services of a run (`--domain`), and [`ipc`] is the typed transport over iceoryx2 that
 //! every process uses.
 
-
+pub mod ipc;
 pub mod joints;
 pub mod msg;
 pub mod rng;
