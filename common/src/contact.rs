@@ -39,15 +39,20 @@ impl ContactPhase {
 }
 
 impl TryFrom<u8> for ContactPhase {
-    type Error = u8;
-    fn try_from(v: u8) -> Result<Self, u8> {
+    type Error = crate::msg::InvalidCode;
+    fn try_from(v: u8) -> Result<Self, Self::Error> {
         Ok(match v {
             0 => ContactPhase::Swing,
             1 => ContactPhase::Flat,
             2 => ContactPhase::Toe,
             3 => ContactPhase::Heel,
             4 => ContactPhase::Slipping,
-            other => return Err(other),
+            value => {
+                return Err(crate::msg::InvalidCode {
+                    what: "contact phase",
+                    value,
+                })
+            }
         })
     }
 }

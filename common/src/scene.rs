@@ -14,6 +14,9 @@ pub struct Scene {
 
 impl Default for Scene {
     fn default() -> Self {
-        Self { target_position: [1.5, 0.0, 1.5], target_yaw: 0.0 }
+        Self {
+            target_position: [1.5, 0.0, 1.5],
+            target_yaw: 0.0,
+        }
     }
 }
