@@ -1,7 +1,22 @@
 //! The head camera: renders a known target from the head pose and estimates ψ(t) from the
 //! image alone by model-based matching (lands with the vision issue).
 //!
-//! Until then this crate only names the pose the estimator will produce.
+//! So far: the pinhole camera and its mount ([`camera`]), the scene with the sphere marker
+//! ([`scene`]), a z-buffer renderer with sensor noise ([`render`]) and RGB8 images saved as
+//! PNG ([`image`]). The estimator is still to come; this crate names the pose it will
+//! produce.
+
+#![warn(missing_docs)]
+
+pub mod camera;
+pub mod image;
+pub mod render;
+pub mod scene;
+
+pub use camera::{Camera, Mount};
+pub use image::Image;
+pub use render::{render, Noise, Renderer};
+pub use scene::{Scene, Sphere, Target};
 
 /// A head pose estimate: position in m and orientation as a unit quaternion (w, x, y, z),
 /// both of the target frame Σ_R seen from the head camera frame Σ_H.
