@@ -1,0 +1,798 @@
+//! Pose of the target from one image by model-based matching, in the style of the paper's
+//! group ("1-step GA", real-time pose tracking by Maeda, Minami et al.).
+//!
+//! # Method
+//! A population of pose hypotheses of the target frame Σ_R in the camera frame Σ_C is kept
+//! from frame to frame. Each new image is met by the population of the previous frame, which
+//! is then evolved for a few generations (elitism, tournament selection, blend crossover,
+//! Gaussian mutation with a step that adapts to the observed motion and shrinks over the
+//! generations) and the best hypothesis is polished by a pattern search (coordinate
+//! ascent with step halving) on the same fitness.
+//!
+//! **Fitness.** For a hypothesis, each model sphere is projected exactly: the rays grazing
+//! it form a cone of half-angle α = asin(r/d), and sample rays are taken on concentric rings
+//! of that cone. *Surface* rings (inside the projected disk, the innermost edge ring half a
+//! pixel inside the rim) should show the sphere's colour; *strip* rings (an annulus just
+//! outside, the innermost half a pixel beyond the rim) should not. The image is sampled
+//! bilinearly, and a pixel's match to a sphere colour is its chroma (the colour minus its
+//! grey part) along that colour's hue, less the chroma across it — linear in how much of the
+//! pixel the sphere covers, so rim samples carry sub-pixel information and shading (which
+//! scales chroma) barely matters. The fitness is the mean over spheres of
+//! (mean surface match − mean strip match), in [−1, 1]; samples off the image count as no
+//! match.
+//!
+//! **Acquisition.** When the best hypothesis is poor (first frame, target lost), the image
+//! is scanned once for pixels of the target colours; if at least three colours show, two
+//! hypotheses built from their blobs (absolute orientation of the model centres to the blob
+//! centres lifted to 3-D by their apparent size, and the last good orientation placed at the
+//! blobs' centroid) are injected with a spread of mutants, and the GA runs again. This is the
+//! only global step; tracking itself is local.
+//!
+//! Everything is deterministic: f32 arithmetic in a fixed order and one seeded
+//! [`SplitMix64`], so the same seed and the same images give bit-identical estimates.
+
+use common::SplitMix64;
+use nalgebra::{Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3};
+
+use crate::camera::Camera;
+use crate::image::Image;
+use crate::scene::Target;
+
+/// Settings of the estimator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatorConfig {
+    /// The camera the images come from.
+    pub camera: Camera,
+    /// The target model (sphere centres in Σ_R, radii, colours).
+    pub target: Target,
+    /// Initial guess of the pose of Σ_R in Σ_C (translation in m); the first population is
+    /// spread around it.
+    pub prior: Isometry3<f64>,
+    /// Hypotheses in the population.
+    pub population: usize,
+    /// Hypotheses kept unchanged into the next generation.
+    pub elite: usize,
+    /// Generations per frame.
+    pub generations: usize,
+    /// Pattern-search sweeps over the six pose coordinates after the GA.
+    pub refine_sweeps: usize,
+    /// Smallest mutation step of the position, m (standard deviation per axis).
+    pub min_step_position: f64,
+    /// Smallest mutation step of the orientation, rad (standard deviation per axis).
+    pub min_step_rotation: f64,
+    /// Below this quality an estimate is invalid.
+    pub min_quality: f64,
+    /// Chroma (grey levels of 255) a pixel needs before it starts to match a sphere colour.
+    pub chroma_threshold: f64,
+    /// Chroma range (grey levels) over which the match rises from 0 to 1.
+    pub chroma_ramp: f64,
+}
+
+impl EstimatorConfig {
+    /// Defaults for `camera` and `target`, with the prior: target 1 m straight ahead,
+    /// facing the camera (Σ_R x away from the camera, y left, z up).
+    pub fn new(camera: Camera, target: Target) -> Self {
+        Self {
+            camera,
+            target,
+            prior: Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.0), facing_camera()),
+            population: 20,
+            elite: 3,
+            generations: 4,
+            refine_sweeps: 5,
+            min_step_position: 0.002,
+            min_step_rotation: 0.005,
+            min_quality: 0.5,
+            chroma_threshold: 20.0,
+            chroma_ramp: 50.0,
+        }
+    }
+}
+
+/// Orientation of a target frame (x away from the camera, y left, z up) in the optical frame
+/// when it faces the camera squarely.
+pub fn facing_camera() -> UnitQuaternion<f64> {
+    crate::camera::optical_in_head().inverse()
+}
+
+/// Why an estimate is not valid.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum InvalidReason {
+    /// The target is (partly) outside the field of view: fewer than all spheres project into
+    /// the image, and the rest do not explain the image well enough.
+    #[error("target out of view ({in_view} of the spheres in the image)")]
+    OutOfView {
+        /// Spheres that project into the image at the best (or last good) pose.
+        in_view: usize,
+    },
+    /// The target should be in view, but too few of its spheres can be seen.
+    #[error("target occluded ({visible} spheres visible)")]
+    Occluded {
+        /// Spheres whose colour is found where the best pose puts them.
+        visible: usize,
+    },
+    /// The target colours are there, but no pose explains them well enough.
+    #[error("fitness too low (quality {quality:.3})")]
+    LowFitness {
+        /// The quality reached.
+        quality: f64,
+    },
+}
+
+/// The estimator's output for one image.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Pose of the target frame Σ_R in the camera frame Σ_C (translation in m). When invalid,
+    /// the best hypothesis found, for diagnosis only.
+    pub pose: Isometry3<f64>,
+    /// Fitness of `pose` clamped to [0, 1]: 1 would be every surface sample exactly the sphere
+    /// colour and no strip sample of it.
+    pub quality: f64,
+    /// Whether the pose can be used, and why not.
+    pub valid: Result<(), InvalidReason>,
+}
+
+impl Estimate {
+    /// Position of Σ_R in Σ_C, m.
+    pub fn position(&self) -> [f64; 3] {
+        self.pose.translation.vector.into()
+    }
+
+    /// Orientation of Σ_R in Σ_C as a unit quaternion (w, x, y, z).
+    pub fn quaternion_wxyz(&self) -> [f64; 4] {
+        let q = self.pose.rotation;
+        [q.w, q.i, q.j, q.k]
+    }
+
+    /// True when the estimate is valid.
+    pub fn is_valid(&self) -> bool {
+        self.valid.is_ok()
+    }
+}
+
+/// A pose hypothesis: Σ_R in Σ_C, f32.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Pose {
+    t: Vector3<f32>,
+    q: UnitQuaternion<f32>,
+}
+
+impl Pose {
+    fn from_iso(p: &Isometry3<f64>) -> Self {
+        Self {
+            t: p.translation.vector.cast(),
+            q: p.rotation.cast(),
+        }
+    }
+    fn to_iso(self) -> Isometry3<f64> {
+        Isometry3::from_parts(Translation3::from(self.t.cast::<f64>()), self.q.cast())
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Individual {
+    pose: Pose,
+    fit: f32,
+}
+
+/// One model sphere, ready for projection.
+#[derive(Debug, Clone, Copy)]
+struct ModelSphere {
+    centre: Vector3<f32>,
+    radius: f32,
+    /// Unit chroma direction of the sphere colour (albedo minus its grey part), for the
+    /// colour match.
+    hue: Vector3<f32>,
+}
+
+/// A ring of samples on the cone of a sphere: radius as a fraction of the cone's tangent
+/// (1 = rim) plus an offset in pixels, and whether it is surface or strip.
+#[derive(Debug, Clone, Copy)]
+struct Ring {
+    scale: f32,
+    offset_px: f32,
+    surface: bool,
+    first: usize,
+    count: usize,
+}
+
+/// Per-sphere outcome of a detailed evaluation.
+#[derive(Debug, Clone, Copy, Default)]
+struct SphereScore {
+    /// Mean surface match minus mean strip match.
+    score: f32,
+    /// Whether all samples fell on the image.
+    in_view: bool,
+}
+
+/// Blob statistics of one colour from an acquisition scan: pixel count, sums of u and v.
+#[derive(Debug, Clone, Copy, Default)]
+struct Blob {
+    n: f32,
+    su: f32,
+    sv: f32,
+}
+
+/// The 1-step GA pose estimator. Holds the population between frames; allocates nothing
+/// per frame once built.
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    config: EstimatorConfig,
+    spheres: Vec<ModelSphere>,
+    rings: Vec<Ring>,
+    /// Unit (cos, sin) of every sample, ring by ring.
+    dirs: Vec<(f32, f32)>,
+    pop: Vec<Individual>,
+    next: Vec<Individual>,
+    blobs: Vec<Blob>,
+    rng: SplitMix64,
+    step_t: f32,
+    step_r: f32,
+    last_good: Option<Pose>,
+    last_best: Pose,
+    /// Motion of the target in Σ_C between the last two valid frames (rotation about the
+    /// target origin, displacement of the origin), used as a constant-velocity prediction.
+    motion: Option<(UnitQuaternion<f32>, Vector3<f32>)>,
+    /// Whether the last frame gave a valid estimate.
+    last_valid: bool,
+}
+
+/// Fraction of the last frame's motion predicted for the next (damped constant velocity).
+const PREDICTION_GAIN: f32 = 0.8;
+
+const SURFACE_RINGS: [(f32, f32, usize); 2] = [(0.5, 0.0, 6), (1.0, -0.5, 12)];
+const STRIP_RINGS: [(f32, f32, usize); 2] = [(1.0, 0.5, 12), (1.6, 1.0, 8)];
+
+impl Estimator {
+    /// An estimator with the population spread around `config.prior`, randomness from `seed`.
+    pub fn new(config: EstimatorConfig, seed: u64) -> Self {
+        let spheres = config
+            .target
+            .spheres
+            .iter()
+            .map(|s| {
+                let c = Vector3::from(s.colour.map(|x| x as f32));
+                let grey = (c.x + c.y + c.z) / 3.0;
+                let chroma = c - Vector3::repeat(grey);
+                ModelSphere {
+                    centre: s.centre.coords.cast(),
+                    radius: s.radius as f32,
+                    hue: chroma.try_normalize(1e-6).unwrap_or_else(Vector3::zeros),
+                }
+            })
+            .collect();
+        let mut rings = Vec::new();
+        let mut dirs = Vec::new();
+        for (surface, set) in [(true, &SURFACE_RINGS[..]), (false, &STRIP_RINGS[..])] {
+            for (k, &(scale, offset_px, count)) in set.iter().enumerate() {
+                let first = dirs.len();
+                // Stagger rings so that samples of neighbouring rings do not line up.
+                let phase = 0.5 * k as f32 + if surface { 0.0 } else { 0.25 };
+                for n in 0..count {
+                    let a = std::f32::consts::TAU * (n as f32 + phase) / count as f32;
+                    dirs.push((a.cos(), a.sin()));
+                }
+                rings.push(Ring {
+                    scale,
+                    offset_px,
+                    surface,
+                    first,
+                    count,
+                });
+            }
+        }
+        let n = config.population.max(config.elite + 2);
+        let mut est = Self {
+            spheres,
+            rings,
+            dirs,
+            pop: Vec::with_capacity(2 * n),
+            next: Vec::with_capacity(2 * n),
+            blobs: vec![Blob::default(); config.target.spheres.len()],
+            rng: SplitMix64::new(seed),
+            step_t: 0.0,
+            step_r: 0.0,
+            last_good: None,
+            last_best: Pose::from_iso(&config.prior),
+            motion: None,
+            last_valid: false,
+            config,
+        };
+        est.reset();
+        est
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &EstimatorConfig {
+        &self.config
+    }
+
+    /// Forget the track: spread the population around the prior again (the random stream
+    /// continues).
+    pub fn reset(&mut self) {
+        let prior = Pose::from_iso(&self.config.prior);
+        self.last_good = None;
+        self.last_best = prior;
+        self.motion = None;
+        self.last_valid = false;
+        self.step_t = 0.05;
+        self.step_r = 0.1;
+        let n = self.config.population.max(self.config.elite + 2);
+        self.pop.clear();
+        self.pop.push(Individual {
+            pose: prior,
+            fit: f32::NEG_INFINITY,
+        });
+        while self.pop.len() < n {
+            let p = self.mutate(prior, 1.0);
+            self.pop.push(Individual {
+                pose: p,
+                fit: f32::NEG_INFINITY,
+            });
+        }
+    }
+
+    /// Estimate the target pose in `image` (which must have the configured camera's
+    /// resolution), advancing the population by one frame.
+    ///
+    /// # Panics
+    /// If the image size differs from the configured camera's.
+    pub fn estimate(&mut self, image: &Image) -> Estimate {
+        let cam = self.config.camera;
+        assert!(
+            image.width == cam.width && image.height == cam.height,
+            "image is {}x{}, camera {}x{}",
+            image.width,
+            image.height,
+            cam.width,
+            cam.height
+        );
+        if let Some((dq, dt)) = self.motion {
+            for ind in &mut self.pop {
+                ind.pose = Pose {
+                    t: ind.pose.t + dt,
+                    q: dq * ind.pose.q,
+                };
+            }
+        }
+        for k in 0..self.pop.len() {
+            self.pop[k].fit = self.fitness(&self.pop[k].pose, image);
+        }
+        self.evolve(image);
+        let mut best = self.refine(self.best(), image);
+
+        let min_q = self.config.min_quality as f32;
+        let mut present = usize::MAX; // colours found by an acquisition scan, if one ran
+        if best.fit < min_q {
+            present = self.scan(image);
+            if present >= 3 {
+                self.inject_from_blobs();
+                for k in 0..self.pop.len() {
+                    self.pop[k].fit = self.fitness(&self.pop[k].pose, image);
+                }
+                self.evolve(image);
+                let again = self.refine(self.best(), image);
+                if again.fit > best.fit {
+                    best = again;
+                }
+            }
+        }
+        // Keep the refined best in the population in place of the worst.
+        if let Some(worst) = self.pop.iter_mut().min_by(|a, b| a.fit.total_cmp(&b.fit)) {
+            *worst = best;
+        }
+
+        let quality = f64::from(best.fit.clamp(0.0, 1.0));
+        let valid = if best.fit >= min_q {
+            Ok(())
+        } else {
+            Err(self.reason(&best.pose, present, image, quality))
+        };
+        self.adapt(&best, valid.is_ok());
+        Estimate {
+            pose: best.pose.to_iso(),
+            quality,
+            valid,
+        }
+    }
+
+    /// Classify a failure: out of view, occluded, or low fitness.
+    fn reason(&self, best: &Pose, present: usize, image: &Image, quality: f64) -> InvalidReason {
+        let n = self.spheres.len();
+        let mut scores = [SphereScore::default(); 16];
+        let scores = &mut scores[..n.min(16)];
+        self.detail(best, image, scores);
+        let visible = scores.iter().filter(|s| s.score > 0.3).count();
+        // Trust the best hypothesis for where the target is if it explains part of the image,
+        // otherwise the last good pose.
+        let reference = if visible >= 2 {
+            Some(*best)
+        } else {
+            self.last_good
+        };
+        let in_view = match reference {
+            Some(p) => {
+                self.detail(&p, image, scores);
+                scores.iter().filter(|s| s.in_view).count()
+            }
+            None => 0,
+        };
+        if in_view < n {
+            InvalidReason::OutOfView { in_view }
+        } else if visible < 3 || present < 3 {
+            InvalidReason::Occluded { visible }
+        } else {
+            InvalidReason::LowFitness { quality }
+        }
+    }
+
+    /// After a frame: set the mutation steps from the motion of the best pose (so that a
+    /// faster-moving head is searched more widely) and widen them when lost.
+    fn adapt(&mut self, best: &Individual, valid: bool) {
+        let (min_t, min_r) = (
+            self.config.min_step_position as f32,
+            self.config.min_step_rotation as f32,
+        );
+        // What the prediction missed this frame (or the whole motion without one).
+        let predicted = match self.motion {
+            Some((dq, dt)) => Pose {
+                t: self.last_best.t + dt,
+                q: dq * self.last_best.q,
+            },
+            None => self.last_best,
+        };
+        let miss_t = (best.pose.t - predicted.t).norm();
+        let miss_r = best.pose.q.angle_to(&predicted.q);
+        if valid {
+            self.step_t = (1.5 * miss_t).clamp(min_t, 0.05);
+            self.step_r = (1.5 * miss_r).clamp(min_r, 0.1);
+            // Only from two consecutive valid frames; damped, as the estimates are noisy.
+            self.motion = self.last_valid.then(|| {
+                let prev = self.last_best;
+                let dq = (best.pose.q * prev.q.inverse()).powf(PREDICTION_GAIN);
+                (dq, (best.pose.t - prev.t) * PREDICTION_GAIN)
+            });
+            self.last_good = Some(best.pose);
+        } else {
+            self.step_t = (2.0 * self.step_t).clamp(min_t, 0.1);
+            self.step_r = (2.0 * self.step_r).clamp(min_r, 0.3);
+            self.motion = None;
+        }
+        self.last_best = best.pose;
+        self.last_valid = valid;
+    }
+
+    fn best(&self) -> Individual {
+        *self
+            .pop
+            .iter()
+            .max_by(|a, b| a.fit.total_cmp(&b.fit))
+            .expect("the population is never empty")
+    }
+
+    /// Several GA generations on the current image. The population must be evaluated.
+    fn evolve(&mut self, image: &Image) {
+        let n = self.pop.len();
+        let elite = self.config.elite.min(n);
+        for g in 0..self.config.generations {
+            // Stable sort with a total order: deterministic ties.
+            self.pop.sort_by(|a, b| b.fit.total_cmp(&a.fit));
+            self.next.clear();
+            self.next.extend_from_slice(&self.pop[..elite]);
+            // Coarse to fine within the frame.
+            let shrink = 0.6f32.powi(g as i32);
+            while self.next.len() < n {
+                let a = self.tournament();
+                let child = if self.rng.uniform() < 0.5 {
+                    let b = self.tournament();
+                    let w = self.rng.uniform() as f32;
+                    Pose {
+                        t: a.t * w + b.t * (1.0 - w),
+                        q: a.q.try_slerp(&b.q, 1.0 - w, 1e-6).unwrap_or(a.q),
+                    }
+                } else {
+                    a
+                };
+                // Spread the steps over a factor 8 so that both coarse and fine moves are tried.
+                let scale = shrink * 0.5f32.powi((self.rng.next_u64() % 4) as i32) * 2.0;
+                let pose = self.mutate(child, scale);
+                let fit = self.fitness(&pose, image);
+                self.next.push(Individual { pose, fit });
+            }
+            std::mem::swap(&mut self.pop, &mut self.next);
+        }
+    }
+
+    /// Binary tournament.
+    fn tournament(&mut self) -> Pose {
+        let n = self.pop.len() as u64;
+        let a = &self.pop[(self.rng.next_u64() % n) as usize];
+        let b = &self.pop[(self.rng.next_u64() % n) as usize];
+        if a.fit >= b.fit {
+            a.pose
+        } else {
+            b.pose
+        }
+    }
+
+    /// Gaussian mutation: position per axis, orientation as a small rotation about the
+    /// target origin (in Σ_C axes), both scaled from the current adaptive steps.
+    fn mutate(&mut self, p: Pose, scale: f32) -> Pose {
+        let (st, sr) = (self.step_t * scale, self.step_r * scale);
+        let mut n = || self.rng.normal() as f32;
+        let dt = Vector3::new(n(), n(), n()) * st;
+        let dr = Vector3::new(n(), n(), n()) * sr;
+        Pose {
+            t: p.t + dt,
+            q: UnitQuaternion::from_scaled_axis(dr) * p.q,
+        }
+    }
+
+    /// Pattern search from `start`: for each of x, y, z and the rotations about x, y, z (Σ_C
+    /// axes through the target origin), try ± the step; keep improvements, halve the step of
+    /// a coordinate that did not improve.
+    fn refine(&self, start: Individual, image: &Image) -> Individual {
+        let mut best = start;
+        let z = best.pose.t.z.max(0.1);
+        // About a pixel for x and y, more in depth (seen by size and spread only).
+        let px = z / self.config.camera.fx as f32;
+        let mut steps = [px, px, 4.0 * px, 0.004, 0.004, 0.004];
+        for _ in 0..self.config.refine_sweeps {
+            for (k, step) in steps.iter_mut().enumerate() {
+                let mut improved = false;
+                for sign in [1.0f32, -1.0] {
+                    let mut cand = best.pose;
+                    let d = sign * *step;
+                    if k < 3 {
+                        cand.t[k] += d;
+                    } else {
+                        let mut axis = Vector3::zeros();
+                        axis[k - 3] = d;
+                        cand.q = UnitQuaternion::from_scaled_axis(axis) * cand.q;
+                    }
+                    let fit = self.fitness(&cand, image);
+                    if fit > best.fit {
+                        best = Individual { pose: cand, fit };
+                        improved = true;
+                        break;
+                    }
+                }
+                if !improved {
+                    *step *= 0.5;
+                }
+            }
+        }
+        best
+    }
+
+    /// Fitness of a pose: mean over spheres of (mean surface match − mean strip match).
+    fn fitness(&self, pose: &Pose, image: &Image) -> f32 {
+        let rot = pose.q.to_rotation_matrix().into_inner();
+        let mut total = 0.0;
+        for s in &self.spheres {
+            total += self.sphere_score(&rot, &pose.t, s, image).score;
+        }
+        total / self.spheres.len() as f32
+    }
+
+    /// Per-sphere scores of a pose into `out`.
+    fn detail(&self, pose: &Pose, image: &Image, out: &mut [SphereScore]) {
+        let rot = pose.q.to_rotation_matrix().into_inner();
+        for (s, o) in self.spheres.iter().zip(out.iter_mut()) {
+            *o = self.sphere_score(&rot, &pose.t, s, image);
+        }
+    }
+
+    fn sphere_score(
+        &self,
+        rot: &Matrix3<f32>,
+        t: &Vector3<f32>,
+        s: &ModelSphere,
+        image: &Image,
+    ) -> SphereScore {
+        let cam = &self.config.camera;
+        let (fx, fy, cx, cy) = (cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+        let p = rot * s.centre + t;
+        let d2 = p.norm_squared();
+        let r = s.radius;
+        if p.z <= 2.0 * r || d2 <= 4.0 * r * r {
+            return SphereScore::default();
+        }
+        let d = d2.sqrt();
+        let axis = p / d;
+        let sin_a = r / d;
+        let tan_a = sin_a / (1.0 - sin_a * sin_a).sqrt();
+        // Orthonormal basis across the cone axis.
+        let e1 = Vector3::new(axis.z, 0.0, -axis.x).normalize();
+        let e2 = axis.cross(&e1);
+        // Pixels per unit of tangent at the rim, to express the rim offsets in pixels.
+        let px_per_tan = fx / axis.z;
+        let (w, h) = (image.width as usize, image.height as usize);
+        let (umax, vmax) = ((w - 1) as f32, (h - 1) as f32);
+        let (mut surf, mut nsurf, mut strip, mut nstrip) = (0.0f32, 0usize, 0.0f32, 0usize);
+        let mut all_in = true;
+        for ring in &self.rings {
+            let radius = tan_a * ring.scale + ring.offset_px / px_per_tan;
+            let mut acc = 0.0;
+            for &(c, sn) in &self.dirs[ring.first..ring.first + ring.count] {
+                let dir = axis + (e1 * c + e2 * sn) * radius;
+                let u = fx * dir.x / dir.z + cx;
+                let v = fy * dir.y / dir.z + cy;
+                if u >= 0.0 && v >= 0.0 && u < umax && v < vmax {
+                    acc += self.matching(&bilinear(&image.data, w, u, v), &s.hue);
+                } else {
+                    all_in = false;
+                }
+            }
+            if ring.surface {
+                surf += acc;
+                nsurf += ring.count;
+            } else {
+                strip += acc;
+                nstrip += ring.count;
+            }
+        }
+        SphereScore {
+            score: surf / nsurf as f32 - strip / nstrip as f32,
+            in_view: all_in,
+        }
+    }
+
+    /// How well colour `rgb` (0–255) matches a sphere of chroma direction `hue`, in [0, 1]:
+    /// chroma along the hue less the chroma across it, through a ramp.
+    #[inline]
+    fn matching(&self, rgb: &[f32; 3], hue: &Vector3<f32>) -> f32 {
+        let grey = (rgb[0] + rgb[1] + rgb[2]) * (1.0 / 3.0);
+        let chroma = Vector3::new(rgb[0] - grey, rgb[1] - grey, rgb[2] - grey);
+        let along = chroma.dot(hue);
+        let across = (chroma.norm_squared() - along * along).max(0.0).sqrt();
+        let (c0, ramp) = (
+            self.config.chroma_threshold as f32,
+            self.config.chroma_ramp as f32,
+        );
+        ((along - across - c0) / ramp).clamp(0.0, 1.0)
+    }
+
+    /// Scan the image for target-coloured pixels (every other pixel and row); fill the blob
+    /// statistics and return how many sphere colours were seen.
+    fn scan(&mut self, image: &Image) -> usize {
+        let (w, h) = (image.width as usize, image.height as usize);
+        let c0 = self.config.chroma_threshold as f32;
+        self.blobs.fill(Blob::default());
+        for j in (0..h).step_by(2) {
+            for i in (0..w).step_by(2) {
+                let k = 3 * (j * w + i);
+                let rgb = [0, 1, 2].map(|c| f32::from(image.data[k + c]));
+                let grey = (rgb[0] + rgb[1] + rgb[2]) * (1.0 / 3.0);
+                let chroma2 = rgb.iter().map(|x| (x - grey) * (x - grey)).sum::<f32>();
+                if chroma2 < c0 * c0 {
+                    continue;
+                }
+                let (mut best, mut which) = (0.5f32, usize::MAX);
+                for (n, s) in self.spheres.iter().enumerate() {
+                    let m = self.matching(&rgb, &s.hue);
+                    if m > best {
+                        (best, which) = (m, n);
+                    }
+                }
+                if let Some(b) = self.blobs.get_mut(which) {
+                    b.n += 4.0; // each scanned pixel stands for a 2×2 block
+                    b.su += 4.0 * i as f32;
+                    b.sv += 4.0 * j as f32;
+                }
+            }
+        }
+        self.blobs.iter().filter(|b| b.n >= 12.0).count()
+    }
+
+    /// Replace the worse half of the population with hypotheses built from the blobs of the
+    /// last scan, and mutants of them.
+    fn inject_from_blobs(&mut self) {
+        let cam = self.config.camera;
+        let (fx, fy, cx, cy) = (cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+        // Blob centres lifted to 3-D: the distance from the apparent radius.
+        let mut model = Vec::new();
+        let mut seen = Vec::new();
+        for (s, b) in self.spheres.iter().zip(&self.blobs) {
+            if b.n < 12.0 {
+                continue;
+            }
+            let (u, v) = (b.su / b.n, b.sv / b.n);
+            let rho = (b.n / std::f32::consts::PI).sqrt();
+            let ray = Vector3::new((u - cx) / fx, (v - cy) / fy, 1.0).normalize();
+            let dist = s.radius * fx / rho;
+            model.push(s.centre);
+            seen.push(ray * dist);
+        }
+        let mut seeds = [None, None];
+        seeds[0] = kabsch(&model, &seen);
+        // The last good orientation, moved so that the model centroid lands on the blobs'.
+        if let Some(q) = self.last_good.map(|p| p.q).or(Some(self.last_best.q)) {
+            let mc = model.iter().sum::<Vector3<f32>>() / model.len() as f32;
+            let sc = seen.iter().sum::<Vector3<f32>>() / seen.len() as f32;
+            seeds[1] = Some(Pose { t: sc - q * mc, q });
+        }
+        self.pop.sort_by(|a, b| b.fit.total_cmp(&a.fit));
+        let n = self.pop.len();
+        let half = n / 2;
+        let mut k = half;
+        let (st, sr) = (self.step_t, self.step_r);
+        self.step_t = 0.02;
+        self.step_r = 0.08;
+        while k < n {
+            for seed in seeds.iter().flatten() {
+                if k >= n {
+                    break;
+                }
+                let pose = if k < half + 2 {
+                    *seed
+                } else {
+                    self.mutate(*seed, 1.0)
+                };
+                self.pop[k] = Individual {
+                    pose,
+                    fit: f32::NEG_INFINITY,
+                };
+                k += 1;
+            }
+            if seeds.iter().all(Option::is_none) {
+                break;
+            }
+        }
+        (self.step_t, self.step_r) = (st.max(0.01), sr.max(0.04));
+    }
+}
+
+/// Bilinear sample of an RGB8 image at (u, v), which must satisfy 0 ≤ u < w − 1,
+/// 0 ≤ v < h − 1.
+#[inline]
+fn bilinear(data: &[u8], w: usize, u: f32, v: f32) -> [f32; 3] {
+    let (i, j) = (u as usize, v as usize);
+    let (fu, fv) = (u - i as f32, v - j as f32);
+    let k = 3 * (j * w + i);
+    let row = 3 * w;
+    let mut out = [0.0; 3];
+    for (c, o) in out.iter_mut().enumerate() {
+        let p00 = f32::from(data[k + c]);
+        let p10 = f32::from(data[k + 3 + c]);
+        let p01 = f32::from(data[k + row + c]);
+        let p11 = f32::from(data[k + row + 3 + c]);
+        let top = p00 + (p10 - p00) * fu;
+        let bottom = p01 + (p11 - p01) * fu;
+        *o = top + (bottom - top) * fv;
+    }
+    out
+}
+
+/// Rigid transform taking `model` points onto `seen` points in the least-squares sense
+/// (Kabsch/Horn); `None` with fewer than three points or a degenerate configuration.
+fn kabsch(model: &[Vector3<f32>], seen: &[Vector3<f32>]) -> Option<Pose> {
+    if model.len() < 3 {
+        return None;
+    }
+    let n = model.len() as f64;
+    let mc = model.iter().map(|v| v.cast::<f64>()).sum::<Vector3<f64>>() / n;
+    let sc = seen.iter().map(|v| v.cast::<f64>()).sum::<Vector3<f64>>() / n;
+    let mut cov = Matrix3::<f64>::zeros();
+    for (m, s) in model.iter().zip(seen) {
+        cov += (s.cast::<f64>() - sc) * (m.cast::<f64>() - mc).transpose();
+    }
+    let svd = cov.svd(true, true);
+    let (u, vt) = (svd.u?, svd.v_t?);
+    let d = (u * vt).determinant().signum();
+    let r = u * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * vt;
+    let q = UnitQuaternion::from_matrix(&r);
+    let t = sc - q * mc;
+    let pose = Isometry3::from_parts(Translation3::from(t), q);
+    (t.z > 0.0).then(|| Pose::from_iso(&pose))
+}
+
+/// Rotation angle between two orientations, rad (for error reports).
+pub fn rotation_error(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
+    a.angle_to(b)
+}
+
+/// Distance between the origins of two poses, m (for error reports).
+pub fn position_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> f64 {
+    (Point3::from(a.translation.vector) - Point3::from(b.translation.vector)).norm()
+}
