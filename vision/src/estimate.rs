@@ -82,7 +82,7 @@ impl EstimatorConfig {
             refine_sweeps: 5,
             min_step_position: 0.002,
             min_step_rotation: 0.005,
-            min_quality: 0.5,
+            min_quality: 0.6,
             chroma_threshold: 20.0,
             chroma_ramp: 50.0,
         }
@@ -712,6 +712,17 @@ impl Estimator {
             let sc = seen.iter().sum::<Vector3<f32>>() / seen.len() as f32;
             seeds[1] = Some(Pose { t: sc - q * mc, q });
         }
+        // Both polished by fitting the projected model centres to the blob centres (a small
+        // PnP); the blob centroids are good to a fraction of a pixel, their sizes are not.
+        let centres: Vec<(f32, f32)> = self
+            .blobs
+            .iter()
+            .filter(|b| b.n >= 12.0)
+            .map(|b| (b.su / b.n, b.sv / b.n))
+            .collect();
+        for seed in seeds.iter_mut().flatten() {
+            *seed = pnp(*seed, &model, &centres, &cam);
+        }
         self.pop.sort_by(|a, b| b.fit.total_cmp(&a.fit));
         let n = self.pop.len();
         let half = n / 2;
@@ -785,6 +796,62 @@ fn kabsch(model: &[Vector3<f32>], seen: &[Vector3<f32>]) -> Option<Pose> {
     let t = sc - q * mc;
     let pose = Isometry3::from_parts(Translation3::from(t), q);
     (t.z > 0.0).then(|| Pose::from_iso(&pose))
+}
+
+/// Gauss–Newton on the reprojection error of the model points `model` (Σ_R) against image
+/// points `seen` (pixels), from `start`; returns `start` if it does not improve.
+fn pnp(start: Pose, model: &[Vector3<f32>], seen: &[(f32, f32)], cam: &Camera) -> Pose {
+    if model.len() < 3 {
+        return start;
+    }
+    let residuals = |p: &Isometry3<f64>, out: &mut Vec<f64>| {
+        out.clear();
+        for (m, &(u, v)) in model.iter().zip(seen) {
+            let q = p * Point3::from(m.cast::<f64>());
+            let z = q.z.max(1e-3);
+            out.push(cam.fx * q.x / z + cam.cx - f64::from(u));
+            out.push(cam.fy * q.y / z + cam.cy - f64::from(v));
+        }
+    };
+    let step = |p: &Isometry3<f64>, d: &[f64]| {
+        let rot = UnitQuaternion::from_scaled_axis(Vector3::new(d[3], d[4], d[5]));
+        Isometry3::from_parts(
+            Translation3::from(p.translation.vector + Vector3::new(d[0], d[1], d[2])),
+            rot * p.rotation,
+        )
+    };
+    let cost = |r: &[f64]| r.iter().map(|x| x * x).sum::<f64>();
+    let mut pose = start.to_iso();
+    let (mut r0, mut r1) = (Vec::new(), Vec::new());
+    residuals(&pose, &mut r0);
+    let start_cost = cost(&r0);
+    let m = r0.len();
+    let mut jac = nalgebra::DMatrix::<f64>::zeros(m, 6);
+    for _ in 0..10 {
+        residuals(&pose, &mut r0);
+        for k in 0..6 {
+            let mut d = [0.0; 6];
+            d[k] = 1e-6;
+            residuals(&step(&pose, &d), &mut r1);
+            for i in 0..m {
+                jac[(i, k)] = (r1[i] - r0[i]) / 1e-6;
+            }
+        }
+        let jt = jac.transpose();
+        // A little damping keeps depth from running off when the points are few.
+        let normal = &jt * &jac + nalgebra::DMatrix::<f64>::identity(6, 6) * 1e-3;
+        let rhs = -(&jt * nalgebra::DVector::from_column_slice(&r0));
+        let Some(d) = normal.cholesky().map(|c| c.solve(&rhs)) else {
+            break;
+        };
+        pose = step(&pose, d.as_slice());
+    }
+    residuals(&pose, &mut r0);
+    if cost(&r0) < start_cost && pose.translation.z > 0.0 {
+        Pose::from_iso(&pose)
+    } else {
+        start
+    }
 }
 
 /// Rotation angle between two orientations, rad (for error reports).
