@@ -5,7 +5,7 @@
 //!   (world and head: x forward, y left, z up; camera: OpenCV optical frame, +z along the
 //!   view, x right, y down).
 //! - [`scene`]: the target (a marker of six coloured spheres), floor, wall, occluders.
-//! - [`render`]: a z-buffer renderer with Lambert shading and optional sensor noise.
+//! - [`render`](mod@render): a z-buffer renderer with Lambert shading and optional sensor noise.
 //! - [`image`]: the RGB8 image and PNG output.
 //! - [`trajectory`]: synthetic head motions (walking, still) for tests and the benchmark.
 //! - [`estimate`]: the "1-step GA" estimator in the style of the paper's group (a population
