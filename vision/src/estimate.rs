@@ -76,10 +76,10 @@ impl EstimatorConfig {
             camera,
             target,
             prior: Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.0), facing_camera()),
-            population: 20,
-            elite: 3,
-            generations: 4,
-            refine_sweeps: 5,
+            population: 12,
+            elite: 2,
+            generations: 3,
+            refine_sweeps: 4,
             min_step_position: 0.002,
             min_step_rotation: 0.005,
             min_quality: 0.6,
@@ -213,8 +213,11 @@ struct Blob {
     sv: f32,
 }
 
-/// The 1-step GA pose estimator. Holds the population between frames; allocates nothing
-/// per frame once built.
+/// The 1-step GA pose estimator. Holds the population between frames. A tracked frame
+/// allocates nothing; an acquisition (after a poor fit) allocates a few small vectors.
+///
+/// Cost per frame: about (population × (generations + 1) + 12 × refine_sweeps) fitness
+/// evaluations of 6 spheres × 38 samples, independent of the image resolution.
 #[derive(Debug, Clone)]
 pub struct Estimator {
     config: EstimatorConfig,
