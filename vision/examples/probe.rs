@@ -2,7 +2,7 @@
 //!
 //! `probe [width height frames motion noise]` with motion 0 = still head, 1 = walking,
 //! any other value = head turning left at that many °/s (up to 30°). `ALL=1` prints every
-//! frame; `POP`, `GEN`, `REF` override the population, generations and refinement sweeps.
+//! frame; `RATE` sets the camera rate (Hz, default 100); `POP`, `GEN`, `REF` override the population, generations and refinement sweeps.
 use vision::estimate::{position_error, rotation_error};
 use vision::trajectory::{still_head, Walk};
 use vision::*;
@@ -28,7 +28,10 @@ fn main() {
     config.generations = env("GEN").unwrap_or(config.generations);
     config.refine_sweeps = env("REF").unwrap_or(config.refine_sweeps);
     let mut est = Estimator::new(config, 1);
-    let rate = 100.0;
+    let rate = std::env::var("RATE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(100.0);
     let (mut ep, mut er, mut n, mut tr, mut te, mut inval) = (0.0, 0.0, 0, 0.0, 0.0, 0);
     for f in 0..frames {
         let t = f as f64 / rate;
