@@ -129,6 +129,7 @@ impl Constraints {
             }
         }
         for _ in 0..iterations {
+            let mut change: f64 = 0.0;
             for r in 0..m {
                 let mut u = self.u_free[r];
                 for s in 0..m {
@@ -143,6 +144,11 @@ impl Constraints {
                         (old - (u - self.target[r]) / d).clamp(-bound, bound)
                     }
                 };
+                change = change.max((self.impulse[r] - old).abs());
+            }
+            // Converged: no impulse moved by more than 1 µN·s in a sweep.
+            if change < 1e-6 {
+                break;
             }
         }
         for r in 0..m {
