@@ -110,8 +110,7 @@ pub fn walk_one(cfg: &RunConfig, d: f64, dir: &Path) -> Result<(Outcome, Report)
     cfg.controller.d = d;
     cfg.validate()?;
     let mut runner = Runner::new(&cfg)?;
-    let csv = dir.join("log.csv");
-    let outcome = runner.run(Some(&csv), |s, steps| {
+    let outcome = runner.run(Some(dir), |s, steps| {
         eprint!(
             "\r  D = {d}: t = {:6.1} s, {steps} steps, support {}   ",
             s.t,

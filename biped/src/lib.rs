@@ -3,7 +3,6 @@
 
 pub mod cli;
 pub mod config;
-pub mod log;
 pub mod report;
 pub mod runner;
 pub mod svg;

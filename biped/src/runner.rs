@@ -1,31 +1,40 @@
 //! The in-process runner: plant and control law in one loop, ψ from the true head pose.
 //! The three-process version runs the same [`observe`] → law → [`Plant::step`] sequence.
 
-use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use common::{Scene, Side, N_JOINTS};
-use controller::{ControlLaw, Observation, Psi, Terms, Vla};
+use common::{Scene, Side};
+use controller::{ControlLaw, Observation, Vla};
 use plant::{Humanoid, Plant, PlantState, StepInfo};
 
 use crate::config::RunConfig;
-use crate::log::CsvLog;
+use common::csvlog::CsvLog;
+use controller::wire::TermsRecord;
+use plant::wire::LogRecord;
 
-/// What the controller sees of the plant this period, with ψ from the true head pose.
-pub fn observe(plant: &Plant, scene: &Scene) -> Observation {
-    let s = &plant.state;
-    let (head_p, head_r) = plant.head_pose();
+/// What the controller sees of the plant this period, through the same conversions the three
+/// processes use: the plant's state message, ψ from the true head pose (the vision process's
+/// `--source truth`), and the controller's observation of both.
+pub fn observe(plant: &Plant, scene: &Scene, seq: u64) -> Observation {
+    let state = plant::wire::state_message(plant, seq);
+    let psi = vision::truth::truth_psi(&state, scene);
+    // The messages come from our own plant: their codes are always valid.
+    controller::wire::observation(&state, Some(&psi))
+        .unwrap_or_else(|_| unreachable_observation(&state))
+}
+
+fn unreachable_observation(state: &common::msg::PlantState) -> Observation {
     Observation {
-        t: s.t,
-        t_switch: s.t_switch,
-        support: s.support,
-        switches: s.switches,
-        q: s.joints(),
-        qd: s.joint_rates(),
-        free_foot: s.free_contact().phase,
-        psi: Some(Psi::from_head_pose(&head_p, &head_r, scene)),
+        t: state.t_sim,
+        t_switch: state.t_switch,
+        support: Side::Right,
+        switches: state.steps,
+        q: state.q,
+        qd: state.qd,
+        free_foot: common::ContactPhase::Swing,
+        psi: None,
     }
 }
 
@@ -149,17 +158,27 @@ impl Runner {
         })
     }
 
-    /// Run until the configured number of steps, the time limit, a fall or an error. Writes the
-    /// CSV log to `csv` as it goes (flushed on every exit path); `progress` is called about once
-    /// per simulated second.
+    /// Run until the configured number of steps, the time limit, a fall or an error. With a
+    /// `dir`, writes the plant log `log.csv` and the controller log `controller.csv` there as it
+    /// goes (by writer threads, finished on every exit path); `progress` is called about once per
+    /// simulated second.
     pub fn run(
         &mut self,
-        csv: Option<&Path>,
+        dir: Option<&Path>,
         mut progress: impl FnMut(&PlantState, u32),
     ) -> Result<Outcome> {
-        let mut log = match csv {
-            Some(p) => Some(CsvLog::create(p)?),
-            None => None,
+        let (log, terms_log) = match dir {
+            Some(d) => (
+                Some(
+                    CsvLog::<LogRecord>::create(&d.join("log.csv"))
+                        .context("cannot create log.csv")?,
+                ),
+                Some(
+                    CsvLog::<TermsRecord>::create(&d.join("controller.csv"))
+                        .context("cannot create controller.csv")?,
+                ),
+            ),
+            None => (None, None),
         };
         let dt = self.plant.config().dt;
         let run = self.cfg.run.clone();
@@ -188,11 +207,18 @@ impl Runner {
         out.head_start = self.plant.head_pose().0.z;
         out.head_min = out.head_start;
         for k in 0..max_periods {
-            let obs = observe(&self.plant, &self.cfg.scene);
+            let obs = observe(&self.plant, &self.cfg.scene, k);
             let tau = self.law.torque(&obs);
-            if let Some(l) = log.as_mut() {
-                if k % u64::from(run.log_every) == 0 {
-                    l.row(&self.plant, &tau, &self.law.terms().unwrap_or_default())?;
+            if k % u64::from(run.log_every) == 0 {
+                if let Some(l) = &log {
+                    l.send(LogRecord::capture(&self.plant, &tau, false));
+                }
+                if let Some(l) = &terms_log {
+                    l.send(TermsRecord {
+                        t: obs.t,
+                        terms: self.law.terms().unwrap_or_default(),
+                        psi_stale: false,
+                    });
                 }
             }
             if k % frame_every == 0 {
@@ -240,8 +266,11 @@ impl Runner {
         }
         out.sim_time = self.plant.state.t;
         out.wall_time = start.elapsed().as_secs_f64();
-        if let Some(l) = log.as_mut() {
-            l.flush()?;
+        if let Some(l) = log {
+            l.finish().context("cannot write log.csv")?;
+        }
+        if let Some(l) = terms_log {
+            l.finish().context("cannot write controller.csv")?;
         }
         Ok(out)
     }
@@ -258,79 +287,4 @@ fn record(out: &mut Outcome, obs: &Observation) {
         s.q.push(obs.q[j]);
         s.qd.push(obs.qd[j]);
     }
-}
-
-/// Torques, terms and state of one period as a CSV row's fields (for the log).
-pub fn csv_header() -> String {
-    let mut h = vec![
-        "t".to_string(),
-        "support".into(),
-        "switches".into(),
-        "base_x".into(),
-        "base_z".into(),
-    ];
-    for p in ["q", "qd", "tau", "tau_h", "tau_t", "tau_w"] {
-        for i in 1..=N_JOINTS {
-            h.push(format!("{p}{i}"));
-        }
-    }
-    for p in ["head_x", "head_y", "head_z", "dpsi_x", "dpsi_y", "dpsi_z"] {
-        h.push(p.into());
-    }
-    for f in ["right", "left"] {
-        for k in [
-            "phase", "fn_heel", "fn_toe", "ft_heel", "ft_toe", "slide", "lowest",
-        ] {
-            h.push(format!("{f}_{k}"));
-        }
-    }
-    h.join(",")
-}
-
-/// Write one CSV row.
-pub fn csv_row(
-    w: &mut impl Write,
-    plant: &Plant,
-    tau: &[f64; N_JOINTS],
-    terms: &Terms,
-) -> std::io::Result<()> {
-    let s = &plant.state;
-    let (head, _) = plant.head_pose();
-    write!(
-        w,
-        "{},{},{},{},{}",
-        s.t,
-        s.support.name(),
-        s.switches,
-        s.q[0],
-        s.q[1]
-    )?;
-    for v in s.q[2..]
-        .iter()
-        .chain(&s.qd[2..])
-        .chain(tau)
-        .chain(&terms.head)
-        .chain(&terms.feedforward)
-        .chain(&terms.waist)
-    {
-        write!(w, ",{v}")?;
-    }
-    write!(w, ",{},{},{}", head.x, head.y, head.z)?;
-    for v in terms.delta_psi {
-        write!(w, ",{v}")?;
-    }
-    for c in &s.contact {
-        write!(
-            w,
-            ",{},{},{},{},{},{},{}",
-            c.phase.name(),
-            c.normal[0],
-            c.normal[1],
-            c.friction[0],
-            c.friction[1],
-            c.slide_speed,
-            c.lowest
-        )?;
-    }
-    writeln!(w)
 }

@@ -52,32 +52,32 @@ fn the_same_config_gives_a_byte_identical_log() {
     let dir = tmp("determinism");
     let mut cfg = RunConfig::load("paper").expect("preset");
     cfg.run.max_time = 3.0;
-    let mut logs = vec![];
-    for k in 0..2 {
-        let path = dir.join(format!("log{k}.csv"));
-        Runner::new(&cfg)
+    let run = |cfg: &RunConfig, name: &str| {
+        let d = dir.join(name);
+        std::fs::create_dir_all(&d).expect("dir");
+        Runner::new(cfg)
             .expect("runner")
-            .run(Some(&path), |_, _| {})
+            .run(Some(&d), |_, _| {})
             .expect("run");
-        logs.push(std::fs::read(&path).expect("log"));
-    }
+        (
+            std::fs::read(d.join("log.csv")).expect("log"),
+            std::fs::read(d.join("controller.csv")).expect("log"),
+        )
+    };
+    let (a, ca) = run(&cfg, "a");
+    let (b, cb) = run(&cfg, "b");
+    assert!(a.len() > 100_000, "log too short: {} bytes", a.len());
     assert!(
-        logs[0].len() > 100_000,
-        "log too short: {} bytes",
-        logs[0].len()
+        a == b,
+        "two runs of the same config wrote different plant logs"
     );
     assert!(
-        logs[0] == logs[1],
-        "two runs of the same config wrote different logs"
+        ca == cb,
+        "two runs of the same config wrote different controller logs"
     );
     // A different config gives a different log (the comparison can fail).
     cfg.controller.d = 50.0;
-    let path = dir.join("log_d50.csv");
-    Runner::new(&cfg)
-        .expect("runner")
-        .run(Some(&path), |_, _| {})
-        .expect("run");
-    assert!(std::fs::read(&path).expect("log") != logs[0]);
+    assert!(run(&cfg, "d50").0 != a);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -137,7 +137,8 @@ fn bad_configs_are_refused_before_anything_runs() {
 #[test]
 fn a_fall_stops_with_a_message_and_keeps_the_log_and_pictures() {
     // The paper's law as printed falls within a few seconds on our body (see README).
-    let paper = include_str!("../../configs/paper.toml").replace("max_time = 120.0", "max_time = 20.0");
+    let paper =
+        include_str!("../../configs/paper.toml").replace("max_time = 120.0", "max_time = 20.0");
     assert!(paper.contains("max_time = 20.0"));
     let (out, dir) = walk(&paper, "fall");
     assert_eq!(
@@ -211,10 +212,10 @@ fn a_nan_torque_stops_the_run_with_a_clear_message_and_keeps_the_log() {
     let cfg = RunConfig::load("paper").expect("preset");
     let mut r = Runner::new(&cfg).expect("runner");
     r.law = Box::new(NanAfter(200));
-    let path = dir.join("log.csv");
     let out = r
-        .run(Some(&path), |_, _| {})
+        .run(Some(&dir), |_, _| {})
         .expect("run returns the outcome");
+    let path = dir.join("log.csv");
     let err = out.error.expect("the run should stop on the NaN");
     assert!(
         err.contains("joint 8") && err.contains("not finite"),

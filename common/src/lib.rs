@@ -6,7 +6,9 @@
 //! services of a run (`--domain`), and [`ipc`] is the typed transport over iceoryx2 that
 //! every process uses.
 
+pub mod config;
 pub mod contact;
+pub mod csvlog;
 pub mod ipc;
 pub mod joints;
 pub mod msg;

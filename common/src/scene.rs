@@ -12,6 +12,20 @@ pub struct Scene {
     pub target_yaw: f64,
 }
 
+impl Scene {
+    /// The target's pose in the world, W_T_R.
+    pub fn target_pose(&self) -> nalgebra::Isometry3<f64> {
+        let p = self.target_position;
+        nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(p[0], p[1], p[2]),
+            nalgebra::UnitQuaternion::from_axis_angle(
+                &nalgebra::Vector3::z_axis(),
+                self.target_yaw,
+            ),
+        )
+    }
+}
+
 impl Default for Scene {
     fn default() -> Self {
         Self {

@@ -3,6 +3,7 @@
 //! controller implements so the in-process runner and the controller process share it.
 
 pub mod vla;
+pub mod wire;
 
 use common::{ContactPhase, Scene, Side, N_JOINTS};
 use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3};

@@ -23,6 +23,7 @@ pub mod model;
 pub mod rnea;
 pub mod sim;
 pub mod urdf;
+pub mod wire;
 
 pub use crba::crba;
 pub use data::Data;

@@ -475,6 +475,24 @@ impl Plant {
         &self.data[side_index(self.state.support)]
     }
 
+    /// The torque a step applies for `tau`: τ1 = 0 (joint 1 is unactuated), every other joint
+    /// clamped to its effort limit; and how many were clamped.
+    pub fn clamp_torque(&self, tau: &[f64; N_JOINTS]) -> ([f64; N_JOINTS], u32) {
+        let model = self.humanoid.floating(self.state.support);
+        let mut out = [0.0; N_JOINTS];
+        let mut clamped = 0;
+        for k in 1..N_JOINTS {
+            let lim = model.joints[k + 2].effort;
+            out[k] = if tau[k].abs() > lim {
+                clamped += 1;
+                tau[k].clamp(-lim, lim)
+            } else {
+                tau[k]
+            };
+        }
+        (out, clamped)
+    }
+
     /// Advance one step of `dt` under joint torques `tau` (N·m, q1..q17; τ1 is ignored: joint 1
     /// is unactuated). Torques beyond a joint's effort limit are clamped and counted.
     pub fn step(&mut self, tau: &[f64; N_JOINTS]) -> Result<StepInfo, SimError> {
@@ -491,17 +509,10 @@ impl Plant {
         let model = self.humanoid.floating(support);
         let n = NQ_BASE;
         let mut info = StepInfo::default();
+        let (applied, clamped) = self.clamp_torque(tau);
+        info.clamped = clamped;
         self.tau.iter_mut().for_each(|x| *x = 0.0);
-        for k in 1..N_JOINTS {
-            let lim = model.joints[k + 2].effort;
-            let v = tau[k];
-            self.tau[k + 2] = if v.abs() > lim {
-                info.clamped += 1;
-                v.clamp(-lim, lim)
-            } else {
-                v
-            };
-        }
+        self.tau[2..].copy_from_slice(&applied);
         let data = &mut self.data[s];
         let (q, qd) = (&mut self.state.q, &mut self.state.qd);
         relative_poses(model, data, q);

@@ -18,13 +18,16 @@
 #![warn(missing_docs)]
 
 pub mod camera;
+pub mod config;
 pub mod estimate;
 pub mod image;
 pub mod render;
 pub mod scene;
 pub mod trajectory;
+pub mod truth;
 
 pub use camera::{Camera, Mount};
+pub use config::{Source, VisionConfig};
 pub use estimate::{Estimate, Estimator, EstimatorConfig, InvalidReason};
 pub use image::Image;
 pub use render::{render, Noise, Renderer};
