@@ -639,6 +639,20 @@ impl<M: Message> Publisher<M> {
         Ok(reached)
     }
 
+    /// Like [`Self::publish`], but stamps `msg` itself (just before the copy into shared
+    /// memory), so the caller knows the publish stamp the receivers see.
+    pub fn publish_stamped(&self, msg: &mut M) -> Result<usize, IpcError> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| self.io("loan", e))?;
+        msg.set_stamp_publish_ns(monotonic_ns());
+        let sample = sample.write_payload(*msg);
+        let reached = sample.send().map_err(|e| self.io("send", e))?;
+        self.notifier.notify().map_err(|e| self.io("notify", e))?;
+        Ok(reached)
+    }
+
     /// Connects subscribers that joined since the last send and delivers their history.
     /// Call it periodically while not publishing (e.g. a lockstep plant waiting).
     pub fn update_connections(&self) -> Result<(), IpcError> {

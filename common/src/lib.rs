@@ -15,6 +15,7 @@ pub mod msg;
 pub mod rng;
 pub mod scene;
 pub mod service;
+pub mod timing;
 
 pub use contact::ContactPhase;
 pub use joints::{Side, N_JOINTS};

@@ -60,6 +60,8 @@ pub enum Command {
         #[arg(long, value_enum, default_value = "right")]
         support: SupportArg,
     },
+    /// The plant process: simulate behind iceoryx2 shared memory (see `plant::node`).
+    Run(crate::node::RunArgs),
     /// Evaluate the dynamics of the states given as JSON on stdin.
     Dynamics {
         /// Root the tree at this foot.
@@ -112,6 +114,13 @@ pub fn load(model: &Option<PathBuf>) -> Result<Humanoid> {
 
 /// Run a parsed command line, reading stdin and writing stdout.
 pub fn run(args: Args) -> Result<()> {
+    if let Command::Run(r) = &args.command {
+        if args.model.is_some() {
+            bail!("`plant run` simulates the shipped model; --model is for `model` and `dynamics`");
+        }
+        crate::node::run(r)?;
+        return Ok(());
+    }
     let humanoid = load(&args.model)?;
     match args.command {
         Command::Model { urdf, support } => {
@@ -121,6 +130,7 @@ pub fn run(args: Args) -> Result<()> {
             print!("{}", crate::urdf::write(humanoid.fixed(support.into())));
             Ok(())
         }
+        Command::Run(_) => Ok(()),
         Command::Dynamics { support } => {
             let mut text = String::new();
             std::io::stdin()

@@ -20,6 +20,7 @@ pub mod humanoid;
 pub mod integrate;
 pub mod kinematics;
 pub mod model;
+pub mod node;
 pub mod rnea;
 pub mod sim;
 pub mod urdf;

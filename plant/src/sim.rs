@@ -73,6 +73,12 @@ pub struct PlantConfig {
     pub trunk_mass_scale: f64,
     /// Pushes applied during the run.
     pub pushes: Vec<Push>,
+    /// Plant process: wall-clock silence of the controller (s) after which the plant applies
+    /// its fallback (a posture-holding PD) instead of waiting.
+    pub fallback_after: f64,
+    /// Scale of the fallback's PD gains (1: 400 N·m/rad, 20 N·m·s/rad on legs, trunk and neck;
+    /// 10 N·m/rad, 0.3 N·m·s/rad on the arms).
+    pub fallback_gain: f64,
 }
 
 impl Default for PlantConfig {
@@ -100,6 +106,8 @@ impl Default for PlantConfig {
             initial_speed: 0.0,
             trunk_mass_scale: 1.0,
             pushes: Vec::new(),
+            fallback_after: 0.05,
+            fallback_gain: 1.0,
         }
     }
 }
@@ -134,6 +142,7 @@ impl PlantConfig {
             ("lift_height", self.lift_height),
             ("fall_head_height", self.fall_head_height),
             ("trunk_mass_scale", self.trunk_mass_scale),
+            ("fallback_after", self.fallback_after),
         ];
         for (k, v) in pos {
             if !(v.is_finite() && v > 0.0) {
@@ -155,6 +164,13 @@ impl PlantConfig {
         }
         if !self.initial_speed.is_finite() {
             return bad("initial_speed", self.initial_speed, "must be finite");
+        }
+        if !(self.fallback_gain.is_finite() && self.fallback_gain >= 0.0) {
+            return bad(
+                "fallback_gain",
+                self.fallback_gain,
+                "must be a finite number >= 0",
+            );
         }
         if self.solver_iterations == 0 {
             return bad("solver_iterations", 0.0, "must be at least 1");
@@ -473,6 +489,23 @@ impl Plant {
     /// current state filled in.
     pub fn data(&self) -> &Data {
         &self.data[side_index(self.state.support)]
+    }
+
+    /// The plant's safe fallback while no controller answers: a PD holding the joint angles
+    /// `hold` (q1..q17, rad), zero torque on joint 1. Gains: see [`PlantConfig::fallback_gain`].
+    pub fn fallback_torque(&self, hold: &[f64; N_JOINTS]) -> [f64; N_JOINTS] {
+        let (q, qd) = (self.state.joints(), self.state.joint_rates());
+        let g = self.cfg.fallback_gain;
+        let mut tau = [0.0; N_JOINTS];
+        for k in 1..N_JOINTS {
+            let (kp, kd) = if (10..16).contains(&k) {
+                (10.0, 0.3)
+            } else {
+                (400.0, 20.0)
+            };
+            tau[k] = g * (kp * (hold[k] - q[k]) - kd * qd[k]);
+        }
+        tau
     }
 
     /// The torque a step applies for `tau`: τ1 = 0 (joint 1 is unactuated), every other joint
