@@ -292,6 +292,9 @@ impl Participant {
     /// what dead nodes of this domain left behind, and installs iceoryx2's SIGINT/SIGTERM
     /// handling.
     pub fn new(domain: &Domain, role: &str) -> Result<Self, IpcError> {
+        // iceoryx2 warns on every start that it found no config file (we build the config in
+        // code, on purpose); keep its errors, drop that noise. IOX2_LOG_LEVEL still overrides.
+        set_log_level_from_env_or(LogLevel::Error);
         let config = iceoryx2_config(domain)?;
         let node_name = format!("{role}-{}", std::process::id());
         let name = NodeName::new(&node_name).map_err(|e| IpcError::InvalidName {

@@ -2,6 +2,8 @@
 //! τ = τh + τt + τw, as a pure control law (no IPC, no clock), and the interface every
 //! controller implements so the in-process runner and the controller process share it.
 
+pub mod node;
+pub mod posture;
 pub mod vla;
 pub mod wire;
 

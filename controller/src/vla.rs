@@ -207,7 +207,13 @@ impl Vla {
         self.last_psi = Some(psi);
         // Head pose in the world from ψ: W_T_H = W_T_R · (H_T_R)⁻¹.
         let head = self.target * psi.inverse();
-        let head0 = *self.head0.get_or_insert(head);
+        // ψd's origin: where the head is when this controller starts, shifted back by how far
+        // ψd would have moved by now, so a controller started mid-walk takes over bumplessly.
+        let h = &self.cfg.desired_head;
+        let moved = h.speed * (obs.t - h.start).max(0.0);
+        let head0 = *self
+            .head0
+            .get_or_insert(Translation3::new(-moved, 0.0, 0.0) * head);
         let desired = self.desired_head(&head0, obs.t);
         // Eq. (6): H_T_Hd = H_T_R(ψ) · (Hd_T_R(ψd))⁻¹, with Hd_T_R = (W_T_Hd)⁻¹ W_T_R.
         let hd_t_r = desired.inverse() * self.target;

@@ -21,6 +21,7 @@ pub mod camera;
 pub mod config;
 pub mod estimate;
 pub mod image;
+pub mod node;
 pub mod render;
 pub mod scene;
 pub mod trajectory;

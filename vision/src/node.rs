@@ -1,0 +1,107 @@
+//! The vision process: subscribes to the plant's state and publishes ψ (the head's pose in the
+//! target frame) with its capture time. `--source truth` copies the true head pose (no
+//! rendering); the camera source lands with the vision issue.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use common::config::ConfigFile;
+use common::ipc::{monotonic_ns, Participant, WaitStrategy};
+use common::msg::{state_flags, HeadPoseMsg, PlantState as StateMsg};
+use common::service::{Domain, Topic};
+
+use crate::config::{Source, VisionConfig};
+use crate::truth::truth_psi;
+
+/// `vision run`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    /// A preset name (`paper`) or a TOML config file.
+    #[arg(long, default_value = "paper")]
+    pub config: String,
+    /// Run prefix of the iceoryx2 services.
+    #[arg(long, default_value = common::service::DEFAULT_DOMAIN)]
+    pub domain: String,
+    /// Override `vision.source`.
+    #[arg(long, value_enum)]
+    pub source: Option<SourceArg>,
+}
+
+/// `--source`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SourceArg {
+    /// The plant's true head pose.
+    Truth,
+    /// The head camera and the estimator.
+    Vision,
+}
+
+/// Run until the plant ends the run, or SIGINT/SIGTERM.
+pub fn run(args: &RunArgs) -> Result<()> {
+    let file = ConfigFile::load(&args.config)?;
+    let mut cfg: VisionConfig = file.section("vision")?;
+    if let Some(s) = args.source {
+        cfg.source = match s {
+            SourceArg::Truth => Source::Truth,
+            SourceArg::Vision => Source::Vision,
+        };
+    }
+    cfg.validate().map_err(anyhow::Error::msg)?;
+    if cfg.source == Source::Vision {
+        bail!("the camera source is not wired into the process yet: use --source truth (vision.source = \"truth\")");
+    }
+    let dt: f64 = file
+        .plant
+        .get("dt")
+        .and_then(|v| v.as_float())
+        .unwrap_or(1e-3);
+    let every = if cfg.rate_hz > 0.0 {
+        (1.0 / (cfg.rate_hz * dt)).round().max(1.0) as u64
+    } else {
+        1
+    };
+    let domain = Domain::new(&args.domain).with_context(|| format!("--domain {}", args.domain))?;
+    let part = Participant::new(&domain, "vision")?;
+    let state_sub = part.subscriber::<StateMsg>(WaitStrategy::Hybrid {
+        spin: Duration::from_micros(20),
+    })?;
+    let psi_pub = part.publisher::<HeadPoseMsg>()?;
+    eprintln!(
+        "vision: source truth, one ψ every {every} state(s); waiting for the plant on {}",
+        domain.service_name(Topic::PlantState)
+    );
+    let mut seq = 0u64;
+    let mut last_note = Instant::now();
+    loop {
+        let Some(mut state) = state_sub.wait(Duration::from_millis(100))? else {
+            if part.termination_requested() {
+                break;
+            }
+            if last_note.elapsed() > Duration::from_secs(2) {
+                eprintln!(
+                    "vision: still waiting for the plant on {}",
+                    domain.service_name(Topic::PlantState)
+                );
+                last_note = Instant::now();
+            }
+            continue;
+        };
+        while let Some(s) = state_sub.try_receive()? {
+            state = s;
+        }
+        if state.flags & state_flags::SHUTDOWN != 0 {
+            break;
+        }
+        if state.seq % every != 0 {
+            continue;
+        }
+        let capture = monotonic_ns();
+        let mut psi = truth_psi(&state, &file.scene);
+        psi.seq = seq;
+        psi.stamp_capture_ns = capture;
+        psi_pub.publish(&psi)?;
+        seq += 1;
+    }
+    eprintln!("vision: published {seq} ψ");
+    Ok(())
+}
