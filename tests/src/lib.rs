@@ -41,3 +41,110 @@ pub fn python() -> PathBuf {
         ),
     }
 }
+
+/// A child process of a test, stopped by its PID (SIGTERM, then SIGKILL after a grace
+/// period) when dropped, so a failing test never leaves processes behind.
+pub struct Proc {
+    /// The child.
+    pub child: std::process::Child,
+    /// A name for messages.
+    pub name: String,
+    /// Where its stderr goes.
+    pub stderr_path: PathBuf,
+}
+
+impl Proc {
+    /// Start `program` with `args`, stdout and stderr into files `dir/<name>.out` / `.err`.
+    pub fn start(
+        name: &str,
+        program: &std::path::Path,
+        args: &[&str],
+        dir: &std::path::Path,
+    ) -> Proc {
+        let out = std::fs::File::create(dir.join(format!("{name}.out"))).expect("stdout file");
+        let err_path = dir.join(format!("{name}.err"));
+        let err = std::fs::File::create(&err_path).expect("stderr file");
+        let child = std::process::Command::new(program)
+            .args(args)
+            .stdin(std::process::Stdio::null())
+            .stdout(out)
+            .stderr(err)
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {}: {e}", program.display()));
+        Proc {
+            child,
+            name: name.to_string(),
+            stderr_path: err_path,
+        }
+    }
+
+    /// Its PID.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Send `signal` to the process (by PID).
+    pub fn signal(&self, signal: i32) {
+        // SAFETY: kill(2) with a PID we own and a valid signal number.
+        unsafe { libc::kill(self.child.id() as i32, signal) };
+    }
+
+    /// Wait up to `timeout` for it to exit; its exit status, or `None` if still running.
+    pub fn wait_timeout(
+        &mut self,
+        timeout: std::time::Duration,
+    ) -> Option<std::process::ExitStatus> {
+        let t0 = std::time::Instant::now();
+        loop {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                return Some(s);
+            }
+            if t0.elapsed() > timeout {
+                return None;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+    }
+
+    /// SIGTERM, wait up to 5 s, then SIGKILL. Returns the exit status.
+    pub fn stop(&mut self) -> Option<std::process::ExitStatus> {
+        if let Ok(Some(s)) = self.child.try_wait() {
+            return Some(s);
+        }
+        self.signal(libc::SIGTERM);
+        if let Some(s) = self.wait_timeout(std::time::Duration::from_secs(5)) {
+            return Some(s);
+        }
+        self.signal(libc::SIGKILL);
+        self.child.wait().ok()
+    }
+
+    /// Its stderr so far.
+    pub fn stderr(&self) -> String {
+        std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.stop();
+    }
+}
+
+/// A fresh directory for one test under the system temp dir.
+pub fn test_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("biped-e2e-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("test dir");
+    d
+}
+
+/// A domain (iceoryx2 service prefix) unique to this test and process.
+pub fn domain(tag: &str) -> String {
+    format!("t{}-{tag}", std::process::id())
+}
+
+/// Files of `domain` left in shared memory or iceoryx2's directories.
+pub fn leftovers(domain: &str) -> Vec<PathBuf> {
+    common::ipc::domain_files(&common::service::Domain::new(domain).expect("domain"))
+}
