@@ -99,9 +99,9 @@ pub struct Outcome {
 }
 
 /// Segments of every link for the stick figure, in the right-rooted model's link order.
-fn segments(plant: &Plant, order: &[usize]) -> Vec<[f64; 4]> {
-    let d = plant.data();
-    let m = plant.humanoid().floating(plant.state.support);
+/// Segments of every link for the stick figure, from a model's kinematics in `d`, in the
+/// link order `order` (the right-rooted model's order, whichever foot supports).
+pub fn segments(m: &plant::Model, d: &plant::Data, order: &[usize]) -> Vec<[f64; 4]> {
     order
         .iter()
         .map(|&i| {
@@ -122,6 +122,20 @@ fn segments(plant: &Plant, order: &[usize]) -> Vec<[f64; 4]> {
         .collect()
 }
 
+/// For each rooting, the floating model's link indices in the right-rooted model's link order.
+pub fn link_orders(humanoid: &Humanoid) -> [Vec<usize>; 2] {
+    let names: Vec<String> = humanoid
+        .fixed(Side::Right)
+        .links
+        .iter()
+        .map(|l| l.name.clone())
+        .collect();
+    [Side::Right, Side::Left].map(|s| {
+        let m = humanoid.floating(s);
+        names.iter().map(|n| m.link_index(n).unwrap_or(0)).collect()
+    })
+}
+
 /// The in-process experiment.
 pub struct Runner {
     /// The plant.
@@ -140,16 +154,7 @@ impl Runner {
         let law: Box<dyn ControlLaw> = Box::new(
             Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene).context("controller")?,
         );
-        let names: Vec<String> = humanoid
-            .fixed(Side::Right)
-            .links
-            .iter()
-            .map(|l| l.name.clone())
-            .collect();
-        let link_order = [Side::Right, Side::Left].map(|s| {
-            let m = humanoid.floating(s);
-            names.iter().map(|n| m.link_index(n).unwrap_or(0)).collect()
-        });
+        let link_order = link_orders(&humanoid);
         Ok(Self {
             plant,
             law,
@@ -223,9 +228,10 @@ impl Runner {
             }
             if k % frame_every == 0 {
                 let order = &self.link_order[plant::sim::side_index(self.plant.state.support)];
+                let m = self.plant.humanoid().floating(self.plant.state.support);
                 out.frames.push(Frame {
                     t: self.plant.state.t,
-                    segments: segments(&self.plant, order),
+                    segments: segments(m, self.plant.data(), order),
                     support: self.plant.state.support,
                 });
             }
