@@ -269,7 +269,7 @@ pub fn csv_header() -> String {
         "base_x".into(),
         "base_z".into(),
     ];
-    for p in ["q", "qd", "tau", "tau_h", "tau_t", "tau_w"] {
+    for p in ["q", "qd", "tau", "tau_h", "tau_t", "tau_w", "tau_g"] {
         for i in 1..=N_JOINTS {
             h.push(format!("{p}{i}"));
         }
@@ -312,6 +312,7 @@ pub fn csv_row(
         .chain(&terms.head)
         .chain(&terms.feedforward)
         .chain(&terms.waist)
+        .chain(&terms.gait)
     {
         write!(w, ",{v}")?;
     }

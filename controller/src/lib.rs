@@ -2,11 +2,13 @@
 //! τ = τh + τt + τw, as a pure control law (no IPC, no clock), and the interface every
 //! controller implements so the in-process runner and the controller process share it.
 
+pub mod gait;
 pub mod vla;
 
 use common::{ContactPhase, Scene, Side, N_JOINTS};
 use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
+pub use gait::{Gait, GaitConfig};
 pub use vla::{Terms, Vla, VlaConfig};
 
 /// ψ(t): the pose of the target frame Σ_R seen from the head frame Σ_H (the head frame: x

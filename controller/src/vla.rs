@@ -5,6 +5,7 @@
 //!   chain 1, 2, 3, 4, 8, 9, 10, 17 by the head Jacobian; τh1 = 0 (joint 1 is free).
 //! - τt (Eqs. (8), (10)–(17)): feedback to set-points for t < 1.5 s, feed-forward after.
 //! - τw8 (Eq. (9)): ±D sin(2π(t − t2)/1.85), + with the right foot supporting.
+//! - τg: the gait terms of [`crate::gait`], all off unless configured (not in the paper).
 //!
 //! Where the paper is silent (all configurable, see [`VlaConfig`]): K_p; how ψd(t) moves;
 //! what "point contacting" means; the arms (joints 11–16) get no torque, as the paper says.
@@ -16,6 +17,7 @@ use plant::{Data, Humanoid};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
+use crate::gait::{Gait, GaitConfig};
 use crate::{target_pose, ControlLaw, Observation};
 
 /// What "point contacting" in Eq. (17) means.
@@ -68,6 +70,8 @@ pub struct VlaConfig {
     pub waist: bool,
     /// Include τh (Eq. (7)).
     pub head: bool,
+    /// The gait terms added to the printed law (all off by default: the printed law).
+    pub gait: GaitConfig,
 }
 
 impl Default for VlaConfig {
@@ -80,6 +84,7 @@ impl Default for VlaConfig {
             feedforward: true,
             waist: true,
             head: true,
+            gait: GaitConfig::default(),
         }
     }
 }
@@ -124,6 +129,19 @@ impl VlaConfig {
                 return bad(k, v, "must be finite");
             }
         }
+        for (k, v) in self.gait.values() {
+            if !v.is_finite() {
+                return bad(&format!("gait.{k}"), v, "must be finite");
+            }
+        }
+        for (k, v) in [
+            ("gait.head_force_limit", self.gait.head_force_limit),
+            ("gait.support_ankle_limit", self.gait.support_ankle_limit),
+        ] {
+            if v < 0.0 {
+                return bad(k, v, "must be >= 0 (0: no cap)");
+            }
+        }
         Ok(())
     }
 }
@@ -137,6 +155,8 @@ pub struct Terms {
     pub feedforward: [f64; N_JOINTS],
     /// τw, N·m.
     pub waist: [f64; N_JOINTS],
+    /// τg, the gait terms added to the printed law ([`crate::gait`]), N·m.
+    pub gait: [f64; N_JOINTS],
     /// δψ, position part in the head frame, m.
     pub delta_psi: [f64; 3],
 }
@@ -153,6 +173,8 @@ pub struct Vla {
     head0: Option<Isometry3<f64>>,
     /// The last valid ψ, used while none is available.
     last_psi: Option<Isometry3<f64>>,
+    /// The gait terms.
+    gait: Gait,
     /// The terms of the last call.
     pub terms: Terms,
 }
@@ -173,6 +195,7 @@ impl Vla {
             Data::new(humanoid.fixed(Side::Left)),
         ];
         Ok(Self {
+            gait: Gait::new(humanoid.clone(), cfg.gait.clone()),
             cfg,
             humanoid,
             data,
@@ -213,11 +236,16 @@ impl Vla {
         let hd_t_r = desired.inverse() * self.target;
         let h_t_hd = psi * hd_t_r.inverse();
         let dpsi = h_t_hd.translation.vector;
-        let f_head = Vector3::new(
+        let mut f_head = Vector3::new(
             self.cfg.kp[0] * dpsi.x,
             self.cfg.kp[1] * dpsi.y,
             self.cfg.kp[2] * dpsi.z,
         );
+        // Saturation of τh (a gait term): cap the head force's magnitude.
+        let cap = self.cfg.gait.head_force_limit;
+        if cap > 0.0 && f_head.norm() > cap {
+            f_head *= cap / f_head.norm();
+        }
         let f_world = head.rotation * f_head;
         // J_h of the tree rooted at the supporting foot (root frame parallel to the world's).
         let s = side_index(obs.support);
@@ -300,10 +328,19 @@ impl ControlLaw for Vla {
             terms.waist[WAIST_TWIST] =
                 sign * self.cfg.d * (2.0 * PI * (obs.t - obs.t_switch) / 1.85).sin();
         }
+        self.gait
+            .torque(obs, terms.feedforward[FREE_HIP], &mut terms.gait);
         self.terms = terms;
         let mut tau = [0.0; N_JOINTS];
         for (k, t) in tau.iter_mut().enumerate() {
-            *t = terms.head[k] + terms.feedforward[k] + terms.waist[k];
+            *t = terms.head[k] + terms.feedforward[k] + terms.waist[k] + terms.gait[k];
+        }
+        // Saturation of the support ankle (a gait term); the excess is booked to τg.
+        let cap = self.cfg.gait.support_ankle_limit;
+        if cap > 0.0 && tau[SUPPORT_ANKLE].abs() > cap {
+            let c = tau[SUPPORT_ANKLE].clamp(-cap, cap);
+            self.terms.gait[SUPPORT_ANKLE] += c - tau[SUPPORT_ANKLE];
+            tau[SUPPORT_ANKLE] = c;
         }
         tau[0] = 0.0;
         tau
