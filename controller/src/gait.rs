@@ -26,7 +26,7 @@
 
 use common::joints::{
     FREE_ANKLE, FREE_HIP, FREE_KNEE, LATERAL_BEND, NECK, SUPPORT_ANKLE, SUPPORT_HIP, SUPPORT_KNEE, SUPPORT_PIVOT,
-    TRUNK_PITCH,
+    TRUNK_PITCH, WAIST_TWIST,
 };
 use common::{ContactPhase, Side, N_JOINTS};
 use nalgebra::{Matrix3, Vector3};
@@ -64,6 +64,12 @@ pub struct Posture {
     pub neck_kp: f64,
     /// See `neck_kp`.
     pub neck_kd: f64,
+    /// Twist drift: a spring on the low-passed trunk twist q8 (not on its swing), N·m/rad.
+    /// τw8 starts every step's swing from wherever the last one left it and nothing restores
+    /// q8, so its mean drifts to the ±1.2 rad limit; this pulls only the mean back.
+    pub twist_center_kp: f64,
+    /// Time constant of that low-pass, s.
+    pub twist_center_tau: f64,
 }
 
 impl Default for Posture {
@@ -81,6 +87,8 @@ impl Default for Posture {
             bend_kd: 20.0,
             neck_kp: 30.0,
             neck_kd: 3.0,
+            twist_center_kp: 0.0,
+            twist_center_tau: 1.0,
         }
     }
 }
@@ -224,6 +232,8 @@ impl GaitConfig {
             ("posture.bend_kd", p.bend_kd),
             ("posture.neck_kp", p.neck_kp),
             ("posture.neck_kd", p.neck_kd),
+            ("posture.twist_center_kp", p.twist_center_kp),
+            ("posture.twist_center_tau", p.twist_center_tau),
             ("swing.hip_angle", s.hip_angle),
             ("swing.cd", s.cd),
             ("swing.cv", s.cv),
@@ -266,6 +276,8 @@ pub struct GaitState {
     pub pelvis_pitch: f64,
     /// World pitch of the upper body (link 10), rad.
     pub trunk_pitch: f64,
+    /// Head reference point ahead of the support ankle, m.
+    pub head_ahead: f64,
 }
 
 /// The gait terms' controller: kinematic model, scratch, and the swing clock.
@@ -278,6 +290,9 @@ pub struct Gait {
     /// since then (None while it has not).
     switches: u32,
     liftoff: Option<f64>,
+    /// Low-passed q8, rad, and the time of the last call, s.
+    twist_mean: f64,
+    last_t: Option<f64>,
     /// What the last call measured.
     pub state: GaitState,
 }
@@ -317,6 +332,8 @@ impl Gait {
             data,
             switches: 0,
             liftoff: None,
+            twist_mean: 0.0,
+            last_t: None,
             state: GaitState::default(),
         }
     }
@@ -337,6 +354,10 @@ impl Gait {
         if self.liftoff.is_none() && obs.free_foot == ContactPhase::Swing {
             self.liftoff = Some(obs.t);
         }
+        let dt = self.last_t.map_or(0.0, |t0| (obs.t - t0).max(0.0));
+        self.last_t = Some(obs.t);
+        let tau = self.cfg.posture.twist_center_tau.max(1e-3);
+        self.twist_mean += (obs.q[WAIST_TWIST] - self.twist_mean) * (dt / tau).min(1.0);
         if !(self.cfg.posture.on || self.cfg.swing.on || self.cfg.stance.on) {
             return;
         }
@@ -366,6 +387,8 @@ impl Gait {
         st.com_velocity = v.x;
         st.pelvis_pitch = pitch(&d.world_rot[WAIST]);
         st.trunk_pitch = pitch(&d.world_rot[UPPER_BODY]);
+        let (hl, hp) = self.humanoid.head_point(obs.support);
+        st.head_ahead = plant::point_position(d, hl, &hp).x - ankle.x;
 
         let mut free_hip = paper_free_hip;
         let sw = &self.cfg.swing;
@@ -416,6 +439,7 @@ impl Gait {
             let hp = pitch(&d.world_rot[HEAD]);
             let hw = pitch_rate(&d.omega[HEAD]);
             out[NECK] += pd(p.neck_kp, p.neck_kd, 0.0, hp, hw);
+            out[WAIST_TWIST] -= p.twist_center_kp * self.twist_mean;
         }
         let k = &self.cfg.stance;
         if k.on {

@@ -30,10 +30,25 @@ pub enum PointContact {
     Any,
 }
 
+/// How the desired head's forward position is set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HeadMode {
+    /// Moves at `speed` from `start` (a clock: the printed law's reading).
+    Time,
+    /// Held `ahead` m in front of the support ankle (moves with the feet, step by step, so it
+    /// never runs away from a robot that walks slower or faster than a clock). A gait choice.
+    Support,
+}
+
 /// How the desired head position of ψd(t) moves.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DesiredHead {
+    /// Forward position: by the clock or from the support foot.
+    pub mode: HeadMode,
+    /// In `support` mode: the head's desired distance ahead of the support ankle, m.
+    pub ahead: f64,
     /// Forward speed of the desired head position, m/s.
     pub speed: f64,
     /// Time it starts moving, s.
@@ -45,6 +60,8 @@ pub struct DesiredHead {
 impl Default for DesiredHead {
     fn default() -> Self {
         Self {
+            mode: HeadMode::Time,
+            ahead: 0.0,
             speed: 0.0,
             start: 1.5,
             height_offset: 0.0,
@@ -124,6 +141,7 @@ impl VlaConfig {
             ("desired_head.speed", h.speed),
             ("desired_head.start", h.start),
             ("desired_head.height_offset", h.height_offset),
+            ("desired_head.ahead", h.ahead),
         ] {
             if !v.is_finite() {
                 return bad(k, v, "must be finite");
@@ -212,13 +230,6 @@ impl Vla {
         &self.cfg
     }
 
-    /// Desired head pose in the world at time t (ψd(t) expressed as W_T_Hd).
-    fn desired_head(&self, head0: &Isometry3<f64>, t: f64) -> Isometry3<f64> {
-        let h = &self.cfg.desired_head;
-        let dx = h.speed * (t - h.start).max(0.0);
-        Translation3::new(dx, 0.0, h.height_offset) * head0
-    }
-
     fn head_torque(&mut self, obs: &Observation, out: &mut [f64; N_JOINTS]) {
         let psi = match obs.psi {
             Some(p) => p.to_isometry(),
@@ -231,7 +242,25 @@ impl Vla {
         // Head pose in the world from ψ: W_T_H = W_T_R · (H_T_R)⁻¹.
         let head = self.target * psi.inverse();
         let head0 = *self.head0.get_or_insert(head);
-        let desired = self.desired_head(&head0, obs.t);
+        // J_h of the tree rooted at the supporting foot (root frame parallel to the world's).
+        let s = side_index(obs.support);
+        let model = self.humanoid.fixed(obs.support);
+        let (link, p) = self.humanoid.head_point(obs.support);
+        let data = &mut self.data[s];
+        if plant::forward_kinematics(model, data, &obs.q).is_err() {
+            return;
+        }
+        let ph = plant::point_position(data, link, &p);
+        let h = &self.cfg.desired_head;
+        let mut desired =
+            Translation3::new(h.speed * (obs.t - h.start).max(0.0), 0.0, h.height_offset) * head0;
+        if self.cfg.desired_head.mode == HeadMode::Support {
+            // The head held `ahead` m in front of the support ankle: the support ankle's world x
+            // is the head's (from ψ) minus the head's offset from it (from q).
+            let ankle = data.world_pos[SUPPORT_ANKLE];
+            desired.translation.x =
+                head.translation.x - (ph.x - ankle.x) + self.cfg.desired_head.ahead;
+        }
         // Eq. (6): H_T_Hd = H_T_R(ψ) · (Hd_T_R(ψd))⁻¹, with Hd_T_R = (W_T_Hd)⁻¹ W_T_R.
         let hd_t_r = desired.inverse() * self.target;
         let h_t_hd = psi * hd_t_r.inverse();
@@ -247,15 +276,6 @@ impl Vla {
             f_head *= cap / f_head.norm();
         }
         let f_world = head.rotation * f_head;
-        // J_h of the tree rooted at the supporting foot (root frame parallel to the world's).
-        let s = side_index(obs.support);
-        let model = self.humanoid.fixed(obs.support);
-        let (link, p) = self.humanoid.head_point(obs.support);
-        let data = &mut self.data[s];
-        if plant::forward_kinematics(model, data, &obs.q).is_err() {
-            return;
-        }
-        let ph = plant::point_position(data, link, &p);
         plant::point_jacobian(model, data, link, &ph, &mut self.jac);
         for (k, o) in out.iter_mut().enumerate().skip(1) {
             *o = self.jac[3 * k] * f_world.x
