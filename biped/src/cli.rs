@@ -26,6 +26,43 @@ pub enum Command {
     Walk(WalkArgs),
     /// Stand with τh alone (no τt, no τw, ψd fixed) for a range of K_p.
     Stand(StandArgs),
+    /// The gait's tables: each added term switched off in turn, and the robustness variations.
+    GaitTable(GaitTableArgs),
+}
+
+/// `biped gait-table`.
+#[derive(Debug, clap::Args)]
+pub struct GaitTableArgs {
+    /// Which table: `ablation`, `robustness` or `both`.
+    #[arg(long, default_value = "both")]
+    pub table: String,
+    /// D values, N·m.
+    #[arg(long = "d", default_values_t = vec![25.0, 50.0])]
+    pub d: Vec<f64>,
+    /// Steps per run.
+    #[arg(long, default_value_t = 100)]
+    pub steps: u32,
+    /// A preset name or a TOML config.
+    #[arg(long, default_value = "walk")]
+    pub config: String,
+}
+
+fn gait_table(a: &GaitTableArgs) -> Result<()> {
+    use crate::experiments::{ablations, robustness, table};
+    let base = RunConfig::load(&a.config)?;
+    if a.table == "ablation" || a.table == "both" {
+        println!("Each term switched off ({}, {} steps):\n", a.config, a.steps);
+        table(&base, &ablations(), &a.d, a.steps)?;
+        println!();
+    }
+    if a.table == "robustness" || a.table == "both" {
+        println!("Robustness ({}, {} steps):\n", a.config, a.steps);
+        table(&base, &robustness(), &a.d, a.steps)?;
+    }
+    if !["ablation", "robustness", "both"].contains(&a.table.as_str()) {
+        anyhow::bail!("--table {}: must be ablation, robustness or both", a.table);
+    }
+    Ok(())
 }
 
 /// `biped stand`.
@@ -87,8 +124,8 @@ pub struct WalkArgs {
     /// Stop after this many steps (overrides the config's `run.steps`).
     #[arg(long)]
     pub steps: Option<u32>,
-    /// A preset name (`paper`) or a TOML config file.
-    #[arg(long, default_value = "paper")]
+    /// A preset name (`walk`, the gait; `paper`, the law as printed) or a TOML config file.
+    #[arg(long, default_value = "walk")]
     pub config: String,
     /// Output directory.
     #[arg(long, default_value = "out/walk")]
@@ -100,6 +137,7 @@ pub fn run(args: Args) -> Result<()> {
     match args.command {
         Command::Walk(w) => walk(&w),
         Command::Stand(a) => stand(&a),
+        Command::GaitTable(a) => gait_table(&a),
     }
 }
 

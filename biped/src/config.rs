@@ -11,7 +11,10 @@ use plant::PlantConfig;
 use serde::{Deserialize, Serialize};
 
 /// Built-in configurations, by name.
-pub const PRESETS: &[(&str, &str)] = &[("paper", include_str!("../../configs/paper.toml"))];
+pub const PRESETS: &[(&str, &str)] = &[
+    ("paper", include_str!("../../configs/paper.toml")),
+    ("walk", include_str!("../../configs/walk.toml")),
+];
 
 /// The `[run]` section: how long and what to record.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

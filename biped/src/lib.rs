@@ -3,6 +3,7 @@
 
 pub mod cli;
 pub mod config;
+pub mod experiments;
 pub mod log;
 pub mod report;
 pub mod runner;

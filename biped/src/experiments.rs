@@ -1,0 +1,166 @@
+//! The gait's experiments: each added term switched off in turn (its measured effect), and the
+//! robustness variations of issue 4 (±10 % K_p, friction and trunk mass; trunk pushes).
+
+use anyhow::Result;
+use plant::Push;
+
+use crate::config::RunConfig;
+use crate::runner::Runner;
+
+/// A named change to a configuration.
+pub struct Variant {
+    /// What was changed, as a table row label.
+    pub name: String,
+    /// The change.
+    pub apply: Box<dyn Fn(&mut RunConfig)>,
+}
+
+fn v(name: &str, f: impl Fn(&mut RunConfig) + 'static) -> Variant {
+    Variant {
+        name: name.to_string(),
+        apply: Box::new(f),
+    }
+}
+
+/// Each gait term of [`controller::gait`] switched off in turn (and the printed law itself).
+pub fn ablations() -> Vec<Variant> {
+    vec![
+        v("walk (all terms)", |_| {}),
+        v("without posture (pelvis, trunk, bend, neck, twist centring)", |c| {
+            c.controller.gait.posture.on = false
+        }),
+        v("without twist centring only", |c| {
+            c.controller.gait.posture.twist_center_kp = 0.0
+        }),
+        v("without free-hip compensation at the support hip", |c| {
+            c.controller.gait.posture.compensate_free_hip = false
+        }),
+        v("without swing (foot placement, knee, ankle)", |c| {
+            c.controller.gait.swing.on = false
+        }),
+        v("swing without COM feedback (c_d = c_v = 0)", |c| {
+            c.controller.gait.swing.cd = 0.0;
+            c.controller.gait.swing.cv = 0.0;
+        }),
+        v("swing clock from t2 instead of lift-off", |c| {
+            c.controller.gait.swing.clock = controller::gait::SwingClock::Switch
+        }),
+        v("without stance (support knee, foot flat)", |c| {
+            c.controller.gait.stance.on = false
+        }),
+        v("stance without holding the foot flat", |c| {
+            c.controller.gait.stance.foot_kp = 0.0;
+            c.controller.gait.stance.foot_kd = 0.0;
+        }),
+        v("without the τh force cap", |c| {
+            c.controller.gait.head_force_limit = 0.0
+        }),
+        v("without the support-ankle cap", |c| {
+            c.controller.gait.support_ankle_limit = 0.0
+        }),
+        v("ψd as in `paper` (0.3 m/s from 1.5 s, K_p = 10⁴)", |c| {
+            c.controller.desired_head.speed = 0.3;
+            c.controller.desired_head.start = 1.5;
+            c.controller.kp = [1e4; 3];
+        }),
+        v("no initial speed", |c| c.plant.initial_speed = 0.0),
+        v("without τt (Eqs. (8), (10)–(17))", |c| {
+            c.controller.feedforward = false
+        }),
+        v("without τw (Eq. (9))", |c| c.controller.waist = false),
+        v("without τh (Eq. (7))", |c| c.controller.head = false),
+    ]
+}
+
+fn push(force_x: f64, at: f64) -> Push {
+    Push {
+        link: "upper_body".into(),
+        start: at,
+        duration: 0.1,
+        force: [force_x, 0.0, 0.0],
+    }
+}
+
+/// The robustness variations of issue 4.
+pub fn robustness() -> Vec<Variant> {
+    let mut out = vec![v("nominal", |_| {})];
+    for s in [0.9, 1.1] {
+        out.push(v(&format!("K_p × {s}"), move |c| {
+            c.controller.kp.iter_mut().for_each(|k| *k *= s)
+        }));
+    }
+    for s in [0.9, 1.1] {
+        out.push(v(&format!("friction × {s}"), move |c| c.plant.friction *= s));
+    }
+    for s in [0.9, 1.1] {
+        out.push(v(&format!("trunk mass × {s}"), move |c| {
+            c.plant.trunk_mass_scale = s
+        }));
+    }
+    for f in [50.0, 100.0, 150.0, -50.0, -100.0, -150.0] {
+        out.push(v(
+            &format!("push {f:+} N × 0.1 s on the upper body at t = 20 s"),
+            move |c| c.plant.pushes.push(push(f, 20.0)),
+        ));
+    }
+    out
+}
+
+/// One row: steps, whether it fell (and how), simulated time, speed.
+pub struct Row {
+    /// Forward steps.
+    pub steps: u32,
+    /// How it fell or stopped early.
+    pub fall: Option<String>,
+    /// Simulated time, s.
+    pub sim_time: f64,
+    /// Simulated / wall time.
+    pub speed: f64,
+    /// Mean step length, m.
+    pub mean_step: f64,
+}
+
+/// Run `base` changed by `variant` at D = `d` for `steps` steps (no log).
+pub fn run_variant(base: &RunConfig, variant: &Variant, d: f64, steps: u32) -> Result<Row> {
+    let mut cfg = base.clone();
+    cfg.controller.d = d;
+    cfg.run.steps = steps;
+    (variant.apply)(&mut cfg);
+    cfg.validate()?;
+    let o = Runner::new(&cfg)?.run(None, |_, _| {})?;
+    let n = o.step_lengths.len().max(1) as f64;
+    Ok(Row {
+        steps: o.steps,
+        fall: o.fall.or(o.error),
+        sim_time: o.sim_time,
+        speed: o.sim_time / o.wall_time.max(1e-9),
+        mean_step: o.step_lengths.iter().sum::<f64>() / n,
+    })
+}
+
+/// Print a Markdown table of `variants` at each D.
+pub fn table(base: &RunConfig, variants: &[Variant], ds: &[f64], steps: u32) -> Result<()> {
+    let mut head = "| variant |".to_string();
+    let mut rule = "|---|".to_string();
+    for d in ds {
+        head += &format!(" D = {d}: steps | outcome |");
+        rule += "---|---|";
+    }
+    println!("{head}\n{rule}");
+    for var in variants {
+        let mut line = format!("| {} |", var.name);
+        for &d in ds {
+            let r = run_variant(base, var, d, steps)?;
+            let what = match &r.fall {
+                Some(f) => format!("fell at {:.1} s: {f}", r.sim_time),
+                None => format!(
+                    "walked ({:.1} s, mean step {:.2} m, {:.0}× real time)",
+                    r.sim_time, r.mean_step, r.speed
+                ),
+            };
+            line += &format!(" {} | {what} |", r.steps);
+        }
+        println!("{line}");
+    }
+    Ok(())
+}
