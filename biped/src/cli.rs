@@ -51,7 +51,10 @@ fn gait_table(a: &GaitTableArgs) -> Result<()> {
     use crate::experiments::{ablations, robustness, table};
     let base = RunConfig::load(&a.config)?;
     if a.table == "ablation" || a.table == "both" {
-        println!("Each term switched off ({}, {} steps):\n", a.config, a.steps);
+        println!(
+            "Each term switched off ({}, {} steps):\n",
+            a.config, a.steps
+        );
         table(&base, &ablations(), &a.d, a.steps)?;
         println!();
     }

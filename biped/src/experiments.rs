@@ -26,9 +26,10 @@ fn v(name: &str, f: impl Fn(&mut RunConfig) + 'static) -> Variant {
 pub fn ablations() -> Vec<Variant> {
     vec![
         v("walk (all terms)", |_| {}),
-        v("without posture (pelvis, trunk, bend, neck, twist centring)", |c| {
-            c.controller.gait.posture.on = false
-        }),
+        v(
+            "without posture (pelvis, trunk, bend, neck, twist centring)",
+            |c| c.controller.gait.posture.on = false,
+        ),
         v("without twist centring only", |c| {
             c.controller.gait.posture.twist_center_kp = 0.0
         }),
@@ -90,7 +91,9 @@ pub fn robustness() -> Vec<Variant> {
         }));
     }
     for s in [0.9, 1.1] {
-        out.push(v(&format!("friction × {s}"), move |c| c.plant.friction *= s));
+        out.push(v(&format!("friction × {s}"), move |c| {
+            c.plant.friction *= s
+        }));
     }
     for s in [0.9, 1.1] {
         out.push(v(&format!("trunk mass × {s}"), move |c| {

@@ -25,8 +25,8 @@
 //! seen with the robot walking to the right), as the joints are.
 
 use common::joints::{
-    FREE_ANKLE, FREE_HIP, FREE_KNEE, LATERAL_BEND, NECK, SUPPORT_ANKLE, SUPPORT_HIP, SUPPORT_KNEE, SUPPORT_PIVOT,
-    TRUNK_PITCH, WAIST_TWIST,
+    FREE_ANKLE, FREE_HIP, FREE_KNEE, LATERAL_BEND, NECK, SUPPORT_ANKLE, SUPPORT_HIP, SUPPORT_KNEE,
+    SUPPORT_PIVOT, TRUNK_PITCH, WAIST_TWIST,
 };
 use common::{ContactPhase, Side, N_JOINTS};
 use nalgebra::{Matrix3, Vector3};
@@ -259,7 +259,9 @@ impl GaitConfig {
     pub fn any(&self) -> bool {
         self.head_force_limit > 0.0
             || self.support_ankle_limit > 0.0
-            || self.posture.on || self.swing.on || self.stance.on
+            || self.posture.on
+            || self.swing.on
+            || self.stance.on
     }
 }
 
