@@ -3,6 +3,7 @@
 
 pub mod cli;
 pub mod config;
+pub mod experiments;
 pub mod report;
 pub mod runner;
 pub mod svg;

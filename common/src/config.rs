@@ -12,7 +12,10 @@ use serde::{Deserialize, Serialize};
 use crate::Scene;
 
 /// Built-in configurations, by name (`--config paper`).
-pub const PRESETS: &[(&str, &str)] = &[("paper", include_str!("../../configs/paper.toml"))];
+pub const PRESETS: &[(&str, &str)] = &[
+    ("paper", include_str!("../../configs/paper.toml")),
+    ("walk", include_str!("../../configs/walk.toml")),
+];
 
 /// A configuration that cannot be used; the message names the file and the key.
 #[derive(Debug, thiserror::Error)]

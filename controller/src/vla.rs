@@ -5,6 +5,7 @@
 //!   chain 1, 2, 3, 4, 8, 9, 10, 17 by the head Jacobian; τh1 = 0 (joint 1 is free).
 //! - τt (Eqs. (8), (10)–(17)): feedback to set-points for t < 1.5 s, feed-forward after.
 //! - τw8 (Eq. (9)): ±D sin(2π(t − t2)/1.85), + with the right foot supporting.
+//! - τg: the gait terms of [`crate::gait`], all off unless configured (not in the paper).
 //!
 //! Where the paper is silent (all configurable, see [`VlaConfig`]): K_p; how ψd(t) moves;
 //! what "point contacting" means; the arms (joints 11–16) get no torque, as the paper says.
@@ -16,6 +17,7 @@ use plant::{Data, Humanoid};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
+use crate::gait::{Gait, GaitConfig};
 use crate::{target_pose, ControlLaw, Observation};
 
 /// What "point contacting" in Eq. (17) means.
@@ -28,10 +30,25 @@ pub enum PointContact {
     Any,
 }
 
+/// How the desired head's forward position is set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HeadMode {
+    /// Moves at `speed` from `start` (a clock: the printed law's reading).
+    Time,
+    /// Held `ahead` m in front of the support ankle (moves with the feet, step by step, so it
+    /// never runs away from a robot that walks slower or faster than a clock). A gait choice.
+    Support,
+}
+
 /// How the desired head position of ψd(t) moves.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DesiredHead {
+    /// Forward position: by the clock or from the support foot.
+    pub mode: HeadMode,
+    /// In `support` mode: the head's desired distance ahead of the support ankle, m.
+    pub ahead: f64,
     /// Forward speed of the desired head position, m/s.
     pub speed: f64,
     /// Time it starts moving, s.
@@ -43,6 +60,8 @@ pub struct DesiredHead {
 impl Default for DesiredHead {
     fn default() -> Self {
         Self {
+            mode: HeadMode::Time,
+            ahead: 0.0,
             speed: 0.0,
             start: 1.5,
             height_offset: 0.0,
@@ -68,6 +87,8 @@ pub struct VlaConfig {
     pub waist: bool,
     /// Include τh (Eq. (7)).
     pub head: bool,
+    /// The gait terms added to the printed law (all off by default: the printed law).
+    pub gait: GaitConfig,
 }
 
 impl Default for VlaConfig {
@@ -80,6 +101,7 @@ impl Default for VlaConfig {
             feedforward: true,
             waist: true,
             head: true,
+            gait: GaitConfig::default(),
         }
     }
 }
@@ -119,9 +141,23 @@ impl VlaConfig {
             ("desired_head.speed", h.speed),
             ("desired_head.start", h.start),
             ("desired_head.height_offset", h.height_offset),
+            ("desired_head.ahead", h.ahead),
         ] {
             if !v.is_finite() {
                 return bad(k, v, "must be finite");
+            }
+        }
+        for (k, v) in self.gait.values() {
+            if !v.is_finite() {
+                return bad(&format!("gait.{k}"), v, "must be finite");
+            }
+        }
+        for (k, v) in [
+            ("gait.head_force_limit", self.gait.head_force_limit),
+            ("gait.support_ankle_limit", self.gait.support_ankle_limit),
+        ] {
+            if v < 0.0 {
+                return bad(k, v, "must be >= 0 (0: no cap)");
             }
         }
         Ok(())
@@ -137,6 +173,8 @@ pub struct Terms {
     pub feedforward: [f64; N_JOINTS],
     /// τw, N·m.
     pub waist: [f64; N_JOINTS],
+    /// τg, the gait terms added to the printed law ([`crate::gait`]), N·m.
+    pub gait: [f64; N_JOINTS],
     /// δψ, position part in the head frame, m.
     pub delta_psi: [f64; 3],
 }
@@ -153,6 +191,8 @@ pub struct Vla {
     head0: Option<Isometry3<f64>>,
     /// The last valid ψ, used while none is available.
     last_psi: Option<Isometry3<f64>>,
+    /// The gait terms.
+    gait: Gait,
     /// The terms of the last call.
     pub terms: Terms,
 }
@@ -173,6 +213,7 @@ impl Vla {
             Data::new(humanoid.fixed(Side::Left)),
         ];
         Ok(Self {
+            gait: Gait::new(humanoid.clone(), cfg.gait.clone()),
             cfg,
             humanoid,
             data,
@@ -189,13 +230,6 @@ impl Vla {
         &self.cfg
     }
 
-    /// Desired head pose in the world at time t (ψd(t) expressed as W_T_Hd).
-    fn desired_head(&self, head0: &Isometry3<f64>, t: f64) -> Isometry3<f64> {
-        let h = &self.cfg.desired_head;
-        let dx = h.speed * (t - h.start).max(0.0);
-        Translation3::new(dx, 0.0, h.height_offset) * head0
-    }
-
     fn head_torque(&mut self, obs: &Observation, out: &mut [f64; N_JOINTS]) {
         let psi = match obs.psi {
             Some(p) => p.to_isometry(),
@@ -209,22 +243,10 @@ impl Vla {
         let head = self.target * psi.inverse();
         // ψd's origin: where the head is when this controller starts, shifted back by how far
         // ψd would have moved by now, so a controller started mid-walk takes over bumplessly.
-        let h = &self.cfg.desired_head;
-        let moved = h.speed * (obs.t - h.start).max(0.0);
+        let moved = self.cfg.desired_head.speed * (obs.t - self.cfg.desired_head.start).max(0.0);
         let head0 = *self
             .head0
             .get_or_insert(Translation3::new(-moved, 0.0, 0.0) * head);
-        let desired = self.desired_head(&head0, obs.t);
-        // Eq. (6): H_T_Hd = H_T_R(ψ) · (Hd_T_R(ψd))⁻¹, with Hd_T_R = (W_T_Hd)⁻¹ W_T_R.
-        let hd_t_r = desired.inverse() * self.target;
-        let h_t_hd = psi * hd_t_r.inverse();
-        let dpsi = h_t_hd.translation.vector;
-        let f_head = Vector3::new(
-            self.cfg.kp[0] * dpsi.x,
-            self.cfg.kp[1] * dpsi.y,
-            self.cfg.kp[2] * dpsi.z,
-        );
-        let f_world = head.rotation * f_head;
         // J_h of the tree rooted at the supporting foot (root frame parallel to the world's).
         let s = side_index(obs.support);
         let model = self.humanoid.fixed(obs.support);
@@ -234,6 +256,31 @@ impl Vla {
             return;
         }
         let ph = plant::point_position(data, link, &p);
+        let h = &self.cfg.desired_head;
+        let mut desired =
+            Translation3::new(h.speed * (obs.t - h.start).max(0.0), 0.0, h.height_offset) * head0;
+        if self.cfg.desired_head.mode == HeadMode::Support {
+            // The head held `ahead` m in front of the support ankle: the support ankle's world x
+            // is the head's (from ψ) minus the head's offset from it (from q).
+            let ankle = data.world_pos[SUPPORT_ANKLE];
+            desired.translation.x =
+                head.translation.x - (ph.x - ankle.x) + self.cfg.desired_head.ahead;
+        }
+        // Eq. (6): H_T_Hd = H_T_R(ψ) · (Hd_T_R(ψd))⁻¹, with Hd_T_R = (W_T_Hd)⁻¹ W_T_R.
+        let hd_t_r = desired.inverse() * self.target;
+        let h_t_hd = psi * hd_t_r.inverse();
+        let dpsi = h_t_hd.translation.vector;
+        let mut f_head = Vector3::new(
+            self.cfg.kp[0] * dpsi.x,
+            self.cfg.kp[1] * dpsi.y,
+            self.cfg.kp[2] * dpsi.z,
+        );
+        // Saturation of τh (a gait term): cap the head force's magnitude.
+        let cap = self.cfg.gait.head_force_limit;
+        if cap > 0.0 && f_head.norm() > cap {
+            f_head *= cap / f_head.norm();
+        }
+        let f_world = head.rotation * f_head;
         plant::point_jacobian(model, data, link, &ph, &mut self.jac);
         for (k, o) in out.iter_mut().enumerate().skip(1) {
             *o = self.jac[3 * k] * f_world.x
@@ -306,10 +353,19 @@ impl ControlLaw for Vla {
             terms.waist[WAIST_TWIST] =
                 sign * self.cfg.d * (2.0 * PI * (obs.t - obs.t_switch) / 1.85).sin();
         }
+        self.gait
+            .torque(obs, terms.feedforward[FREE_HIP], &mut terms.gait);
         self.terms = terms;
         let mut tau = [0.0; N_JOINTS];
         for (k, t) in tau.iter_mut().enumerate() {
-            *t = terms.head[k] + terms.feedforward[k] + terms.waist[k];
+            *t = terms.head[k] + terms.feedforward[k] + terms.waist[k] + terms.gait[k];
+        }
+        // Saturation of the support ankle (a gait term); the excess is booked to τg.
+        let cap = self.cfg.gait.support_ankle_limit;
+        if cap > 0.0 && tau[SUPPORT_ANKLE].abs() > cap {
+            let c = tau[SUPPORT_ANKLE].clamp(-cap, cap);
+            self.terms.gait[SUPPORT_ANKLE] += c - tau[SUPPORT_ANKLE];
+            tau[SUPPORT_ANKLE] = c;
         }
         tau[0] = 0.0;
         tau

@@ -60,7 +60,7 @@ pub struct TermsRecord {
 impl common::csvlog::CsvRecord for TermsRecord {
     fn header() -> String {
         let mut h = vec!["t".to_string()];
-        for p in ["tau_h", "tau_t", "tau_w"] {
+        for p in ["tau_h", "tau_t", "tau_w", "tau_g"] {
             for i in 1..=N_JOINTS {
                 h.push(format!("{p}{i}"));
             }
@@ -82,6 +82,7 @@ impl common::csvlog::CsvRecord for TermsRecord {
             .iter()
             .chain(&self.terms.feedforward)
             .chain(&self.terms.waist)
+            .chain(&self.terms.gait)
             .chain(&self.terms.delta_psi)
         {
             write!(w, ",{v}")?;
