@@ -22,6 +22,8 @@ pub struct Args {
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// The main job: plant, vision and controller as three processes over iceoryx2.
+    Run(crate::launch::RunArgs),
     /// Walk in-process (plant + controller in one loop, ψ from the true head pose).
     Walk(WalkArgs),
     /// Stand with τh alone (no τt, no τw, ψd fixed) for a range of K_p.
@@ -138,6 +140,7 @@ pub struct WalkArgs {
 /// Run a parsed command line.
 pub fn run(args: Args) -> Result<()> {
     match args.command {
+        Command::Run(a) => crate::launch::run(&a).map(|_| ()),
         Command::Walk(w) => walk(&w),
         Command::Stand(a) => stand(&a),
         Command::GaitTable(a) => gait_table(&a),

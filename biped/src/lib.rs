@@ -1,9 +1,11 @@
 //! Experiments with the paper's humanoid: the run configuration, the in-process runner
 //! (plant + control law in one loop), reports, logs and pictures, and the `biped` command.
 
+pub mod analysis;
 pub mod cli;
 pub mod config;
 pub mod experiments;
+pub mod launch;
 pub mod report;
 pub mod runner;
 pub mod svg;

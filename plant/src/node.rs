@@ -49,8 +49,8 @@ pub enum Mode {
 /// `plant run`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
-    /// A preset name (`paper`) or a TOML config file.
-    #[arg(long, default_value = "paper")]
+    /// A preset name (`walk`, `paper`) or a TOML config file.
+    #[arg(long, default_value = "walk")]
     pub config: String,
     /// Run prefix of the iceoryx2 services (letters, digits, `-`).
     #[arg(long, default_value = common::service::DEFAULT_DOMAIN)]

@@ -16,8 +16,8 @@ use crate::truth::truth_psi;
 /// `vision run`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
-    /// A preset name (`paper`) or a TOML config file.
-    #[arg(long, default_value = "paper")]
+    /// A preset name (`walk`, `paper`) or a TOML config file.
+    #[arg(long, default_value = "walk")]
     pub config: String,
     /// Run prefix of the iceoryx2 services.
     #[arg(long, default_value = common::service::DEFAULT_DOMAIN)]
