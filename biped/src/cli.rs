@@ -24,6 +24,8 @@ pub struct Args {
 pub enum Command {
     /// The main job: plant, vision and controller as three processes over iceoryx2.
     Run(crate::launch::RunArgs),
+    /// Overlay the pictures of several `biped run` outputs (D = 25 and 50).
+    Compare(crate::launch::CompareArgs),
     /// Walk in-process (plant + controller in one loop, ψ from the true head pose).
     Walk(WalkArgs),
     /// Stand with τh alone (no τt, no τw, ψd fixed) for a range of K_p.
@@ -141,6 +143,7 @@ pub struct WalkArgs {
 pub fn run(args: Args) -> Result<()> {
     match args.command {
         Command::Run(a) => crate::launch::run(&a).map(|_| ()),
+        Command::Compare(a) => crate::launch::compare(&a),
         Command::Walk(w) => walk(&w),
         Command::Stand(a) => stand(&a),
         Command::GaitTable(a) => gait_table(&a),

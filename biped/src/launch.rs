@@ -102,6 +102,53 @@ fn spawn(name: &'static str, args: &[String], dir: &Path) -> Result<Child2> {
     Ok(Child2 { name, child })
 }
 
+/// The outcome of a finished three-process run in `dir`: the plant's `log.csv` for the series
+/// and frames, its `summary.json` for the counts, the fall and the wall time.
+pub fn outcome_of(dir: &Path, frame_rate: f64, wall: f64) -> Result<crate::runner::Outcome> {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let summary: serde_json::Value = serde_json::from_str(&text)?;
+    let humanoid = Humanoid::default_model()?;
+    let mut o = outcome_from_log(&dir.join("log.csv"), &humanoid, frame_rate)?;
+    o.wall_time = summary["wall_time_s"].as_f64().unwrap_or(wall);
+    o.fall = summary["fall"].as_str().map(String::from);
+    o.error = summary["error"].as_str().map(String::from);
+    o.clamped = summary["clamped_torques"].as_u64().unwrap_or(0);
+    // The plant's own count (the log's last row precedes the last step's switch).
+    o.steps = summary["steps"].as_u64().unwrap_or(u64::from(o.steps)) as u32;
+    o.switches = summary["switches"].as_u64().unwrap_or(u64::from(o.switches)) as u32;
+    let floats = |k: &str| summary[k].as_array().map(|a| a.iter().filter_map(|v| v.as_f64()).collect::<Vec<f64>>());
+    if let (Some(l), Some(t)) = (floats("step_lengths"), floats("switch_times")) {
+        (o.step_lengths, o.switch_times) = (l, t);
+    }
+    Ok(o)
+}
+
+/// `biped compare`.
+#[derive(Debug, clap::Args)]
+pub struct CompareArgs {
+    /// Run directories written by `biped run` (each has config.toml, log.csv, summary.json).
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// Where the overlaid pictures go.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Overlay the phase portraits and step lengths of several runs (e.g. D = 25 and D = 50).
+pub fn compare(a: &CompareArgs) -> Result<()> {
+    let mut runs = vec![];
+    for dir in &a.runs {
+        let cfg = RunConfig::load(&dir.join("config.toml").to_string_lossy())?;
+        runs.push((cfg.controller.d, outcome_of(dir, cfg.run.frame_rate, 0.0)?));
+    }
+    let refs: Vec<(f64, &crate::runner::Outcome)> = runs.iter().map(|(d, o)| (*d, o)).collect();
+    std::fs::create_dir_all(&a.out)?;
+    write_pictures(&a.out, &refs, 30.0, 0.0)?;
+    println!("overlaid pictures: {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths}}.svg", a.out.display());
+    Ok(())
+}
+
 /// Run the three processes and write everything; returns the report.
 pub fn run(a: &RunArgs) -> Result<Report> {
     let mut cfg = RunConfig::load(&a.config)?;
@@ -216,25 +263,7 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         serde_json::to_string_pretty(&timing)? + "\n",
     )?;
     // Report and pictures from the plant's log.
-    let humanoid = Humanoid::default_model()?;
-    let mut o = outcome_from_log(&a.out.join("log.csv"), &humanoid, cfg.run.frame_rate)?;
-    o.wall_time = summary["wall_time_s"].as_f64().unwrap_or(wall);
-    o.fall = summary["fall"].as_str().map(String::from);
-    o.error = summary["error"].as_str().map(String::from);
-    o.clamped = summary["clamped_torques"].as_u64().unwrap_or(0);
-    // The plant's own count (the log's last row precedes the last step's switch).
-    o.steps = summary["steps"].as_u64().unwrap_or(u64::from(o.steps)) as u32;
-    o.switches = summary["switches"]
-        .as_u64()
-        .unwrap_or(u64::from(o.switches)) as u32;
-    let floats = |k: &str| {
-        summary[k]
-            .as_array()
-            .map(|a| a.iter().filter_map(|v| v.as_f64()).collect::<Vec<f64>>())
-    };
-    if let (Some(l), Some(t)) = (floats("step_lengths"), floats("switch_times")) {
-        (o.step_lengths, o.switch_times) = (l, t);
-    }
+    let o = outcome_of(&a.out, cfg.run.frame_rate, wall)?;
     let report = Report::new(
         &cfg.name,
         cfg.controller.d,
