@@ -26,7 +26,21 @@ pub(crate) fn crba_from_poses(model: &Model, data: &mut Data) {
     for (i, l) in model.links.iter().enumerate() {
         let r = data.world_rot[i];
         let c = data.world_pos[i] + r * l.com;
-        let ic = r * l.inertia * r.transpose();
+        // R I Rᵀ; for the usual diagonal I it is Σ I_kk r_k r_kᵀ over R's columns.
+        let li = &l.inertia;
+        let diagonal = li[(0, 1)] == 0.0
+            && li[(0, 2)] == 0.0
+            && li[(1, 2)] == 0.0
+            && li[(1, 0)] == 0.0
+            && li[(2, 0)] == 0.0
+            && li[(2, 1)] == 0.0;
+        let ic = if diagonal {
+            let d = l.inertia.diagonal();
+            let (c0, c1, c2) = (r.column(0), r.column(1), r.column(2));
+            c0 * c0.transpose() * d.x + c1 * c1.transpose() * d.y + c2 * c2.transpose() * d.z
+        } else {
+            r * l.inertia * r.transpose()
+        };
         data.comp_mass[i] = l.mass;
         data.comp_first[i] = c * l.mass;
         data.comp_inertia[i] = ic + (Matrix3::identity() * c.dot(&c) - c * c.transpose()) * l.mass;
@@ -38,27 +52,26 @@ pub(crate) fn crba_from_poses(model: &Model, data: &mut Data) {
             data.comp_inertia[p] = data.comp_inertia[p] + data.comp_inertia[i];
         }
     }
+    // Motion subspace of every joint about the root origin, (ω, v₀), computed once.
+    for i in 0..n {
+        let z = data.world_axis[i];
+        (data.motion_w[i], data.motion_v[i]) = match model.joints[i].kind {
+            JointKind::Revolute => (z, data.world_pos[i].cross(&z)),
+            JointKind::Prismatic => (Vector3::zeros(), z),
+        };
+    }
     let mm = &mut data.mass_matrix;
     // Entries between joints on different branches stay 0.
     mm.fill(0.0);
     for i in 0..n {
         let (m, h, ib) = (data.comp_mass[i], data.comp_first[i], data.comp_inertia[i]);
-        let z = data.world_axis[i];
-        // Motion subspace of joint i about the root origin: (ω, v₀).
-        let (w, v0) = match model.joints[i].kind {
-            JointKind::Revolute => (z, data.world_pos[i].cross(&z)),
-            JointKind::Prismatic => (Vector3::zeros(), z),
-        };
+        let (w, v0) = (data.motion_w[i], data.motion_v[i]);
         // Momentum of the composite body moving with S_i: angular L about the origin, linear p.
         let lin = v0 * m + w.cross(&h);
         let ang = ib * w + h.cross(&v0);
         let mut k = Some(i);
         while let Some(j) = k {
-            let zj = data.world_axis[j];
-            let value = match model.joints[j].kind {
-                JointKind::Revolute => zj.dot(&ang) + data.world_pos[j].cross(&zj).dot(&lin),
-                JointKind::Prismatic => zj.dot(&lin),
-            };
+            let value = data.motion_w[j].dot(&ang) + data.motion_v[j].dot(&lin);
             mm[(i, j)] = value;
             mm[(j, i)] = value;
             k = model.joints[j].parent;

@@ -36,6 +36,10 @@ pub struct Data {
     pub(crate) comp_inertia: Vec<Matrix3<f64>>,
     /// Joint axes in the root frame.
     pub(crate) world_axis: Vec<Vector3<f64>>,
+    /// Motion subspace of each joint about the root origin: angular part.
+    pub(crate) motion_w: Vec<Vector3<f64>>,
+    /// Motion subspace of each joint about the root origin: linear part.
+    pub(crate) motion_v: Vec<Vector3<f64>>,
     /// Joint-space mass matrix M(q) (filled by [`crate::crba`]), n×n.
     pub mass_matrix: DMatrix<f64>,
     /// Its sparse L^T D L factor (filled by [`crate::forward_dynamics`]), n×n.
@@ -69,7 +73,9 @@ impl Data {
             comp_mass: vec![0.0; n],
             comp_first: v3.clone(),
             comp_inertia: m3,
-            world_axis: v3,
+            world_axis: v3.clone(),
+            motion_w: v3.clone(),
+            motion_v: v3,
             mass_matrix: DMatrix::zeros(n, n),
             factor: DMatrix::zeros(n, n),
             tau: vec![0.0; n],

@@ -339,9 +339,23 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
-/// Rotation by `angle` (rad) about the unit `axis` (Rodrigues).
+/// Rotation by `angle` (rad) about the unit `axis` (Rodrigues; a coordinate axis, as every
+/// joint of the humanoid has, takes the short way).
 pub fn axis_angle(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     let (s, c) = angle.sin_cos();
+    let (x, y, z) = (axis.x, axis.y, axis.z);
+    if y == 0.0 && z == 0.0 && x.abs() == 1.0 {
+        let s = s * x;
+        return Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c);
+    }
+    if x == 0.0 && z == 0.0 && y.abs() == 1.0 {
+        let s = s * y;
+        return Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c);
+    }
+    if x == 0.0 && y == 0.0 && z.abs() == 1.0 {
+        let s = s * z;
+        return Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+    }
     let k = skew(axis);
     Matrix3::identity() + k * s + k * k * (1.0 - c)
 }

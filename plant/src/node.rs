@@ -70,6 +70,33 @@ pub struct RunArgs {
     /// Override `run.steps`.
     #[arg(long)]
     pub steps: Option<u32>,
+    /// Real time: ask for SCHED_FIFO at this priority (1..99; 0 = stay SCHED_OTHER) and lock
+    /// memory. Needs root or CAP_SYS_NICE; without it the plant says so and runs unprivileged.
+    #[arg(long, default_value_t = 50)]
+    pub rt_priority: i32,
+}
+
+/// Ask the kernel for real-time scheduling (SCHED_FIFO at `prio`) and lock all memory.
+/// Returns a description of what was obtained.
+pub fn realtime_scheduling(prio: i32) -> String {
+    if prio <= 0 {
+        return "SCHED_OTHER (not requested)".into();
+    }
+    let param = libc::sched_param {
+        sched_priority: prio.min(99),
+    };
+    // SAFETY: plain syscalls on the calling process with valid arguments.
+    let fifo = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } == 0;
+    // SAFETY: as above.
+    let locked = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0;
+    match (fifo, locked) {
+        (true, true) => format!("SCHED_FIFO {prio}, memory locked"),
+        (true, false) => format!("SCHED_FIFO {prio}, memory not locked"),
+        (false, _) => format!(
+            "SCHED_OTHER (SCHED_FIFO {prio} refused: {})",
+            std::io::Error::last_os_error()
+        ),
+    }
 }
 
 /// What the plant process did (`summary.json`).
@@ -111,6 +138,8 @@ pub struct Summary {
     pub dead_nodes_cleaned: u64,
     /// Stopped by SIGINT/SIGTERM.
     pub interrupted: bool,
+    /// Scheduling the plant got (real time).
+    pub scheduling: String,
 }
 
 /// Map a held posture through a support switch (legs swap roles, signs flip).
@@ -185,6 +214,10 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         domain.service_name(Topic::PlantState),
         domain.service_name(Topic::Torque)
     );
+    if args.mode == Mode::Realtime {
+        summary.scheduling = realtime_scheduling(args.rt_priority);
+        eprintln!("plant: real-time scheduling: {}", summary.scheduling);
+    }
     let mut k: u64 = 0;
     'periods: while k < max_periods {
         let mut msg = state_message(&plant, k);
@@ -265,6 +298,17 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
                     }
                     loop {
                         while let Some(c) = torque_sub.try_receive()? {
+                            if c.state_seq == k {
+                                // The answer to this period's state: its latencies, taken now.
+                                let now = monotonic_ns() as i64;
+                                timings.record("round_trip", now - stamp_state as i64);
+                                timings.record(
+                                    "state_to_controller",
+                                    c.stamp_state_received_ns as i64 - stamp_state as i64,
+                                );
+                                timings.record("torque_to_plant", now - c.stamp_publish_ns as i64);
+                                timings.record("controller_compute", c.compute_ns as i64);
+                            }
                             if cmd.as_ref().is_none_or(|o| c.state_seq >= o.state_seq) {
                                 cmd = Some(c);
                             }
