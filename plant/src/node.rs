@@ -299,14 +299,22 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
                     loop {
                         while let Some(c) = torque_sub.try_receive()? {
                             if c.state_seq == k {
-                                // The answer to this period's state: its latencies, taken now.
+                                // The answer to this period's state. The plant sleeps until just before the
+                                // deadline, so it sees the torque late by design: the control
+                                // latency is the controller's publish stamp minus the state's.
                                 let now = monotonic_ns() as i64;
-                                timings.record("round_trip", now - stamp_state as i64);
+                                timings.record(
+                                    "state_to_torque_published",
+                                    c.stamp_publish_ns as i64 - stamp_state as i64,
+                                );
                                 timings.record(
                                     "state_to_controller",
                                     c.stamp_state_received_ns as i64 - stamp_state as i64,
                                 );
-                                timings.record("torque_to_plant", now - c.stamp_publish_ns as i64);
+                                timings.record(
+                                    "torque_age_at_deadline",
+                                    now - c.stamp_publish_ns as i64,
+                                );
                                 timings.record("controller_compute", c.compute_ns as i64);
                             }
                             if cmd.as_ref().is_none_or(|o| c.state_seq >= o.state_seq) {
@@ -347,15 +355,15 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             }
             match c.validate() {
                 Ok(()) => {
-                    if c.state_seq == k {
-                        timings.record(
-                            "state_to_controller",
-                            c.stamp_state_received_ns as i64 - stamp_state as i64,
-                        );
+                    // Lockstep: the answer just arrived. (Real time recorded it on arrival.)
+                    if args.mode == Mode::Lockstep {
+                        let since_state = c.stamp_state_received_ns as i64 - stamp_state as i64;
+                        timings.record("state_to_controller", since_state);
                         timings.record("round_trip", now_ns as i64 - stamp_state as i64);
+                        timings.record("controller_compute", c.compute_ns as i64);
+                        timings
+                            .record("torque_to_plant", now_ns as i64 - c.stamp_publish_ns as i64);
                     }
-                    timings.record("controller_compute", c.compute_ns as i64);
-                    timings.record("torque_to_plant", now_ns as i64 - c.stamp_publish_ns as i64);
                     last_cmd = Some((c, Instant::now()));
                     tau = Some(c.tau);
                 }
