@@ -39,7 +39,7 @@ impl<R: CsvRecord> CsvLog<R> {
                     r.write_row(&mut w)?;
                     w.write_all(b"\n")?;
                     rows += 1;
-                    if rows % 1000 == 0 {
+                    if rows.is_multiple_of(1000) {
                         w.flush()?;
                     }
                 }

@@ -417,7 +417,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
                 (plant.fallback_torque(h), true)
             }
         };
-        if k % u64::from(run.log_every) == 0 {
+        if k.is_multiple_of(u64::from(run.log_every)) {
             log.send(LogRecord::capture(&plant, &tau, fallback));
         }
         match plant.step(&tau) {
@@ -448,7 +448,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         if summary.steps >= run.steps {
             break;
         }
-        if k % 1000 == 0 {
+        if k.is_multiple_of(1000) {
             if part.termination_requested() {
                 summary.interrupted = true;
                 break;

@@ -337,6 +337,9 @@ pub struct StepInfo {
     pub clamped: u32,
 }
 
+/// A link's visual box: (link index, centre, rotation, size) in the link frame.
+type VisualBox = (usize, Vector3<f64>, Matrix3<f64>, Vector3<f64>);
+
 /// Links of the floating model: support foot and free foot.
 const SUPPORT_FOOT: usize = 2;
 const FREE_FOOT: usize = 8;
@@ -354,7 +357,7 @@ pub struct Plant {
     /// [side][0 support foot, 1 free foot][heel, toe].
     soles: [[[Vector3<f64>; 2]; 2]; 2],
     /// Links that must not touch the floor, per rooted model, with their visual boxes.
-    no_touch: [Vec<(usize, Vector3<f64>, Matrix3<f64>, Vector3<f64>)>; 2],
+    no_touch: [Vec<VisualBox>; 2],
     warm: [[f64; 4]; 2],
     rhs: Vec<f64>,
     tau: Vec<f64>,
@@ -570,10 +573,11 @@ impl Plant {
         data.zeros = zeros;
         // rhs = M v + dt (τ − h − g); H = M + dt D.
         for i in 0..n {
-            let mut mv = 0.0;
-            for j in 0..n {
-                mv += data.mass_matrix[(i, j)] * qd[j];
-            }
+            let mv: f64 = qd
+                .iter()
+                .enumerate()
+                .map(|(j, v)| data.mass_matrix[(i, j)] * v)
+                .sum();
             self.rhs[i] = mv + dt * (self.tau[i] - data.tau[i]);
         }
         data.factor.copy_from(&data.mass_matrix);
@@ -606,11 +610,12 @@ impl Plant {
                 let Some(rn) = cons.push(RowKind::Normal, target, self.warm[ps][2 * pt]) else {
                     continue;
                 };
+                for (r, col) in cons
+                    .row_jacobian(rn)
+                    .iter_mut()
+                    .zip(self.jac.chunks_exact(3))
                 {
-                    let row = cons.row_jacobian(rn);
-                    for i in 0..n {
-                        row[i] = self.jac[3 * i + 2];
-                    }
+                    *r = col[2];
                 }
                 let Some(rt) = cons.push(
                     RowKind::Friction { normal: rn },
@@ -619,17 +624,19 @@ impl Plant {
                 ) else {
                     continue;
                 };
-                let row = cons.row_jacobian(rt);
-                for i in 0..n {
-                    row[i] = self.jac[3 * i];
+                for (r, col) in cons
+                    .row_jacobian(rt)
+                    .iter_mut()
+                    .zip(self.jac.chunks_exact(3))
+                {
+                    *r = col[0];
                 }
                 foot_rows[ps][pt] = Some(rn);
             }
         }
-        for i in 2..n {
-            let j = &model.joints[i];
+        for (i, (j, qi)) in model.joints.iter().zip(q.iter()).enumerate().skip(2) {
             let margin = 0.05;
-            for (gap, sign) in [(q[i] - j.lower, 1.0), (j.upper - q[i], -1.0)] {
+            for (gap, sign) in [(qi - j.lower, 1.0), (j.upper - qi, -1.0)] {
                 if gap.is_finite() && gap < margin {
                     let target = if gap > 0.0 {
                         -gap / dt
@@ -656,11 +663,11 @@ impl Plant {
         self.state.t += dt;
 
         // Contact phases from the impulses and the sliding velocities.
-        for ps in 0..2 {
+        for (ps, rows) in foot_rows.iter().enumerate() {
             let mut c = FootContact::default();
             let mut touching = [false; 2];
-            for pt in 0..2 {
-                if let Some(rn) = foot_rows[ps][pt] {
+            for (pt, row) in rows.iter().enumerate() {
+                if let Some(rn) = *row {
                     let (ln, lt) = (cons.impulse[rn], cons.impulse[rn + 1]);
                     self.warm[ps][2 * pt] = ln;
                     self.warm[ps][2 * pt + 1] = lt;
