@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use common::{Side, N_JOINTS};
 use plant::{forward_kinematics, Data, Humanoid};
 
-use crate::runner::{link_orders, segments, Frame, Outcome, Series};
+use crate::runner::{link_orders, segments, Frame, Outcome};
 
 /// Parse `log.csv` into an [`Outcome`] (steps, switches, step lengths, the waist and shoulder
 /// series, stick-figure frames at `frame_rate` per second). Wall time, fall and error are not
@@ -42,24 +42,7 @@ pub fn outcome_from_log(path: &Path, humanoid: &Humanoid, frame_rate: f64) -> Re
         Data::new(humanoid.floating(Side::Right)),
         Data::new(humanoid.floating(Side::Left)),
     ];
-    let mut o = Outcome {
-        steps: 0,
-        switches: 0,
-        step_lengths: vec![],
-        switch_times: vec![],
-        fall: None,
-        error: None,
-        sim_time: 0.0,
-        wall_time: 0.0,
-        waist: Series::default(),
-        shoulder_right: Series::default(),
-        shoulder_left: Series::default(),
-        frames: vec![],
-        clamped: 0,
-        max_penetration: 0.0,
-        head_start: 0.0,
-        head_min: f64::INFINITY,
-    };
+    let mut o = Outcome::empty();
     let (mut last_sw, mut last_x, mut next_frame) = (0u32, f64::NAN, 0.0);
     let clow = [
         col.get("right_lowest").copied(),

@@ -98,7 +98,32 @@ pub struct Outcome {
     pub head_min: f64,
 }
 
+impl Outcome {
+    /// Nothing yet: no steps, empty series, the lowest head height +∞.
+    pub fn empty() -> Self {
+        Outcome {
+            steps: 0,
+            switches: 0,
+            step_lengths: vec![],
+            switch_times: vec![],
+            fall: None,
+            error: None,
+            sim_time: 0.0,
+            wall_time: 0.0,
+            waist: Series::default(),
+            shoulder_right: Series::default(),
+            shoulder_left: Series::default(),
+            frames: vec![],
+            clamped: 0,
+            max_penetration: 0.0,
+            head_start: 0.0,
+            head_min: f64::INFINITY,
+        }
+    }
+}
+
 /// Segments of every link for the stick figure, in the right-rooted model's link order.
+
 /// Segments of every link for the stick figure, from a model's kinematics in `d`, in the
 /// link order `order` (the right-rooted model's order, whichever foot supports).
 pub fn segments(m: &plant::Model, d: &plant::Data, order: &[usize]) -> Vec<[f64; 4]> {
@@ -187,24 +212,7 @@ impl Runner {
         };
         let dt = self.plant.config().dt;
         let run = self.cfg.run.clone();
-        let mut out = Outcome {
-            steps: 0,
-            switches: 0,
-            step_lengths: vec![],
-            switch_times: vec![],
-            fall: None,
-            error: None,
-            sim_time: 0.0,
-            wall_time: 0.0,
-            waist: Series::default(),
-            shoulder_right: Series::default(),
-            shoulder_left: Series::default(),
-            frames: vec![],
-            clamped: 0,
-            max_penetration: 0.0,
-            head_start: 0.0,
-            head_min: 0.0,
-        };
+        let mut out = Outcome::empty();
         let frame_every = ((1.0 / run.frame_rate) / dt).round().max(1.0) as u64;
         let max_periods = (run.max_time / dt).ceil() as u64;
         let start = Instant::now();

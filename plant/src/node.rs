@@ -235,14 +235,13 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
 
         // Get the torque for this period.
         let mut cmd: Option<TorqueCmd> = None;
-        match args.mode {
-            Mode::Lockstep => loop {
-                let timeout = if started.is_none() {
-                    Duration::from_millis(500)
-                } else {
-                    silence
-                };
-                if let Some(c) = torque_sub.wait_for(timeout, |c| c.state_seq == k)? {
+        if started.is_none() {
+            // Before the first answer the plant waits as long as it takes, keeping its state
+            // visible to late joiners (iceoryx2 delivers history on publish/update).
+            loop {
+                if let Some(c) =
+                    torque_sub.wait_for(Duration::from_millis(500), |c| c.state_seq == k)?
+                {
                     cmd = Some(c);
                     break;
                 }
@@ -250,10 +249,6 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
                     summary.interrupted = true;
                     break 'periods;
                 }
-                if started.is_some() {
-                    break; // silent controller: fallback for this period
-                }
-                // Not started yet: keep the state visible to late joiners and wait on.
                 state_pub.update_connections()?;
                 state_pub.publish(&msg)?;
                 if last_progress.elapsed() > Duration::from_secs(2) {
@@ -263,31 +258,19 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
                     );
                     last_progress = Instant::now();
                 }
-            },
-            Mode::Realtime => {
-                if started.is_none() {
-                    // Wait for a first answer before the clock starts.
-                    loop {
-                        if let Some(c) = torque_sub.wait(Duration::from_millis(500))? {
-                            cmd = Some(c);
-                            break;
-                        }
-                        if part.termination_requested() {
-                            summary.interrupted = true;
-                            break 'periods;
-                        }
-                        state_pub.update_connections()?;
-                        state_pub.publish(&msg)?;
-                        if last_progress.elapsed() > Duration::from_secs(2) {
-                            eprintln!(
-                                "plant: still waiting for a controller on {}",
-                                domain.service_name(Topic::Torque)
-                            );
-                            last_progress = Instant::now();
-                        }
+            }
+            next_deadline = Instant::now() + Duration::from_secs_f64(dt);
+        } else {
+            match args.mode {
+                Mode::Lockstep => {
+                    cmd = torque_sub.wait_for(silence, |c| c.state_seq == k)?;
+                    if cmd.is_none() && part.termination_requested() {
+                        summary.interrupted = true;
+                        break 'periods;
                     }
-                    next_deadline = Instant::now() + Duration::from_secs_f64(dt);
-                } else {
+                    // None: a silent controller; the fallback covers this period.
+                }
+                Mode::Realtime => {
                     // Collect answers until the deadline: sleep most of the period, then spin.
                     let spin_from = next_deadline
                         .checked_sub(Duration::from_micros(150))
@@ -299,9 +282,10 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
                     loop {
                         while let Some(c) = torque_sub.try_receive()? {
                             if c.state_seq == k {
-                                // The answer to this period's state. The plant sleeps until just before the
-                                // deadline, so it sees the torque late by design: the control
-                                // latency is the controller's publish stamp minus the state's.
+                                // The answer to this period's state. The plant sleeps until
+                                // just before the deadline, so it sees the torque late by
+                                // design: the control latency is the controller's publish
+                                // stamp minus the state's.
                                 let now = monotonic_ns() as i64;
                                 timings.record(
                                     "state_to_torque_published",
