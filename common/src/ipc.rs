@@ -786,6 +786,7 @@ impl<M: Message> Subscriber<M> {
 /// (`/tmp/iceoryx2/`), as paths. Empty after a clean shutdown of every participant;
 /// used by tests and benchmarks to prove nothing leaked.
 pub fn domain_files(domain: &Domain) -> Vec<std::path::PathBuf> {
+    set_log_level_from_env_or(LogLevel::Error);
     let prefix = domain.iceoryx2_prefix();
     let mut found = Vec::new();
     let root = Config::global_config().global.root_path().to_string();

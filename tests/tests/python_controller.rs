@@ -1,0 +1,502 @@
+//! A controller in another language: the Python example `examples/python/controller.py`
+//! (iceoryx2's Python package, PyPI `iceoryx2`) drives the real Rust plant in lockstep.
+//!
+//! - the Python side's wire contract (layouts, type names, service names and settings,
+//!   iceoryx2 prefix) equals the Rust one, field by field;
+//! - plant + vision + the Python controller run a lockstep `paper` run to the end: the plant
+//!   saw only the Python controller, applied its torques (no rejection, next to no
+//!   fallback), logged every period, and nothing is left in shared memory;
+//! - a Python peer with a wrong type name, a wrong size or wrong service settings for the
+//!   torque gets a clear error naming the service, and the plant is unaffected (a correct
+//!   Python controller then runs it to the end);
+//! - SIGTERM stops the Python controller cleanly, releasing its iceoryx2 resources.
+//!
+//! Needs `BIPED_PYTHON` (the venv of `scripts/pyenv.sh`, which installs `iceoryx2`): the
+//! tests fail, never skip, without it.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use biped_tests::{bin, domain, leftovers, python, test_dir, workspace_root, Proc};
+use common::ipc::Qos;
+use common::msg::{HeadPoseMsg, PlantState, TorqueCmd};
+use common::service::{Domain, Topic};
+use core::mem::{align_of, offset_of, size_of};
+use serde_json::Value;
+
+/// The tests that start processes run one at a time: three of them on this 2-core machine
+/// at once would measure the scheduler, not the Python controller.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn examples() -> PathBuf {
+    workspace_root().join("examples").join("python")
+}
+
+fn controller_py() -> String {
+    examples().join("controller.py").display().to_string()
+}
+
+/// Waits until `proc`'s stderr contains `needle`; panics with the stderr after `timeout`.
+fn wait_for_stderr(proc: &mut Proc, needle: &str, timeout: Duration) {
+    let t0 = Instant::now();
+    loop {
+        let err = proc.stderr();
+        if err.contains(needle) {
+            return;
+        }
+        if let Ok(Some(status)) = proc.child.try_wait() {
+            panic!(
+                "{} exited ({status}) before saying {needle:?}; stderr:\n{err}",
+                proc.name
+            );
+        }
+        assert!(
+            t0.elapsed() < timeout,
+            "{} did not say {needle:?} within {timeout:?}; stderr:\n{err}",
+            proc.name
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Waits for `proc` to exit on its own and asserts success.
+fn expect_clean_exit(proc: &mut Proc, timeout: Duration) {
+    let status = proc.wait_timeout(timeout).unwrap_or_else(|| {
+        panic!(
+            "{} still running after {timeout:?}; stderr:\n{}",
+            proc.name,
+            proc.stderr()
+        )
+    });
+    assert!(
+        status.success(),
+        "{} exited with {status}; stderr:\n{}",
+        proc.name,
+        proc.stderr()
+    );
+}
+
+fn read_json(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn u64_of(v: &Value, key: &str) -> u64 {
+    v[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{key} missing or not an integer in {v}"))
+}
+
+/// Asserts that nothing of `domain` is left in /dev/shm or iceoryx2's directories; the
+/// last process of a domain to leave removes what is left, so allow it a moment.
+fn assert_no_leftovers(domain: &str) {
+    let t0 = Instant::now();
+    loop {
+        let left = leftovers(domain);
+        if left.is_empty() {
+            return;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(2),
+            "shared memory left behind in domain {domain}: {left:#?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Most fallback periods a healthy Python controller may cost in the 1000-period run.
+///
+/// In lockstep the plant applies its fallback for a period only when the controller has been
+/// silent for `plant.fallback_after` = 50 ms of wall time (before the first answer it waits
+/// without limit, so Python's start-up costs nothing). A Python loop answers in well under a
+/// millisecond, so the expected count is 0; each fallback period needs a 50 ms stall of the
+/// Python process (a GC pause, the host descheduling this VM). 10 periods (1 % of the run)
+/// means at least half a second of such stalls, more than the whole run normally takes,
+/// while a controller that does not really answer (wrong service, no notify, wrong state_seq)
+/// fails the other checks or costs every period after the first.
+const MAX_FALLBACK_PERIODS: u64 = 10;
+
+#[test]
+fn python_contract_matches_rust() {
+    let dom = Domain::new("contract-check").expect("domain");
+    let out = std::process::Command::new(python())
+        .arg(examples().join("biped_ipc.py"))
+        .args(["--contract", dom.as_str()])
+        .output()
+        .expect("cannot run the Python interpreter of BIPED_PYTHON");
+    assert!(
+        out.status.success(),
+        "biped_ipc.py --contract failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let c: Value = serde_json::from_slice(&out.stdout).expect("contract JSON");
+
+    macro_rules! layout {
+        ($t:ty, $name:literal, [$($f:ident),* $(,)?]) => {{
+            let m = &c["messages"][stringify!($t)];
+            assert_eq!(m["type_name"], $name, "type name of {}", stringify!($t));
+            assert_eq!(m["size"], size_of::<$t>(), "size of {}", stringify!($t));
+            assert_eq!(m["align"], align_of::<$t>(), "align of {}", stringify!($t));
+            let offsets = m["offsets"].as_object().expect("offsets");
+            let rust: Vec<(&str, usize)> = vec![$((stringify!($f), offset_of!($t, $f))),*];
+            assert_eq!(
+                offsets.len(),
+                rust.len(),
+                "{}: Python fields {:?}",
+                stringify!($t),
+                offsets.keys().collect::<Vec<_>>()
+            );
+            for (field, off) in rust {
+                assert_eq!(offsets[field], off, "offset of {}.{field}", stringify!($t));
+            }
+        }};
+    }
+    layout!(
+        PlantState,
+        "biped::PlantState",
+        [
+            seq,
+            t_sim,
+            stamp_publish_ns,
+            q,
+            qd,
+            base,
+            base_vel,
+            t_switch,
+            head_position,
+            head_orientation,
+            torque_seq_applied,
+            stamp_torque_applied_ns,
+            steps,
+            flags,
+            support,
+            contact_phase,
+            _reserved,
+        ]
+    );
+    layout!(
+        TorqueCmd,
+        "biped::TorqueCmd",
+        [
+            seq,
+            state_seq,
+            stamp_state_received_ns,
+            stamp_publish_ns,
+            compute_ns,
+            tau,
+            controller_id,
+            flags,
+        ]
+    );
+    layout!(
+        HeadPoseMsg,
+        "biped::HeadPoseMsg",
+        [
+            seq,
+            state_seq,
+            stamp_capture_ns,
+            stamp_publish_ns,
+            t_sim_capture,
+            position,
+            orientation,
+            truth_position,
+            truth_orientation,
+            quality,
+            valid,
+            invalid_reason,
+            source,
+            _reserved,
+        ]
+    );
+
+    assert_eq!(c["prefix"], dom.iceoryx2_prefix());
+    for (key, topic) in [
+        ("state", Topic::PlantState),
+        ("torque", Topic::Torque),
+        ("psi", Topic::HeadPose),
+    ] {
+        let t = &c["topics"][key];
+        let q = Qos::of(topic);
+        assert_eq!(t["service"], dom.service_name(topic), "{key}");
+        assert_eq!(t["event_service"], dom.event_service_name(topic), "{key}");
+        assert_eq!(t["history"], q.history, "{key} history");
+        assert_eq!(t["buffer"], q.buffer, "{key} buffer");
+        assert_eq!(t["max_publishers"], q.max_publishers, "{key}");
+        assert_eq!(t["max_subscribers"], q.max_subscribers, "{key}");
+        assert_eq!(t["max_nodes"], q.max_nodes, "{key}");
+    }
+    assert_eq!(c["topics"]["state"]["type_name"], "biped::PlantState");
+    assert_eq!(c["topics"]["torque"]["type_name"], "biped::TorqueCmd");
+    assert_eq!(c["topics"]["psi"]["type_name"], "biped::HeadPoseMsg");
+}
+
+#[test]
+fn python_controller_drives_the_lockstep_plant() {
+    let _serial = serial();
+    let t0 = Instant::now();
+    let dir = test_dir("python-controller");
+    let dom = domain("py");
+    let out = dir.join("plant");
+    let out_s = out.display().to_string();
+    let mut plant = Proc::start(
+        "plant",
+        &bin("plant"),
+        &[
+            "run",
+            "--config",
+            "paper",
+            "--mode",
+            "lockstep",
+            "--domain",
+            &dom,
+            "--max-time",
+            "1.0",
+            "--out",
+            &out_s,
+        ],
+        &dir,
+    );
+    let mut vision = Proc::start(
+        "vision",
+        &bin("vision"),
+        &["run", "--config", "paper", "--domain", &dom],
+        &dir,
+    );
+    let mut py = Proc::start(
+        "py-controller",
+        &python(),
+        &[&controller_py(), "--domain", &dom],
+        &dir,
+    );
+    let py_pid = py.pid();
+
+    let status = plant
+        .wait_timeout(Duration::from_secs(20))
+        .unwrap_or_else(|| {
+            panic!(
+                "the plant did not finish within 20 s; plant:\n{}\npython:\n{}",
+                plant.stderr(),
+                py.stderr()
+            )
+        });
+    assert!(
+        status.success(),
+        "plant exited with {status}:\n{}\npython:\n{}",
+        plant.stderr(),
+        py.stderr()
+    );
+    // Both peers leave on the plant's SHUTDOWN state.
+    expect_clean_exit(&mut py, Duration::from_secs(5));
+    expect_clean_exit(&mut vision, Duration::from_secs(5));
+    assert!(
+        py.stderr().contains("the plant ended the run; answered"),
+        "python:\n{}",
+        py.stderr()
+    );
+
+    let summary = read_json(&out.join("summary.json"));
+    let periods = u64_of(&summary, "periods");
+    assert_eq!(periods, 1000, "1.0 s at dt = 1 ms, no fall: {summary}");
+    assert_eq!(
+        summary["controllers"],
+        serde_json::json!([py_pid]),
+        "the plant must have seen the Python controller (pid {py_pid}) and only it"
+    );
+    let fallback = u64_of(&summary, "fallback_periods");
+    assert!(
+        fallback <= MAX_FALLBACK_PERIODS,
+        "{fallback} fallback periods (at most {MAX_FALLBACK_PERIODS}): the Python controller \
+         did not answer in time; python:\n{}",
+        py.stderr()
+    );
+    assert_eq!(u64_of(&summary, "rejected_torques"), 0, "{summary}");
+    assert_eq!(summary["interrupted"], false);
+    assert!(summary["error"].is_null(), "{summary}");
+
+    // One log row per period (run.log_every = 1 in `paper`) plus the header.
+    let log = std::fs::read_to_string(out.join("log.csv")).expect("log.csv");
+    assert_eq!(log.lines().count() as u64, periods + 1, "log.csv rows");
+
+    let timing = read_json(&out.join("timing_plant.json"));
+    let rt = &timing["round_trip"];
+    assert!(
+        u64_of(rt, "count") >= periods - fallback,
+        "every answered period has a matched round trip: {rt}"
+    );
+    eprintln!(
+        "python controller round trip (plant's timing_plant.json): p50 {:.1} µs, p90 {:.1} µs, \
+         p99 {:.1} µs; state → python p50 {:.1} µs, torque → plant p50 {:.1} µs; \
+         {fallback} fallback periods; {:.2} s wall for the plant",
+        rt["p50_us"].as_f64().unwrap_or(f64::NAN),
+        rt["p90_us"].as_f64().unwrap_or(f64::NAN),
+        rt["p99_us"].as_f64().unwrap_or(f64::NAN),
+        timing["state_to_controller"]["p50_us"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+        timing["torque_to_plant"]["p50_us"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+        summary["wall_time_s"].as_f64().unwrap_or(f64::NAN),
+    );
+
+    assert_no_leftovers(&dom);
+    assert!(t0.elapsed() < Duration::from_secs(20), "{:?}", t0.elapsed());
+}
+
+/// A Python peer that opens the torque service with a wrong payload or settings.
+const WRONG_PEER: &str = r#"
+import ctypes, sys
+sys.path.insert(0, sys.argv[1])
+import biped_ipc as w
+
+domain, variant = sys.argv[2], sys.argv[3]
+path, _, history = w.TOPICS["torque"]
+if variant == "name":      # same layout, another type name
+    class Wrong(ctypes.Structure):
+        _fields_ = list(w.TorqueCmd._fields_)
+        @staticmethod
+        def type_name():
+            return "biped::TorqueCommand"
+elif variant == "size":    # the right name, one field more
+    class Wrong(ctypes.Structure):
+        _fields_ = list(w.TorqueCmd._fields_) + [("extra", ctypes.c_double)]
+        @staticmethod
+        def type_name():
+            return "biped::TorqueCmd"
+else:                      # the right type, a history the service does not offer
+    Wrong, history = w.TorqueCmd, 2
+w.TOPICS["torque"] = (path, Wrong, history)
+part = w.Participant(domain, "wrong-peer")
+try:
+    part.publisher("torque")
+except w.IpcError as e:
+    print(f"wrong-peer: {e}", file=sys.stderr)
+    sys.exit(3)
+finally:
+    part.close()
+print("wrong-peer: the torque service accepted me", file=sys.stderr)
+"#;
+
+#[test]
+fn python_peer_with_a_wrong_torque_type_is_refused_and_the_plant_goes_on() {
+    let _serial = serial();
+    let dir = test_dir("python-wrong-type");
+    let dom = domain("pywrong");
+    let out = dir.join("plant");
+    let out_s = out.display().to_string();
+    let mut plant = Proc::start(
+        "plant",
+        &bin("plant"),
+        &[
+            "run",
+            "--config",
+            "paper",
+            "--mode",
+            "lockstep",
+            "--domain",
+            &dom,
+            "--max-time",
+            "0.5",
+            "--out",
+            &out_s,
+        ],
+        &dir,
+    );
+    // The plant has created the torque service (with the Rust type) once it says this.
+    wait_for_stderr(
+        &mut plant,
+        "waiting for a controller",
+        Duration::from_secs(10),
+    );
+    let service = Domain::new(&dom)
+        .expect("domain")
+        .service_name(Topic::Torque);
+    let examples_s = examples().display().to_string();
+    for (variant, expect) in [
+        ("name", "IncompatibleTypes"),
+        ("size", "IncompatibleTypes"),
+        ("history", "DoesNotSupportRequestedMinHistorySize"),
+    ] {
+        let mut peer = Proc::start(
+            &format!("wrong-peer-{variant}"),
+            &python(),
+            &["-c", WRONG_PEER, &examples_s, &dom, variant],
+            &dir,
+        );
+        let status = peer
+            .wait_timeout(Duration::from_secs(10))
+            .unwrap_or_else(|| panic!("wrong peer ({variant}) hangs:\n{}", peer.stderr()));
+        let err = peer.stderr();
+        assert_eq!(
+            status.code(),
+            Some(3),
+            "wrong peer ({variant}) must be refused; stderr:\n{err}"
+        );
+        assert!(
+            err.contains(expect) && err.contains(&service),
+            "wrong peer ({variant}): the error must say {expect} and name {service}:\n{err}"
+        );
+        assert!(
+            plant.child.try_wait().expect("try_wait").is_none(),
+            "the plant died after the wrong peer ({variant}):\n{}",
+            plant.stderr()
+        );
+    }
+
+    // The plant is unaffected: a correct Python controller now runs it to the end.
+    let mut py = Proc::start(
+        "py-controller",
+        &python(),
+        &[&controller_py(), "--domain", &dom],
+        &dir,
+    );
+    let py_pid = py.pid();
+    let status = plant
+        .wait_timeout(Duration::from_secs(15))
+        .unwrap_or_else(|| panic!("plant did not finish:\n{}", plant.stderr()));
+    assert!(status.success(), "plant: {status}\n{}", plant.stderr());
+    expect_clean_exit(&mut py, Duration::from_secs(5));
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!(u64_of(&summary, "periods"), 500, "{summary}");
+    assert_eq!(summary["controllers"], serde_json::json!([py_pid]));
+    assert_eq!(u64_of(&summary, "rejected_torques"), 0, "{summary}");
+    assert!(u64_of(&summary, "fallback_periods") <= MAX_FALLBACK_PERIODS);
+    assert!(
+        !plant.stderr().contains("error"),
+        "plant stderr:\n{}",
+        plant.stderr()
+    );
+    assert_no_leftovers(&dom);
+}
+
+#[test]
+fn python_controller_stops_cleanly_on_sigterm() {
+    let _serial = serial();
+    let dir = test_dir("python-sigterm");
+    let dom = domain("pyterm");
+    let mut py = Proc::start(
+        "py-controller",
+        &python(),
+        &[&controller_py(), "--domain", &dom, "--wait", "event"],
+        &dir,
+    );
+    wait_for_stderr(&mut py, "waiting for the plant", Duration::from_secs(10));
+    assert!(
+        !leftovers(&dom).is_empty(),
+        "the Python node's files must carry the domain's prefix biped_{dom}_"
+    );
+    py.signal(libc::SIGTERM);
+    let status = py
+        .wait_timeout(Duration::from_secs(3))
+        .unwrap_or_else(|| panic!("SIGTERM did not stop it:\n{}", py.stderr()));
+    assert!(status.success(), "{status}\n{}", py.stderr());
+    assert!(py.stderr().contains("interrupted"), "{}", py.stderr());
+    assert_no_leftovers(&dom);
+}
