@@ -221,6 +221,7 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         ]),
         &a.out,
     )?;
+    let mut last_progress = Instant::now();
     let status = loop {
         if let Some(st) = plant.child.try_wait()? {
             break st;
@@ -234,8 +235,17 @@ pub fn run(a: &RunArgs) -> Result<Report> {
                 }
             }
         }
+        if last_progress.elapsed() > Duration::from_secs(2) {
+            // The plant's newest progress line (it prints one every 2 s of wall time).
+            let log = std::fs::read_to_string(a.out.join("plant.log")).unwrap_or_default();
+            if let Some(line) = log.lines().rev().find(|l| l.starts_with("plant: t =")) {
+                eprint!("\r  {line}      ");
+            }
+            last_progress = Instant::now();
+        }
         std::thread::sleep(Duration::from_millis(20));
     };
+    eprintln!();
     control.stop();
     vision.stop();
     let wall = t0.elapsed().as_secs_f64();

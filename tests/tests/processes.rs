@@ -201,3 +201,71 @@ fn a_bad_config_or_domain_is_refused_by_every_process() {
     assert_eq!(st.code(), Some(1));
     assert!(proc.stderr().contains("--domain"), "{}", proc.stderr());
 }
+
+#[test]
+fn torques_with_nan_or_inf_are_rejected_counted_and_never_integrated() {
+    use common::ipc::{Participant, WaitStrategy};
+    use common::msg::{state_flags, PlantState, TorqueCmd};
+    let dir = test_dir("nan");
+    let cfg = config(&dir, 0.3);
+    let dom = domain("nan");
+    let mut plant = start("plant", &cfg, &dom, &dir, &[]);
+    // This test is the controller: hold still, but poison every 10th answer.
+    let d = common::service::Domain::new(&dom).expect("domain");
+    let part = Participant::new(&d, "nan-controller").expect("participant");
+    let states = part
+        .subscriber::<PlantState>(WaitStrategy::Hybrid {
+            spin: Duration::from_micros(20),
+        })
+        .expect("sub");
+    let torques = part.publisher::<TorqueCmd>().expect("pub");
+    let (mut sent, mut poisoned) = (0u64, 0u64);
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < Duration::from_secs(60) {
+        let Some(s) = states.wait(Duration::from_millis(100)).expect("wait") else {
+            if plant.child.try_wait().expect("poll").is_some() {
+                break;
+            }
+            continue;
+        };
+        if s.flags & state_flags::SHUTDOWN != 0 {
+            break;
+        }
+        let mut cmd = TorqueCmd {
+            seq: sent,
+            state_seq: s.seq,
+            controller_id: 4242,
+            ..TorqueCmd::default()
+        };
+        if s.seq % 10 == 5 {
+            cmd.tau[3 + (s.seq as usize / 10) % 10] = if s.seq % 20 == 5 {
+                f64::NAN
+            } else {
+                f64::INFINITY
+            };
+            poisoned += 1;
+        }
+        torques.publish(&cmd).expect("publish");
+        sent += 1;
+    }
+    let status = plant
+        .wait_timeout(Duration::from_secs(30))
+        .expect("plant finishes");
+    assert!(status.success(), "{}", plant.stderr());
+    drop((states, torques, part));
+    let s = summary(&dir);
+    assert!(poisoned >= 20, "only {poisoned} poisoned torques were sent");
+    assert_eq!(s["rejected_torques"].as_u64(), Some(poisoned), "{s}");
+    assert!(
+        plant.stderr().contains("not finite") || plant.stderr().contains("non-finite"),
+        "{}",
+        plant.stderr()
+    );
+    // The log never shows a non-finite torque: rejected ones were replaced by the fallback.
+    let log = std::fs::read_to_string(dir.join("log.csv")).expect("log");
+    assert!(
+        !log.contains("NaN") && !log.contains("inf"),
+        "a rejected torque reached the log"
+    );
+    assert!(leftovers(&dom).is_empty());
+}
