@@ -126,7 +126,9 @@ pub fn plot(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> String {
             }
         } else {
             let mut d = String::new();
-            for (i, &(x, y)) in l.points.iter().enumerate() {
+            // At most about 4000 vertices per line: the picture looks the same, the file stays small.
+            let every = l.points.len().div_ceil(4000).max(1);
+            for (i, &(x, y)) in l.points.iter().step_by(every).enumerate() {
                 let _ = write!(
                     d,
                     "{}{:.1},{:.1} ",
