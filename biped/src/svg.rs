@@ -38,6 +38,11 @@ fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
     out
 }
 
+/// A tick value without floating-point noise (0.15, not 0.15000000000000002).
+fn tick_label(t: f64) -> f64 {
+    (t * 1e9).round() / 1e9
+}
+
 /// An x-y plot with axes, ticks, labels and a legend.
 pub fn plot(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> String {
     let (w, h, ml, mr, mt, mb) = (640.0, 480.0, 70.0, 20.0, 40.0, 55.0);
@@ -85,6 +90,7 @@ pub fn plot(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> String {
     );
     for t in nice_ticks(x0, x1) {
         let x = sx(t);
+        let t = tick_label(t);
         let _ = writeln!(
             s,
             r##"<line x1="{x:.1}" y1="{}" x2="{x:.1}" y2="{mt}" stroke="#ddd"/><text x="{x:.1}" y="{}" text-anchor="middle">{t}</text>"##,
@@ -94,6 +100,7 @@ pub fn plot(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> String {
     }
     for t in nice_ticks(y0, y1) {
         let y = sy(t);
+        let t = tick_label(t);
         let _ = writeln!(
             s,
             r##"<line x1="{ml}" y1="{y:.1}" x2="{}" y2="{y:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">{t}</text>"##,
