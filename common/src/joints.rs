@@ -43,6 +43,15 @@ pub const HEAD_CHAIN: [usize; 8] = [0, 1, 2, 3, 7, 8, 9, 16];
 /// support ankle/knee/hip become free ankle/knee/hip and back, with the angle's sign flipped.
 pub const LEG_SWAP: [(usize, usize); 6] = [(1, 6), (2, 5), (3, 4), (4, 3), (5, 2), (6, 1)];
 
+/// Re-express role-numbered joint values (angles, or anything signed like them) after a support
+/// switch: the legs swap roles and the reversed joints' signs flip ([`LEG_SWAP`]).
+pub fn swap_leg_roles(values: &mut [f64; N_JOINTS]) {
+    let old = *values;
+    for (from, to) in LEG_SWAP {
+        values[to] = -old[from];
+    }
+}
+
 /// Paper joint name of a 0-based index: `joint1` .. `joint17`.
 pub fn joint_name(index: usize) -> String {
     format!("joint{}", index + 1)

@@ -5,8 +5,7 @@ use common::N_JOINTS;
 
 use crate::{ControlLaw, Observation};
 
-/// PD posture hold. Gains per joint: legs, trunk and neck 400 N·m/rad and 20 N·m·s/rad; the
-/// light arm links 10 N·m/rad and 0.3 N·m·s/rad (stiffer would be unstable at a 1 ms period).
+/// PD posture hold with [`plant::sim::posture_hold`]'s gains.
 #[derive(Debug, Clone, Default)]
 pub struct PostureHold {
     target: Option<[f64; N_JOINTS]>,
@@ -25,21 +24,9 @@ impl ControlLaw for PostureHold {
         let target = self.target.get_or_insert(obs.q);
         if self.support.is_some_and(|s| s != obs.support) {
             // The legs swapped roles at a support switch: so does the held posture.
-            let old = *target;
-            for (from, to) in common::joints::LEG_SWAP {
-                target[to] = -old[from];
-            }
+            common::joints::swap_leg_roles(target);
         }
         self.support = Some(obs.support);
-        let mut tau = [0.0; N_JOINTS];
-        for k in 1..N_JOINTS {
-            let (kp, kd) = if (10..16).contains(&k) {
-                (10.0, 0.3)
-            } else {
-                (400.0, 20.0)
-            };
-            tau[k] = kp * (target[k] - obs.q[k]) - kd * obs.qd[k];
-        }
-        tau
+        plant::sim::posture_hold(&obs.q, &obs.qd, target, 1.0)
     }
 }

@@ -26,7 +26,6 @@ use anyhow::{bail, Context, Result};
 use common::config::{ConfigFile, RunSection};
 use common::csvlog::CsvLog;
 use common::ipc::{monotonic_ns, Participant, WaitStrategy};
-use common::joints::LEG_SWAP;
 use common::msg::{state_flags, PlantState as StateMsg, TorqueCmd};
 use common::service::{Domain, Topic};
 use common::timing::{table, Timings};
@@ -140,14 +139,6 @@ pub struct Summary {
     pub interrupted: bool,
     /// Scheduling the plant got (real time).
     pub scheduling: String,
-}
-
-/// Map a held posture through a support switch (legs swap roles, signs flip).
-fn swap_roles(hold: &mut [f64; N_JOINTS]) {
-    let old = *hold;
-    for (from, to) in LEG_SWAP {
-        hold[to] = -old[from];
-    }
 }
 
 /// Run the plant process until the run's end, a fall, an error or a signal.
@@ -394,7 +385,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
                     .map(|(h, s)| (h, s))
                     .unwrap_or_else(|| unreachable!());
                 if *side != plant.state.support {
-                    swap_roles(h);
+                    common::joints::swap_leg_roles(h);
                     *side = plant.state.support;
                 }
                 summary.fallback_periods += 1;

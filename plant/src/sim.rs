@@ -337,6 +337,28 @@ pub struct StepInfo {
     pub clamped: u32,
 }
 
+/// A PD holding the joint angles `target` (rad): 400 N·m/rad and 20 N·m·s/rad on legs, trunk and
+/// neck, 10 N·m/rad and 0.3 N·m·s/rad on the light arm links (stiffer would be unstable at a
+/// 1 ms period), all times `gain`; zero torque on joint 1. The plant's fallback and the
+/// posture-hold controller both use it.
+pub fn posture_hold(
+    q: &[f64; N_JOINTS],
+    qd: &[f64; N_JOINTS],
+    target: &[f64; N_JOINTS],
+    gain: f64,
+) -> [f64; N_JOINTS] {
+    let mut tau = [0.0; N_JOINTS];
+    for k in 1..N_JOINTS {
+        let (kp, kd) = if (10..16).contains(&k) {
+            (10.0, 0.3)
+        } else {
+            (400.0, 20.0)
+        };
+        tau[k] = gain * (kp * (target[k] - q[k]) - kd * qd[k]);
+    }
+    tau
+}
+
 /// A link's visual box: (link index, centre, rotation, size) in the link frame.
 type VisualBox = (usize, Vector3<f64>, Matrix3<f64>, Vector3<f64>);
 
@@ -494,21 +516,15 @@ impl Plant {
         &self.data[side_index(self.state.support)]
     }
 
-    /// The plant's safe fallback while no controller answers: a PD holding the joint angles
-    /// `hold` (q1..q17, rad), zero torque on joint 1. Gains: see [`PlantConfig::fallback_gain`].
+    /// The plant's safe fallback while no controller answers: [`posture_hold`] of the joint
+    /// angles `hold` (q1..q17, rad) with the gains scaled by [`PlantConfig::fallback_gain`].
     pub fn fallback_torque(&self, hold: &[f64; N_JOINTS]) -> [f64; N_JOINTS] {
-        let (q, qd) = (self.state.joints(), self.state.joint_rates());
-        let g = self.cfg.fallback_gain;
-        let mut tau = [0.0; N_JOINTS];
-        for k in 1..N_JOINTS {
-            let (kp, kd) = if (10..16).contains(&k) {
-                (10.0, 0.3)
-            } else {
-                (400.0, 20.0)
-            };
-            tau[k] = g * (kp * (hold[k] - q[k]) - kd * qd[k]);
-        }
-        tau
+        posture_hold(
+            &self.state.joints(),
+            &self.state.joint_rates(),
+            hold,
+            self.cfg.fallback_gain,
+        )
     }
 
     /// The torque a step applies for `tau`: τ1 = 0 (joint 1 is unactuated), every other joint
