@@ -59,6 +59,9 @@ pub fn outcome_from_log(path: &Path, humanoid: &Humanoid, frame_rate: f64) -> Re
         max_penetration: 0.0,
         head_start: 0.0,
         head_min: f64::INFINITY,
+        psi_errors: None,
+        psi_use: None,
+        head_track: vec![],
     };
     let (mut last_sw, mut last_x, mut next_frame) = (0u32, f64::NAN, 0.0);
     let clow = [

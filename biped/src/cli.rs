@@ -137,6 +137,14 @@ pub struct WalkArgs {
     /// Output directory.
     #[arg(long, default_value = "out/walk")]
     pub out: PathBuf,
+    /// Override `vision.source`: `truth` (the true head pose) or `vision` (the head camera
+    /// and the estimator in the loop).
+    #[arg(long, value_enum)]
+    pub source: Option<vision::node::SourceArg>,
+    /// Override `vision.rate_hz`, frames per simulated second (`--source vision` with a rate
+    /// of 0 in the config uses 100).
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
 }
 
 /// Run a parsed command line.
@@ -268,6 +276,15 @@ fn walk(w: &WalkArgs) -> Result<()> {
     if let Some(s) = w.steps {
         cfg.run.steps = s;
     }
+    if let Some(s) = w.source {
+        cfg.vision.source = s.into();
+        if cfg.vision.source == vision::Source::Vision && cfg.vision.rate_hz == 0.0 {
+            cfg.vision.rate_hz = 100.0;
+        }
+    }
+    if let Some(r) = w.rate_hz {
+        cfg.vision.rate_hz = r;
+    }
     for d in &w.d {
         if !d.is_finite() {
             anyhow::bail!("--d {d}: must be finite");
@@ -292,6 +309,21 @@ fn walk(w: &WalkArgs) -> Result<()> {
             r.wall_time_s,
             r.speed_x_real_time
         );
+        if let Some(e) = &r.psi_errors {
+            println!("  ψ from the camera: {}", e.line());
+        }
+        if let Some(u) = &r.psi_use {
+            println!(
+                "  ψ used: {} periods, {} fresh, {} fallback ({} held, {} with τh = 0), age max {:.1} ms mean {:.2} ms",
+                u.periods,
+                u.fresh,
+                u.fallback(),
+                u.held,
+                u.dropped,
+                u.max_age_s * 1e3,
+                u.mean_age_s * 1e3
+            );
+        }
         println!("  report   {}", dir.join("report.json").display());
         println!("  log      {}", dir.join("log.csv").display());
         println!("  pictures {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths,gait}}.svg, gait.html", dir.display());

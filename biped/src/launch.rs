@@ -106,7 +106,8 @@ fn spawn(name: &'static str, args: &[String], dir: &Path) -> Result<Child2> {
 /// and frames, its `summary.json` for the counts, the fall and the wall time.
 pub fn outcome_of(dir: &Path, frame_rate: f64, wall: f64) -> Result<crate::runner::Outcome> {
     let path = dir.join("summary.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
     let summary: serde_json::Value = serde_json::from_str(&text)?;
     let humanoid = Humanoid::default_model()?;
     let mut o = outcome_from_log(&dir.join("log.csv"), &humanoid, frame_rate)?;
@@ -116,8 +117,14 @@ pub fn outcome_of(dir: &Path, frame_rate: f64, wall: f64) -> Result<crate::runne
     o.clamped = summary["clamped_torques"].as_u64().unwrap_or(0);
     // The plant's own count (the log's last row precedes the last step's switch).
     o.steps = summary["steps"].as_u64().unwrap_or(u64::from(o.steps)) as u32;
-    o.switches = summary["switches"].as_u64().unwrap_or(u64::from(o.switches)) as u32;
-    let floats = |k: &str| summary[k].as_array().map(|a| a.iter().filter_map(|v| v.as_f64()).collect::<Vec<f64>>());
+    o.switches = summary["switches"]
+        .as_u64()
+        .unwrap_or(u64::from(o.switches)) as u32;
+    let floats = |k: &str| {
+        summary[k]
+            .as_array()
+            .map(|a| a.iter().filter_map(|v| v.as_f64()).collect::<Vec<f64>>())
+    };
     if let (Some(l), Some(t)) = (floats("step_lengths"), floats("switch_times")) {
         (o.step_lengths, o.switch_times) = (l, t);
     }

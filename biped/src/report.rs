@@ -50,6 +50,10 @@ pub struct Report {
     pub clamped_torques: u64,
     /// Largest sole penetration seen, m.
     pub max_penetration_m: f64,
+    /// Errors of ψ from the camera against the truth (absent with the truth source).
+    pub psi_errors: Option<vision::PsiErrorStats>,
+    /// How the controller used ψ: fresh, held and dropped (fallback) periods.
+    pub psi_use: Option<controller::PsiStats>,
 }
 
 fn range(s: &Series, from: f64) -> Option<Range> {
@@ -113,6 +117,8 @@ impl Report {
             switch_times: o.switch_times.clone(),
             clamped_torques: o.clamped,
             max_penetration_m: o.max_penetration,
+            psi_errors: o.psi_errors.clone(),
+            psi_use: o.psi_use,
         }
     }
 }

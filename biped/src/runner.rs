@@ -1,5 +1,8 @@
-//! The in-process runner: plant and control law in one loop, ψ from the true head pose.
-//! The three-process version runs the same [`observe`] → law → [`Plant::step`] sequence.
+//! The in-process runner: plant and control law in one loop, ψ from the true head pose or from
+//! the head camera (`vision.source`, the same [`vision::PsiSource`] as the vision process, one
+//! ψ every `1/(vision.rate_hz · dt)` states, the newest valid one handed to the law). The
+//! three-process version runs the same state message → ψ → observation → law →
+//! [`Plant::step`] sequence.
 
 use std::path::Path;
 use std::time::Instant;
@@ -35,6 +38,7 @@ fn unreachable_observation(state: &common::msg::PlantState) -> Observation {
         qd: state.qd,
         free_foot: common::ContactPhase::Swing,
         psi: None,
+        psi_captured: f64::NAN,
     }
 }
 
@@ -96,6 +100,13 @@ pub struct Outcome {
     pub head_start: f64,
     /// Lowest head height during the run, m.
     pub head_min: f64,
+    /// Errors of ψ against the truth, when ψ came from the camera (evaluation only).
+    pub psi_errors: Option<vision::PsiErrorStats>,
+    /// How the law used ψ: fresh, held and dropped (fallback) periods.
+    pub psi_use: Option<controller::PsiStats>,
+    /// The true head pose in the world per control period (time s, pose), when
+    /// [`Runner::record_head`] is set.
+    pub head_track: Vec<(f64, nalgebra::Isometry3<f64>)>,
 }
 
 /// Segments of every link for the stick figure, in the right-rooted model's link order.
@@ -142,6 +153,10 @@ pub struct Runner {
     pub plant: Plant,
     /// The control law.
     pub law: Box<dyn ControlLaw>,
+    /// Where ψ comes from.
+    pub psi_source: vision::PsiSource,
+    /// Record the true head pose every period into [`Outcome::head_track`].
+    pub record_head: bool,
     cfg: RunConfig,
     link_order: [Vec<usize>; 2],
 }
@@ -155,9 +170,13 @@ impl Runner {
             Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene).context("controller")?,
         );
         let link_order = link_orders(&humanoid);
+        let psi_source =
+            vision::PsiSource::new(&cfg.vision, &cfg.scene).map_err(anyhow::Error::msg)?;
         Ok(Self {
             plant,
             law,
+            psi_source,
+            record_head: false,
             cfg: cfg.clone(),
             link_order,
         })
@@ -204,7 +223,13 @@ impl Runner {
             max_penetration: 0.0,
             head_start: 0.0,
             head_min: 0.0,
+            psi_errors: None,
+            psi_use: None,
+            head_track: vec![],
         };
+        let every = vision::frame_every(self.cfg.vision.rate_hz, dt);
+        let mut newest: Option<common::msg::HeadPoseMsg> = None;
+        let mut errors = vision::PsiErrorStats::default();
         let frame_every = ((1.0 / run.frame_rate) / dt).round().max(1.0) as u64;
         let max_periods = (run.max_time / dt).ceil() as u64;
         let start = Instant::now();
@@ -212,7 +237,19 @@ impl Runner {
         out.head_start = self.plant.head_pose().0.z;
         out.head_min = out.head_start;
         for k in 0..max_periods {
-            let obs = observe(&self.plant, &self.cfg.scene, k);
+            let state = plant::wire::state_message(&self.plant, k);
+            if k % every == 0 {
+                let psi = self.psi_source.capture(&state);
+                errors.add(&psi);
+                newest = Some(psi);
+            }
+            if self.record_head {
+                out.head_track
+                    .push((state.t_sim, vision::truth::head_in_world(&state)));
+            }
+            let valid = newest.filter(|p| p.valid != 0);
+            let obs = controller::wire::observation(&state, valid.as_ref())
+                .unwrap_or_else(|_| unreachable_observation(&state));
             let tau = self.law.torque(&obs);
             if k % u64::from(run.log_every) == 0 {
                 if let Some(l) = &log {
@@ -222,7 +259,7 @@ impl Runner {
                     l.send(TermsRecord {
                         t: obs.t,
                         terms: self.law.terms().unwrap_or_default(),
-                        psi_stale: false,
+                        psi_stale: valid.is_none_or(|p| p.state_seq != k),
                     });
                 }
             }
@@ -271,6 +308,11 @@ impl Runner {
             }
         }
         out.sim_time = self.plant.state.t;
+        if self.psi_source.is_camera() {
+            errors.finish();
+            out.psi_errors = Some(errors);
+        }
+        out.psi_use = self.law.psi_stats();
         out.wall_time = start.elapsed().as_secs_f64();
         if let Some(l) = log {
             l.finish().context("cannot write log.csv")?;

@@ -206,6 +206,9 @@ pub enum InvalidReason {
     NotConverged = 3,
     /// The estimate jumped implausibly far from the previous one.
     Implausible = 4,
+    /// The target is in the field of view, but too little of it can be seen (something
+    /// stands in front of it).
+    Occluded = 5,
 }
 
 impl TryFrom<u8> for InvalidReason {
@@ -217,6 +220,7 @@ impl TryFrom<u8> for InvalidReason {
             2 => Self::TargetNotVisible,
             3 => Self::NotConverged,
             4 => Self::Implausible,
+            5 => Self::Occluded,
             _ => {
                 return Err(InvalidCode {
                     what: "invalid reason",

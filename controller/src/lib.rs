@@ -5,6 +5,7 @@
 pub mod gait;
 pub mod node;
 pub mod posture;
+pub mod psi_gate;
 pub mod vla;
 pub mod wire;
 
@@ -12,6 +13,7 @@ use common::{ContactPhase, Scene, Side, N_JOINTS};
 use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 pub use gait::{Gait, GaitConfig};
+pub use psi_gate::{PsiGate, PsiStats};
 pub use vla::{Terms, Vla, VlaConfig};
 
 /// ψ(t): the pose of the target frame Σ_R seen from the head frame Σ_H (the head frame: x
@@ -88,8 +90,11 @@ pub struct Observation {
     pub qd: [f64; N_JOINTS],
     /// Contact phase of the free foot (link 7).
     pub free_foot: ContactPhase,
-    /// ψ(t), or `None` when no valid measurement is available.
+    /// ψ(t) from the newest ψ message if that is valid; `None` when the newest is invalid
+    /// or none has arrived (the law then falls back, see [`psi_gate`]).
     pub psi: Option<Psi>,
+    /// Simulation time at which `psi` was captured, s (meaningless when `psi` is `None`).
+    pub psi_captured: f64,
 }
 
 /// A control law: an observation in, 17 joint torques (N·m, τ1 = 0) out. Pure: no IPC, no clock.
@@ -99,6 +104,11 @@ pub trait ControlLaw {
 
     /// The parts of the last torque, for logging, if the law has them.
     fn terms(&self) -> Option<Terms> {
+        None
+    }
+
+    /// How ψ was used so far (fresh, held, dropped periods), if the law uses ψ.
+    fn psi_stats(&self) -> Option<PsiStats> {
         None
     }
 }

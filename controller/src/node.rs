@@ -220,6 +220,24 @@ pub fn run(args: &RunArgs) -> Result<()> {
         )?;
     }
     eprintln!("controller {id}: answered {answered} states ({stale} without a fresh ψ)");
+    if let Some(u) = law.psi_stats() {
+        eprintln!(
+            "controller {id}: ψ used: {} periods, {} fresh, {} fallback ({} held, {} with τh = 0), age max {:.1} ms mean {:.2} ms (simulated)",
+            u.periods,
+            u.fresh,
+            u.fallback(),
+            u.held,
+            u.dropped,
+            u.max_age_s * 1e3,
+            u.mean_age_s * 1e3
+        );
+        if let Some(d) = &args.out {
+            std::fs::write(
+                d.join("psi_controller.json"),
+                serde_json::to_string_pretty(&u)? + "\n",
+            )?;
+        }
+    }
     eprint!("{}", table(&sums));
     Ok(())
 }

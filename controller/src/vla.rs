@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 use crate::gait::{Gait, GaitConfig};
+use crate::psi_gate::{PsiGate, PsiStats};
 use crate::{target_pose, ControlLaw, Observation};
 
 /// What "point contacting" in Eq. (17) means.
@@ -89,6 +90,9 @@ pub struct VlaConfig {
     pub head: bool,
     /// The gait terms added to the printed law (all off by default: the printed law).
     pub gait: GaitConfig,
+    /// How long the last valid ψ is held when the newest is invalid or missing, s of
+    /// simulated time; beyond it τh = 0 ([`crate::psi_gate`]).
+    pub psi_max_age: f64,
 }
 
 impl Default for VlaConfig {
@@ -102,6 +106,7 @@ impl Default for VlaConfig {
             waist: true,
             head: true,
             gait: GaitConfig::default(),
+            psi_max_age: 0.1,
         }
     }
 }
@@ -135,6 +140,13 @@ impl VlaConfig {
         }
         if !self.d.is_finite() {
             return bad("d", self.d, "must be finite");
+        }
+        if !(self.psi_max_age.is_finite() && self.psi_max_age >= 0.0) {
+            return bad(
+                "psi_max_age",
+                self.psi_max_age,
+                "must be a finite age >= 0 s",
+            );
         }
         let h = &self.desired_head;
         for (k, v) in [
@@ -189,8 +201,8 @@ pub struct Vla {
     target: Isometry3<f64>,
     /// Desired head pose in the world at t = 0 (the first valid ψ).
     head0: Option<Isometry3<f64>>,
-    /// The last valid ψ, used while none is available.
-    last_psi: Option<Isometry3<f64>>,
+    /// The newest valid ψ within the age limit, and the fallback counts.
+    psi: PsiGate,
     /// The gait terms.
     gait: Gait,
     /// The terms of the last call.
@@ -213,6 +225,7 @@ impl Vla {
             Data::new(humanoid.fixed(Side::Left)),
         ];
         Ok(Self {
+            psi: PsiGate::new(cfg.psi_max_age),
             gait: Gait::new(humanoid.clone(), cfg.gait.clone()),
             cfg,
             humanoid,
@@ -220,7 +233,6 @@ impl Vla {
             jac: vec![0.0; 3 * N_JOINTS],
             target: target_pose(scene),
             head0: None,
-            last_psi: None,
             terms: Terms::default(),
         })
     }
@@ -231,14 +243,9 @@ impl Vla {
     }
 
     fn head_torque(&mut self, obs: &Observation, out: &mut [f64; N_JOINTS]) {
-        let psi = match obs.psi {
-            Some(p) => p.to_isometry(),
-            None => match self.last_psi {
-                Some(p) => p,
-                None => return,
-            },
+        let Some(psi) = self.psi.select(obs) else {
+            return; // τh = 0: no valid ψ within the age limit
         };
-        self.last_psi = Some(psi);
         // Head pose in the world from ψ: W_T_H = W_T_R · (H_T_R)⁻¹.
         let head = self.target * psi.inverse();
         // ψd's origin: where the head is when this controller starts, shifted back by how far
@@ -373,5 +380,9 @@ impl ControlLaw for Vla {
 
     fn terms(&self) -> Option<Terms> {
         Some(self.terms)
+    }
+
+    fn psi_stats(&self) -> Option<PsiStats> {
+        Some(self.psi.stats())
     }
 }

@@ -43,6 +43,7 @@ pub fn observation(
         qd: state.qd,
         free_foot: free,
         psi: psi.and_then(psi_of),
+        psi_captured: psi.map_or(f64::NAN, |p| p.t_sim_capture),
     })
 }
 

@@ -28,6 +28,7 @@ fn obs(humanoid: &Humanoid, scene: &Scene) -> Observation {
         qd,
         free_foot: ContactPhase::Swing,
         psi: Some(Psi::from_head_pose(&p, &r, scene)),
+        psi_captured: 2.0,
     }
 }
 

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::course::CourseConfig;
+
 /// Where ψ comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -13,14 +15,62 @@ pub enum Source {
     Vision,
 }
 
+/// The head camera (`[vision.camera]`): resolution, field of view and how it is mounted on
+/// the head (see [`crate::camera`] for the frames).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraConfig {
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Horizontal field of view, degrees (square pixels, principal point at the centre).
+    pub hfov_deg: f64,
+    /// Optical centre in the head frame Σ_H (x forward, y left, z up), m.
+    pub offset: [f64; 3],
+    /// Downward pitch of the optical axis from +x_H, degrees.
+    pub tilt_down_deg: f64,
+    /// Sensor noise, standard deviation in grey levels of 255 (0: none); seeded per frame
+    /// from `vision.seed` and the state's sequence number.
+    pub noise_sigma: f64,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            width: 320,
+            height: 240,
+            hfov_deg: 60.0,
+            offset: [0.0; 3],
+            tilt_down_deg: 0.0,
+            noise_sigma: 3.0,
+        }
+    }
+}
+
 /// The vision process's configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct VisionConfig {
     /// Where ψ comes from.
     pub source: Source,
-    /// Camera frames per second of simulated time (truth: one ψ per plant state when 0).
+    /// Camera frames per second of simulated time (truth: one ψ per plant state when 0; the
+    /// camera source needs a rate > 0).
     pub rate_hz: f64,
+    /// The head camera.
+    pub camera: CameraConfig,
+    /// The markers along the path, placed in the reference target frame Σ_R.
+    pub course: CourseConfig,
+    /// Seed of the estimator and the sensor noise.
+    pub seed: u64,
+    /// Where the head is believed to be at the start, world frame, m (head upright, looking
+    /// along +x): the prior of the first frame only, a documented starting place like a
+    /// robot's home position. Everything after comes from the images.
+    pub start_head: [f64; 3],
+    /// Fastest plausible head motion, m/s: a valid estimate farther than
+    /// `2 cm + max_head_speed · Δt` from the previous valid one (within 0.1 s) is marked
+    /// `Implausible`.
+    pub max_head_speed: f64,
 }
 
 impl Default for VisionConfig {
@@ -28,6 +78,11 @@ impl Default for VisionConfig {
         Self {
             source: Source::Truth,
             rate_hz: 0.0,
+            camera: CameraConfig::default(),
+            course: CourseConfig::default(),
+            seed: 1,
+            start_head: [0.0, 0.0, 1.57],
+            max_head_speed: 2.0,
         }
     }
 }
@@ -35,12 +90,51 @@ impl Default for VisionConfig {
 impl VisionConfig {
     /// Check the values.
     pub fn validate(&self) -> Result<(), String> {
+        let bad =
+            |key: &str, v: f64, e: &str| Err(format!("vision config: `vision.{key}` = {v}: {e}"));
         if !(self.rate_hz.is_finite() && self.rate_hz >= 0.0) {
+            return bad("rate_hz", self.rate_hz, "must be a finite rate >= 0 Hz");
+        }
+        if self.source == Source::Vision && self.rate_hz <= 0.0 {
+            return bad(
+                "rate_hz",
+                self.rate_hz,
+                "the camera source needs a frame rate > 0 Hz (e.g. 100)",
+            );
+        }
+        let c = &self.camera;
+        if c.width < 16 || c.height < 16 || c.width > 4096 || c.height > 4096 {
             return Err(format!(
-                "vision config: `vision.rate_hz` = {}: must be a finite rate >= 0 Hz",
-                self.rate_hz
+                "vision config: `vision.camera` {}x{}: width and height must be 16..=4096 pixels",
+                c.width, c.height
             ));
         }
-        Ok(())
+        if !(c.hfov_deg.is_finite() && c.hfov_deg > 5.0 && c.hfov_deg < 170.0) {
+            return bad("camera.hfov_deg", c.hfov_deg, "must be in (5, 170) degrees");
+        }
+        for (k, v) in [
+            ("camera.tilt_down_deg", c.tilt_down_deg),
+            ("camera.offset[0]", c.offset[0]),
+            ("camera.offset[1]", c.offset[1]),
+            ("camera.offset[2]", c.offset[2]),
+            ("start_head[0]", self.start_head[0]),
+            ("start_head[1]", self.start_head[1]),
+            ("start_head[2]", self.start_head[2]),
+        ] {
+            if !v.is_finite() {
+                return bad(k, v, "must be finite");
+            }
+        }
+        if !(c.noise_sigma.is_finite() && c.noise_sigma >= 0.0) {
+            return bad(
+                "camera.noise_sigma",
+                c.noise_sigma,
+                "must be >= 0 grey levels",
+            );
+        }
+        if !(self.max_head_speed.is_finite() && self.max_head_speed > 0.0) {
+            return bad("max_head_speed", self.max_head_speed, "must be > 0 m/s");
+        }
+        self.course.validate()
     }
 }

@@ -66,6 +66,10 @@ pub struct EstimatorConfig {
     pub chroma_threshold: f64,
     /// Chroma range (grey levels) over which the match rises from 0 to 1.
     pub chroma_ramp: f64,
+    /// Scan the whole image for the target colours after a poor fit (global re-acquisition).
+    /// Off when several markers may be in view: their blobs would merge; a course re-seeds
+    /// the tracker from its prediction instead ([`Estimator::track_from`]).
+    pub acquire: bool,
 }
 
 impl EstimatorConfig {
@@ -85,6 +89,7 @@ impl EstimatorConfig {
             min_quality: 0.6,
             chroma_threshold: 20.0,
             chroma_ramp: 50.0,
+            acquire: true,
         }
     }
 }
@@ -335,6 +340,33 @@ impl Estimator {
         }
     }
 
+    /// Track from a known pose: spread the population around `pose` (Σ_R in Σ_C,
+    /// translation in m) with mutation steps `step_position` m and `step_rotation` rad, and
+    /// take it as the last good pose (for the out-of-view test and re-acquisition). Used to
+    /// hand over to another marker of a course, or to start from a predicted pose.
+    pub fn track_from(&mut self, pose: &Isometry3<f64>, step_position: f64, step_rotation: f64) {
+        let p = Pose::from_iso(pose);
+        self.last_good = Some(p);
+        self.last_best = p;
+        self.motion = None;
+        self.last_valid = false;
+        self.step_t = step_position as f32;
+        self.step_r = step_rotation as f32;
+        let n = self.config.population.max(self.config.elite + 2);
+        self.pop.clear();
+        self.pop.push(Individual {
+            pose: p,
+            fit: f32::NEG_INFINITY,
+        });
+        while self.pop.len() < n {
+            let q = self.mutate(p, 1.0);
+            self.pop.push(Individual {
+                pose: q,
+                fit: f32::NEG_INFINITY,
+            });
+        }
+    }
+
     /// Estimate the target pose in `image` (which must have the configured camera's
     /// resolution), advancing the population by one frame.
     ///
@@ -366,7 +398,7 @@ impl Estimator {
 
         let min_q = self.config.min_quality as f32;
         let mut present = usize::MAX; // colours found by an acquisition scan, if one ran
-        if best.fit < min_q {
+        if best.fit < min_q && self.config.acquire {
             present = self.scan(image);
             if present >= 3 {
                 self.inject_from_blobs();

@@ -5,6 +5,8 @@
 //!   (world and head: x forward, y left, z up; camera: OpenCV optical frame, +z along the
 //!   view, x right, y down).
 //! - [`scene`]: the target (a marker of six coloured spheres), floor, wall, occluders.
+//! - [`course`]: the markers along the walking path, placed in the reference frame Σ_R.
+//! - [`pipeline`]: ψ from the image — render at the true head pose, estimate, compose.
 //! - [`render`](mod@render): a z-buffer renderer with Lambert shading and optional sensor noise.
 //! - [`image`]: the RGB8 image and PNG output.
 //! - [`trajectory`]: synthetic head motions (walking, still) for tests and the benchmark.
@@ -19,18 +21,22 @@
 
 pub mod camera;
 pub mod config;
+pub mod course;
 pub mod estimate;
 pub mod image;
 pub mod node;
+pub mod pipeline;
 pub mod render;
 pub mod scene;
 pub mod trajectory;
 pub mod truth;
 
 pub use camera::{Camera, Mount};
-pub use config::{Source, VisionConfig};
+pub use config::{CameraConfig, Source, VisionConfig};
+pub use course::{Course, CourseConfig};
 pub use estimate::{Estimate, Estimator, EstimatorConfig, InvalidReason};
 pub use image::Image;
+pub use pipeline::{frame_every, CameraSource, PsiErrorStats, PsiSource};
 pub use render::{render, Noise, Renderer};
 pub use scene::{Scene, Sphere, Target};
 

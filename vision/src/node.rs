@@ -1,17 +1,18 @@
 //! The vision process: subscribes to the plant's state and publishes ψ (the head's pose in the
 //! target frame) with its capture time. `--source truth` copies the true head pose (no
-//! rendering); the camera source lands with the vision issue.
+//! rendering); `--source vision` renders the head camera's view and estimates ψ from the image
+//! ([`crate::pipeline`], the same code as the in-process runner's).
 
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use common::config::ConfigFile;
 use common::ipc::{monotonic_ns, Participant, WaitStrategy};
 use common::msg::{state_flags, HeadPoseMsg, PlantState as StateMsg};
 use common::service::{Domain, Topic};
 
 use crate::config::{Source, VisionConfig};
-use crate::truth::truth_psi;
+use crate::pipeline::{frame_every, PsiErrorStats, PsiSource};
 
 /// `vision run`.
 #[derive(Debug, Clone, clap::Args)]
@@ -36,30 +37,34 @@ pub enum SourceArg {
     Vision,
 }
 
+impl From<SourceArg> for Source {
+    fn from(s: SourceArg) -> Self {
+        match s {
+            SourceArg::Truth => Source::Truth,
+            SourceArg::Vision => Source::Vision,
+        }
+    }
+}
+
 /// Run until the plant ends the run, or SIGINT/SIGTERM.
 pub fn run(args: &RunArgs) -> Result<()> {
     let file = ConfigFile::load(&args.config)?;
     let mut cfg: VisionConfig = file.section("vision")?;
     if let Some(s) = args.source {
-        cfg.source = match s {
-            SourceArg::Truth => Source::Truth,
-            SourceArg::Vision => Source::Vision,
-        };
+        cfg.source = s.into();
+        if cfg.source == Source::Vision && cfg.rate_hz == 0.0 {
+            cfg.rate_hz = 100.0;
+        }
     }
     cfg.validate().map_err(anyhow::Error::msg)?;
-    if cfg.source == Source::Vision {
-        bail!("the camera source is not wired into the process yet: use --source truth (vision.source = \"truth\")");
-    }
+    let mut source = PsiSource::new(&cfg, &file.scene).map_err(anyhow::Error::msg)?;
+    let mut errors = PsiErrorStats::default();
     let dt: f64 = file
         .plant
         .get("dt")
         .and_then(|v| v.as_float())
         .unwrap_or(1e-3);
-    let every = if cfg.rate_hz > 0.0 {
-        (1.0 / (cfg.rate_hz * dt)).round().max(1.0) as u64
-    } else {
-        1
-    };
+    let every = frame_every(cfg.rate_hz, dt);
     let domain = Domain::new(&args.domain).with_context(|| format!("--domain {}", args.domain))?;
     let part = Participant::new(&domain, "vision")?;
     let state_sub = part.subscriber::<StateMsg>(WaitStrategy::Hybrid {
@@ -67,7 +72,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
     })?;
     let psi_pub = part.publisher::<HeadPoseMsg>()?;
     eprintln!(
-        "vision: source truth, one ψ every {every} state(s); waiting for the plant on {}",
+        "vision: source {:?}, one ψ every {every} state(s); waiting for the plant on {}",
+        cfg.source,
         domain.service_name(Topic::PlantState)
     );
     let mut seq = 0u64;
@@ -96,12 +102,18 @@ pub fn run(args: &RunArgs) -> Result<()> {
             continue;
         }
         let capture = monotonic_ns();
-        let mut psi = truth_psi(&state, &file.scene);
+        let mut psi = source.capture(&state);
+        errors.add(&psi);
         psi.seq = seq;
         psi.stamp_capture_ns = capture;
+        psi.stamp_publish_ns = monotonic_ns();
         psi_pub.publish(&psi)?;
         seq += 1;
     }
     eprintln!("vision: published {seq} ψ");
+    if source.is_camera() {
+        errors.finish();
+        eprintln!("vision: ψ from the camera: {}", errors.line());
+    }
     Ok(())
 }

@@ -157,22 +157,22 @@ impl Renderer {
 
         let world_to_cam = camera_in_world.inverse();
         if let Some(post) = scene.post {
-            let top = scene.target_in_world.translation.vector;
-            self.post(
-                &world_to_cam,
-                &top,
-                post.radius,
-                post.colour,
-                amb,
-                &light_w,
-                image,
-            );
+            for (placement, _) in scene.placements() {
+                let top = placement.translation.vector;
+                self.post(
+                    &world_to_cam,
+                    &top,
+                    post.radius,
+                    post.colour,
+                    amb,
+                    &light_w,
+                    image,
+                );
+            }
         }
         let spheres = scene
-            .target
-            .spheres
-            .iter()
-            .map(|s| (scene.target_in_world * s.centre, s))
+            .placements()
+            .flat_map(|(p, t)| t.spheres.iter().map(move |s| (p * s.centre, s)))
             .chain(scene.occluders.iter().map(|s| (s.centre, s)));
         for (centre_w, s) in spheres {
             let c: Vector3<f32> = (world_to_cam * centre_w).coords.cast();

@@ -49,6 +49,23 @@ impl Target {
     }
 }
 
+impl Target {
+    /// The standard marker scaled by `s` (sphere centres and radii), its colours shifted by
+    /// `code` places along the list (a distinct colour code for each `code` mod 6: markers
+    /// with neighbouring codes have a different colour at every sphere position).
+    pub fn coded(s: f64, code: usize) -> Self {
+        let mut t = Self::standard();
+        let colours: Vec<[f64; 3]> = t.spheres.iter().map(|sp| sp.colour).collect();
+        let n = colours.len();
+        for (i, sp) in t.spheres.iter_mut().enumerate() {
+            sp.centre.coords *= s;
+            sp.radius *= s;
+            sp.colour = colours[(i + code) % n];
+        }
+        t
+    }
+}
+
 /// A checkered floor in the plane z = 0 of the world.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Floor {
@@ -84,8 +101,11 @@ pub struct Post {
 pub struct Scene {
     /// The marker.
     pub target: Target,
-    /// Pose of Σ_R in the world.
+    /// Pose of the marker's frame in the world.
     pub target_in_world: Isometry3<f64>,
+    /// Further markers (each its model and the pose of its frame in the world), e.g. the
+    /// markers of a course along the walking path ([`crate::course`]). Each has its post.
+    pub more_targets: Vec<(Isometry3<f64>, Target)>,
     /// The floor (z = 0).
     pub floor: Floor,
     /// The wall behind the target.
@@ -107,6 +127,7 @@ impl Scene {
         Self {
             target: Target::standard(),
             target_in_world,
+            more_targets: Vec::new(),
             floor: Floor {
                 square: 0.25,
                 colours: [[0.62, 0.62, 0.60], [0.30, 0.30, 0.32]],
@@ -124,6 +145,12 @@ impl Scene {
             light: Vector3::new(-0.5, 0.4, 1.0).normalize(),
             ambient: 0.35,
         }
+    }
+
+    /// Every marker with its pose in the world: `target`, then `more_targets`.
+    pub fn placements(&self) -> impl Iterator<Item = (&Isometry3<f64>, &Target)> {
+        std::iter::once((&self.target_in_world, &self.target))
+            .chain(self.more_targets.iter().map(|(p, t)| (p, t)))
     }
 
     /// The standard scene with the marker facing the robot, its origin `distance` m ahead of

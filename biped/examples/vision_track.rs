@@ -1,0 +1,97 @@
+//! Diagnose the camera source on a recorded walk: run the walk with true ψ, then feed its
+//! states to the camera source and print the error per frame (every `EVERY`-th line) and
+//! save a few frames as PNG under target/vision_track/.
+//!
+//! `cargo run --release -p biped --example vision_track -- [seconds] [print_every]`
+
+use anyhow::Result;
+use biped::{RunConfig, Runner};
+use common::msg::PlantState;
+use vision::pipeline::psi_error;
+use vision::CameraSource;
+
+fn main() -> Result<()> {
+    let secs: f64 = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10.0);
+    let every: usize = std::env::args()
+        .nth(2)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10);
+    let mut cfg = RunConfig::load("walk")?;
+    cfg.run.max_time = secs;
+    let mut r = Runner::new(&cfg)?;
+    r.record_head = true;
+    let o = r.run(None, |_, _| {})?;
+    let mut vcfg = cfg.vision.clone();
+    vcfg.source = vision::Source::Vision;
+    vcfg.rate_hz = std::env::var("RATE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(100.0);
+    let stride = vision::frame_every(vcfg.rate_hz, cfg.plant.dt) as usize;
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    if let Some(v) = env("HFOV") {
+        vcfg.camera.hfov_deg = v;
+    }
+    if let Some(v) = env("SCALE") {
+        vcfg.course.marker_scale = v;
+    }
+    if let Some(v) = env("SPACING") {
+        vcfg.course.spacing = v;
+    }
+    if let Some(v) = env("LATERAL") {
+        vcfg.course.lateral = v;
+    }
+    if let Some(v) = env("WIDTH") {
+        vcfg.camera.width = v as u32;
+        vcfg.camera.height = (v * 0.75) as u32;
+    }
+    let mut stats = vision::PsiErrorStats::default();
+    let t0 = std::time::Instant::now();
+    let mut cam = CameraSource::new(&vcfg, &cfg.scene).map_err(anyhow::Error::msg)?;
+    let dir = std::path::Path::new("target/vision_track");
+    std::fs::create_dir_all(dir)?;
+    for (n, (k, (t, head))) in o.head_track.iter().enumerate().step_by(stride).enumerate() {
+        let q = head.rotation.quaternion();
+        let state = PlantState {
+            seq: k as u64,
+            t_sim: *t,
+            head_position: head.translation.vector.into(),
+            head_orientation: [q.w, q.i, q.j, q.k],
+            ..PlantState::default()
+        };
+        let m = cam.capture(&state);
+        let (pe, re) = psi_error(&m);
+        stats.add(&m);
+        if n % every == 0 {
+            let (r, p, y) = head.rotation.euler_angles();
+            println!(
+                "t {t:6.2} marker {:2} valid {} reason {} q {:.3} err {:7.2} mm {:6.3}° head x {:6.3} y {:6.3} z {:6.3} rpy {:5.1} {:5.1} {:5.1}",
+                cam.current_marker(),
+                m.valid,
+                m.invalid_reason,
+                m.quality,
+                pe * 1e3,
+                re.to_degrees(),
+                head.translation.x,
+                head.translation.y,
+                head.translation.z,
+                r.to_degrees(),
+                p.to_degrees(),
+                y.to_degrees()
+            );
+        }
+        if n % 50 == 0 || (m.valid == 0 && n % 5 == 0) {
+            cam.image().save_png(dir.join(format!("f{n:05}.png")))?;
+        }
+    }
+    stats.finish();
+    println!(
+        "{} ({:.2} ms per frame)",
+        stats.line(),
+        t0.elapsed().as_secs_f64() * 1e3 / stats.frames as f64
+    );
+    Ok(())
+}
