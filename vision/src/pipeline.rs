@@ -113,6 +113,11 @@ impl CameraSource {
         &self.scene
     }
 
+    /// The rendered world, to change it (e.g. add occluders in tests).
+    pub fn scene_mut(&mut self) -> &mut Scene {
+        &mut self.scene
+    }
+
     /// The marker being tracked (index into the course).
     pub fn current_marker(&self) -> usize {
         self.current
