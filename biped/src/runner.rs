@@ -136,8 +136,6 @@ impl Outcome {
     }
 }
 
-/// Segments of every link for the stick figure, in the right-rooted model's link order.
-
 /// Segments of every link for the stick figure, from a model's kinematics in `d`, in the
 /// link order `order` (the right-rooted model's order, whichever foot supports).
 pub fn segments(m: &plant::Model, d: &plant::Data, order: &[usize]) -> Vec<[f64; 4]> {

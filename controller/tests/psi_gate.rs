@@ -27,10 +27,12 @@ fn last_valid_psi_is_held_within_the_age_limit_then_tau_h_is_zero_and_both_are_c
     let humanoid = Humanoid::default_model().expect("model");
     let plant = Plant::new(humanoid.clone(), PlantConfig::default()).expect("plant");
     let scene = Scene::default();
-    let mut cfg = VlaConfig::default();
-    cfg.psi_max_age = 0.05;
-    cfg.feedforward = false;
-    cfg.waist = false;
+    let cfg = VlaConfig {
+        psi_max_age: 0.05,
+        feedforward: false,
+        waist: false,
+        ..VlaConfig::default()
+    };
     let mut law = Vla::new(humanoid, cfg, &scene).expect("law");
     // Before any valid ψ: no head torque, not a fallback.
     law.torque(&obs(&plant, &scene, 0.0, false, 0.0));

@@ -8,7 +8,7 @@
 //!   `plant.fallback_after` seconds of wall time gets the fallback applied for that period, so
 //!   a dead controller slows the simulation down but never freezes it.
 //! - **Real time** (`--mode realtime`): the plant paces itself to the wall clock at the control
-//!   period. It sleeps until 150 µs before each deadline, then spins (hybrid wait: the sleep
+//!   period. It sleeps until 400 µs (`--spin-us`) before each deadline, then spins (hybrid wait: the sleep
 //!   frees the core for the controller and vision on this 2-core machine, the spin keeps the
 //!   period error small). It applies the newest torque received, counts deadline misses (a
 //!   period that starts more than one period late) and falls back when the newest torque is
@@ -73,6 +73,10 @@ pub struct RunArgs {
     /// memory. Needs root or CAP_SYS_NICE; without it the plant says so and runs unprivileged.
     #[arg(long, default_value_t = 50)]
     pub rt_priority: i32,
+    /// Real time: spin (instead of sleeping) for this many µs before each deadline: the sleep
+    /// frees the core for the peers, the spin absorbs the wake-up latency of the sleep.
+    #[arg(long, default_value_t = 400)]
+    pub spin_us: u64,
 }
 
 /// Ask the kernel for real-time scheduling (SCHED_FIFO at `prio`) and lock all memory.
