@@ -313,16 +313,7 @@ fn walk(w: &WalkArgs) -> Result<()> {
             println!("  ψ from the camera: {}", e.line());
         }
         if let Some(u) = &r.psi_use {
-            println!(
-                "  ψ used: {} periods, {} fresh, {} fallback ({} held, {} with τh = 0), age max {:.1} ms mean {:.2} ms",
-                u.periods,
-                u.fresh,
-                u.fallback(),
-                u.held,
-                u.dropped,
-                u.max_age_s * 1e3,
-                u.mean_age_s * 1e3
-            );
+            println!("  ψ used: {}", u.line());
         }
         println!("  report   {}", dir.join("report.json").display());
         println!("  log      {}", dir.join("log.csv").display());

@@ -765,6 +765,33 @@ impl<M: Message> Subscriber<M> {
         }
     }
 
+    /// The newest message a process loop should act on: waits in 100 ms slices so that a
+    /// SIGINT/SIGTERM seen by `part` ends the wait (`Ok(None)`), drains to the newest message,
+    /// and while waiting says every 2 s (tracked in `last_note`) that `who` still waits on
+    /// this service.
+    pub fn wait_newest(
+        &self,
+        part: &Participant,
+        who: &str,
+        last_note: &mut Instant,
+    ) -> Result<Option<M>, IpcError> {
+        loop {
+            if let Some(mut m) = self.wait(Duration::from_millis(100))? {
+                while let Some(newer) = self.try_receive()? {
+                    m = newer;
+                }
+                return Ok(Some(m));
+            }
+            if part.termination_requested() {
+                return Ok(None);
+            }
+            if last_note.elapsed() > Duration::from_secs(2) {
+                eprintln!("{who}: still waiting on {}", self.service);
+                *last_note = Instant::now();
+            }
+        }
+    }
+
     /// This subscriber's wait strategy.
     pub fn strategy(&self) -> WaitStrategy {
         self.strategy

@@ -112,24 +112,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let mut stale = 0u64;
     let mut last_note = Instant::now();
     let mut answered = 0u64;
-    loop {
-        let Some(mut state) = state_sub.wait(Duration::from_millis(100))? else {
-            if part.termination_requested() {
-                break;
-            }
-            if last_note.elapsed() > Duration::from_secs(2) {
-                eprintln!(
-                    "controller {id}: still waiting for the plant on {}",
-                    domain.service_name(Topic::PlantState)
-                );
-                last_note = Instant::now();
-            }
-            continue;
-        };
-        // Answer the newest state only.
-        while let Some(s) = state_sub.try_receive()? {
-            state = s;
-        }
+    let who = format!("controller {id}");
+    // Answer the newest state only.
+    while let Some(state) = state_sub.wait_newest(&part, &who, &mut last_note)? {
         let received = monotonic_ns();
         if state.flags & state_flags::SHUTDOWN != 0 {
             eprintln!("controller {id}: the plant ended the run");
@@ -221,16 +206,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     eprintln!("controller {id}: answered {answered} states ({stale} without a fresh ψ)");
     if let Some(u) = law.psi_stats() {
-        eprintln!(
-            "controller {id}: ψ used: {} periods, {} fresh, {} fallback ({} held, {} with τh = 0), age max {:.1} ms mean {:.2} ms (simulated)",
-            u.periods,
-            u.fresh,
-            u.fallback(),
-            u.held,
-            u.dropped,
-            u.max_age_s * 1e3,
-            u.mean_age_s * 1e3
-        );
+        eprintln!("controller {id}: ψ used (simulated time): {}", u.line());
         if let Some(d) = &args.out {
             std::fs::write(
                 d.join("psi_controller.json"),

@@ -38,6 +38,20 @@ pub struct PsiStats {
 }
 
 impl PsiStats {
+    /// One line for logs: periods, fresh, fallbacks (held, τh = 0), ψ age max and mean.
+    pub fn line(&self) -> String {
+        format!(
+            "{} periods, {} fresh, {} fallback ({} held, {} with τh = 0), age max {:.1} ms mean {:.2} ms",
+            self.periods,
+            self.fresh,
+            self.fallback(),
+            self.held,
+            self.dropped,
+            self.max_age_s * 1e3,
+            self.mean_age_s * 1e3
+        )
+    }
+
     /// Fallback periods (held + dropped).
     pub fn fallback(&self) -> u64 {
         self.held + self.dropped

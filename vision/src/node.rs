@@ -78,23 +78,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     );
     let mut seq = 0u64;
     let mut last_note = Instant::now();
-    loop {
-        let Some(mut state) = state_sub.wait(Duration::from_millis(100))? else {
-            if part.termination_requested() {
-                break;
-            }
-            if last_note.elapsed() > Duration::from_secs(2) {
-                eprintln!(
-                    "vision: still waiting for the plant on {}",
-                    domain.service_name(Topic::PlantState)
-                );
-                last_note = Instant::now();
-            }
-            continue;
-        };
-        while let Some(s) = state_sub.try_receive()? {
-            state = s;
-        }
+    while let Some(state) = state_sub.wait_newest(&part, "vision", &mut last_note)? {
         if state.flags & state_flags::SHUTDOWN != 0 {
             break;
         }
