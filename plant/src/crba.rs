@@ -46,7 +46,7 @@ pub(crate) fn crba_from_poses(model: &Model, data: &mut Data) {
         data.comp_inertia[i] = ic + (Matrix3::identity() * c.dot(&c) - c * c.transpose()) * l.mass;
     }
     for i in (0..n).rev() {
-        if let Some(p) = model.joints[i].parent {
+        if let Some(p) = data.parent[i] {
             data.comp_mass[p] += data.comp_mass[i];
             data.comp_first[p] = data.comp_first[p] + data.comp_first[i];
             data.comp_inertia[p] = data.comp_inertia[p] + data.comp_inertia[i];
@@ -60,8 +60,8 @@ pub(crate) fn crba_from_poses(model: &Model, data: &mut Data) {
             JointKind::Prismatic => (Vector3::zeros(), z),
         };
     }
-    let mm = &mut data.mass_matrix;
-    // Entries between joints on different branches stay 0.
+    let mm = data.mass_matrix.as_mut_slice(); // column-major, n × n
+                                              // Entries between joints on different branches stay 0.
     mm.fill(0.0);
     for i in 0..n {
         let (m, h, ib) = (data.comp_mass[i], data.comp_first[i], data.comp_inertia[i]);
@@ -72,9 +72,9 @@ pub(crate) fn crba_from_poses(model: &Model, data: &mut Data) {
         let mut k = Some(i);
         while let Some(j) = k {
             let value = data.motion_w[j].dot(&ang) + data.motion_v[j].dot(&lin);
-            mm[(i, j)] = value;
-            mm[(j, i)] = value;
-            k = model.joints[j].parent;
+            mm[i + j * n] = value;
+            mm[j + i * n] = value;
+            k = data.parent[j];
         }
     }
 }

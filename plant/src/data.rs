@@ -51,6 +51,10 @@ pub struct Data {
     /// Joint accelerations from the last forward dynamics call.
     pub qdd: Vec<f64>,
     pub(crate) zeros: Vec<f64>,
+    /// The model's parent of each joint, copied here so the hot loops walk a compact array.
+    pub(crate) parent: Vec<Option<usize>>,
+    /// Whether each joint's placement rotation is the identity (then it is not multiplied in).
+    pub(crate) placement_identity: Vec<bool>,
 }
 
 impl Data {
@@ -82,6 +86,12 @@ impl Data {
             bias: vec![0.0; n],
             qdd: vec![0.0; n],
             zeros: vec![0.0; n],
+            parent: model.joints.iter().map(|j| j.parent).collect(),
+            placement_identity: model
+                .joints
+                .iter()
+                .map(|j| j.placement_rot == Matrix3::identity())
+                .collect(),
         }
     }
 }

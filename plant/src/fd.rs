@@ -42,20 +42,21 @@ pub fn forward_dynamics(
 /// D_k and `h[(k, i)]` for ancestors i of k holds L_ki. Only the lower triangle is used.
 pub fn ltdl(model: &Model, h: &mut nalgebra::DMatrix<f64>) -> Result<(), DynamicsError> {
     let n = model.nq();
+    let h = h.as_mut_slice(); // column-major: (r, c) at r + c n
     for k in (0..n).rev() {
-        let d = h[(k, k)];
+        let d = h[k + k * n];
         if d.is_nan() || d <= 0.0 || d.is_infinite() {
             return Err(DynamicsError::NotPositiveDefinite { joint: k, pivot: d });
         }
         let mut i = model.joints[k].parent;
         while let Some(ii) = i {
-            let a = h[(k, ii)] / d;
+            let a = h[k + ii * n] / d;
             let mut j = Some(ii);
             while let Some(jj) = j {
-                h[(ii, jj)] -= a * h[(k, jj)];
+                h[ii + jj * n] -= a * h[k + jj * n];
                 j = model.joints[jj].parent;
             }
-            h[(k, ii)] = a;
+            h[k + ii * n] = a;
             i = model.joints[ii].parent;
         }
     }
@@ -65,22 +66,23 @@ pub fn ltdl(model: &Model, h: &mut nalgebra::DMatrix<f64>) -> Result<(), Dynamic
 /// Solve (Lᵀ D L) x = b in place with a factor from [`ltdl`].
 pub fn ltdl_solve(model: &Model, h: &nalgebra::DMatrix<f64>, b: &mut [f64]) {
     let n = model.nq();
+    let h = h.as_slice();
     for i in (0..n).rev() {
         let bi = b[i];
         let mut j = model.joints[i].parent;
         while let Some(jj) = j {
-            b[jj] -= h[(i, jj)] * bi;
+            b[jj] -= h[i + jj * n] * bi;
             j = model.joints[jj].parent;
         }
     }
     for (i, bi) in b.iter_mut().enumerate() {
-        *bi /= h[(i, i)];
+        *bi /= h[i + i * n];
     }
     for i in 0..n {
         let mut j = model.joints[i].parent;
         let mut acc = b[i];
         while let Some(jj) = j {
-            acc -= h[(i, jj)] * b[jj];
+            acc -= h[i + jj * n] * b[jj];
             j = model.joints[jj].parent;
         }
         b[i] = acc;

@@ -25,7 +25,12 @@ pub(crate) fn relative_poses(model: &Model, data: &mut Data, q: &[f64]) {
     for (i, j) in model.joints.iter().enumerate() {
         match j.kind {
             JointKind::Revolute => {
-                data.rot[i] = j.placement_rot * axis_angle(&j.axis, q[i]);
+                let r = axis_angle(&j.axis, q[i]);
+                data.rot[i] = if data.placement_identity[i] {
+                    r
+                } else {
+                    j.placement_rot * r
+                };
                 data.pos[i] = j.placement_pos;
             }
             JointKind::Prismatic => {
