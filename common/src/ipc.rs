@@ -809,12 +809,10 @@ impl<M: Message> Subscriber<M> {
     }
 }
 
-/// Files of `domain` currently present in `/dev/shm` and under iceoryx2's root
-/// (`/tmp/iceoryx2/`), as paths. Empty after a clean shutdown of every participant;
-/// used by tests and benchmarks to prove nothing leaked.
-pub fn domain_files(domain: &Domain) -> Vec<std::path::PathBuf> {
+/// Every entry (files and directories) of `/dev/shm` and, recursively, of iceoryx2's root
+/// (`/tmp/iceoryx2/`): where iceoryx2 keeps its resources.
+pub fn resource_entries() -> Vec<std::path::PathBuf> {
     set_log_level_from_env_or(LogLevel::Error);
-    let prefix = domain.iceoryx2_prefix();
     let mut found = Vec::new();
     let root = Config::global_config().global.root_path().to_string();
     let mut dirs = vec![std::path::PathBuf::from("/dev/shm"), root.into()];
@@ -825,14 +823,28 @@ pub fn domain_files(domain: &Domain) -> Vec<std::path::PathBuf> {
         for entry in entries.flatten() {
             let path = entry.path();
             if path.is_dir() {
-                dirs.push(path);
-            } else if entry.file_name().to_string_lossy().starts_with(&prefix) {
-                found.push(path);
+                dirs.push(path.clone());
             }
+            found.push(path);
         }
     }
     found.sort();
     found
+}
+
+/// Files of `domain` currently present in `/dev/shm` and under iceoryx2's root, as paths.
+/// Empty after a clean shutdown of every participant; used by tests and benchmarks to prove
+/// nothing leaked.
+pub fn domain_files(domain: &Domain) -> Vec<std::path::PathBuf> {
+    let prefix = domain.iceoryx2_prefix();
+    resource_entries()
+        .into_iter()
+        .filter(|p| {
+            !p.is_dir()
+                && p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with(&prefix))
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -122,6 +122,24 @@ fn assert_no_leftovers(domain: &str) {
 /// fails the other checks or costs every period after the first.
 const MAX_FALLBACK_PERIODS: u64 = 10;
 
+/// The real plant in lockstep on config `paper`, for `max_time` s, writing into `out`.
+fn start_plant(dir: &std::path::Path, dom: &str, max_time: &str, out: &str) -> Proc {
+    let args = [
+        "run",
+        "--config",
+        "paper",
+        "--mode",
+        "lockstep",
+        "--domain",
+        dom,
+        "--max-time",
+        max_time,
+        "--out",
+        out,
+    ];
+    Proc::start("plant", &bin("plant"), &args, dir)
+}
+
 #[test]
 fn python_contract_matches_rust() {
     let dom = Domain::new("contract-check").expect("domain");
@@ -245,24 +263,7 @@ fn python_controller_drives_the_lockstep_plant() {
     let dom = domain("py");
     let out = dir.join("plant");
     let out_s = out.display().to_string();
-    let mut plant = Proc::start(
-        "plant",
-        &bin("plant"),
-        &[
-            "run",
-            "--config",
-            "paper",
-            "--mode",
-            "lockstep",
-            "--domain",
-            &dom,
-            "--max-time",
-            "1.0",
-            "--out",
-            &out_s,
-        ],
-        &dir,
-    );
+    let mut plant = start_plant(&dir, &dom, "1.0", &out_s);
     let mut vision = Proc::start(
         "vision",
         &bin("vision"),
@@ -391,24 +392,7 @@ fn python_peer_with_a_wrong_torque_type_is_refused_and_the_plant_goes_on() {
     let dom = domain("pywrong");
     let out = dir.join("plant");
     let out_s = out.display().to_string();
-    let mut plant = Proc::start(
-        "plant",
-        &bin("plant"),
-        &[
-            "run",
-            "--config",
-            "paper",
-            "--mode",
-            "lockstep",
-            "--domain",
-            &dom,
-            "--max-time",
-            "0.5",
-            "--out",
-            &out_s,
-        ],
-        &dir,
-    );
+    let mut plant = start_plant(&dir, &dom, "0.5", &out_s);
     // The plant has created the torque service (with the Rust type) once it says this.
     wait_for_stderr(
         &mut plant,

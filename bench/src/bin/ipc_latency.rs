@@ -903,20 +903,5 @@ fn print_table(rows: &[Row], args: &Args) {
 /// Every entry of `/dev/shm` and iceoryx2's root directory (recursively), to compare
 /// before and after the run.
 fn resource_listing() -> BTreeSet<PathBuf> {
-    let mut set = BTreeSet::new();
-    let root = Config::global_config().global.root_path().to_string();
-    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from(root)];
-    while let Some(dir) = dirs.pop() {
-        let Ok(entries) = std::fs::read_dir(&dir) else {
-            continue;
-        };
-        for entry in entries.flatten() {
-            let path = entry.path();
-            if path.is_dir() {
-                dirs.push(path.clone());
-            }
-            set.insert(path);
-        }
-    }
-    set
+    ipc::resource_entries().into_iter().collect()
 }
