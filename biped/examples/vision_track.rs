@@ -64,12 +64,36 @@ fn main() -> Result<()> {
         };
         let m = cam.capture(&state);
         let (pe, re) = psi_error(&m);
+        if std::env::var_os("PROBE").is_some() {
+            // TEMP: re-seed from the truth on this image.
+            let camera = vision::Camera::with_hfov(vcfg.camera.width, vcfg.camera.height, vcfg.camera.hfov_deg);
+            let course = vision::Course::new(&vcfg.course);
+            let mut ec = vision::EstimatorConfig::new(camera, course.model());
+            ec.min_radius_px = 3.0;
+            e_probe_pop(&mut ec);
+            ec.acquire = false;
+            let mut e = vision::Estimator::new(ec, 5);
+            let mount = vision::Mount::default();
+            let head_r = cfg.scene.target_pose().inverse() * *head;
+            let c_t_r = (head_r * mount.camera_in_head).inverse();
+            if let Some(est) = cam.last_estimate() {
+                let mut e2 = e.clone();
+                let (ft, qt) = e2.score(&c_t_r, cam.image());
+                let (fe, qe) = e2.score(&est.pose, cam.image());
+                println!("   truth fit {ft:.3} q {qt:.3} | estimate fit {fe:.3} q {qe:.3}");
+            }
+            e.track_from(&c_t_r, 0.005, 0.005);
+            let r = e.estimate(cam.image());
+            let err = vision::estimate::position_error(&r.pose, &c_t_r) * 1e3;
+            println!("   probe from truth: q {:.3} {:?} err {err:.1} mm", r.quality, r.valid);
+        }
         stats.add(&m);
         if n % every == 0 {
             let (r, p, y) = head.rotation.euler_angles();
             println!(
-                "t {t:6.2} marker {:2} valid {} reason {} q {:.3} err {:7.2} mm {:6.3}° head x {:6.3} y {:6.3} z {:6.3} rpy {:5.1} {:5.1} {:5.1}",
-                cam.current_marker(),
+                "t {t:6.2} act {:2} inv {:2} valid {} reason {} q {:.3} err {:7.2} mm {:6.3}° head x {:6.3} y {:6.3} z {:6.3} rpy {:5.1} {:5.1} {:5.1}",
+                cam.last_estimate().map_or(0, |e| e.active),
+                cam.last_estimate().map_or(0, |e| e.in_view),
                 m.valid,
                 m.invalid_reason,
                 m.quality,
@@ -83,7 +107,11 @@ fn main() -> Result<()> {
                 y.to_degrees()
             );
         }
-        if n % 50 == 0 || (m.valid == 0 && n % 5 == 0) {
+        let save = std::env::var("SAVE").ok().and_then(|v| {
+            let (a, b) = v.split_once('-')?;
+            Some((a.parse::<usize>().ok()?, b.parse::<usize>().ok()?))
+        });
+        if n % 50 == 0 || (m.valid == 0 && n % 5 == 0) || save.is_some_and(|(a, b)| (a..=b).contains(&n)) {
             cam.image().save_png(dir.join(format!("f{n:05}.png")))?;
         }
     }
@@ -94,4 +122,10 @@ fn main() -> Result<()> {
         t0.elapsed().as_secs_f64() * 1e3 / stats.frames as f64
     );
     Ok(())
+}
+
+fn e_probe_pop(ec: &mut vision::EstimatorConfig) {
+    if let Some(v) = std::env::var("PROBE_STEP").ok().and_then(|v| v.parse().ok()) {
+        ec.min_step_position = v;
+    }
 }

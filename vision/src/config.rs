@@ -48,6 +48,38 @@ impl Default for CameraConfig {
     }
 }
 
+/// The estimator's search effort and acceptance (`[vision.estimator]`), for the camera
+/// source; see [`crate::estimate`] for the method.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EstimatorSettings {
+    /// Pose hypotheses in the population.
+    pub population: usize,
+    /// GA generations per frame.
+    pub generations: usize,
+    /// Pattern-search sweeps after the GA.
+    pub refine_sweeps: usize,
+    /// Further GA rounds on the same frame while the fit is poor.
+    pub retries: usize,
+    /// Below this quality (mean sphere score, 0–1) an estimate is invalid.
+    pub min_quality: f64,
+    /// Spheres that would look smaller than this radius, pixels, are left out of the fit.
+    pub min_radius_px: f64,
+}
+
+impl Default for EstimatorSettings {
+    fn default() -> Self {
+        Self {
+            population: 24,
+            generations: 5,
+            refine_sweeps: 6,
+            retries: 2,
+            min_quality: 0.6,
+            min_radius_px: 3.0,
+        }
+    }
+}
+
 /// The vision process's configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -61,6 +93,8 @@ pub struct VisionConfig {
     pub camera: CameraConfig,
     /// The markers along the path, placed in the reference target frame Σ_R.
     pub course: CourseConfig,
+    /// Search effort and acceptance of the estimator.
+    pub estimator: EstimatorSettings,
     /// Seed of the estimator and the sensor noise.
     pub seed: u64,
     /// Where the head is believed to be at the start, world frame, m (head upright, looking
@@ -80,6 +114,7 @@ impl Default for VisionConfig {
             rate_hz: 0.0,
             camera: CameraConfig::default(),
             course: CourseConfig::default(),
+            estimator: EstimatorSettings::default(),
             seed: 1,
             start_head: [0.0, 0.0, 1.57],
             max_head_speed: 2.0,
@@ -134,6 +169,25 @@ impl VisionConfig {
         }
         if !(self.max_head_speed.is_finite() && self.max_head_speed > 0.0) {
             return bad("max_head_speed", self.max_head_speed, "must be > 0 m/s");
+        }
+        let e = &self.estimator;
+        if e.population < 4 || e.population > 1000 {
+            return Err(format!(
+                "vision config: `vision.estimator.population` = {}: must be 4..=1000",
+                e.population
+            ));
+        }
+        if e.generations > 100 || e.refine_sweeps > 100 || e.retries > 10 {
+            return Err(format!(
+                "vision config: `vision.estimator`: generations {} (max 100), refine_sweeps {} (max 100), retries {} (max 10) out of range",
+                e.generations, e.refine_sweeps, e.retries
+            ));
+        }
+        if !(e.min_quality.is_finite() && (0.0..1.0).contains(&e.min_quality)) {
+            return bad("estimator.min_quality", e.min_quality, "must be in [0, 1)");
+        }
+        if !(e.min_radius_px.is_finite() && e.min_radius_px >= 0.5) {
+            return bad("estimator.min_radius_px", e.min_radius_px, "must be >= 0.5 pixels");
         }
         self.course.validate()
     }

@@ -1,20 +1,20 @@
-//! A course of markers along the walking path, and which one the camera should track.
+//! A course of markers along the walking path: the landmark map the head camera sees.
 //!
-//! The robot walks about 21 m in 100 steps, so a single marker ahead of it is passed after a
+//! The robot walks about 22 m in 100 steps, so a single marker ahead of it is passed after a
 //! few steps. The course is a row of markers of the same geometry ([`crate::Target::coded`]) on
-//! posts beside the path, alternately left and right, each at a known, surveyed placement
-//! Σ_Mk in the **reference target frame** Σ_R (the `[scene]` target; ψ is always the head's
-//! pose in Σ_R). The camera measures the pose of one marker at a time, Mk_T_C, and ψ follows
-//! through the known placement: R_T_H = R_T_Mk · Mk_T_C · C_T_H. This is a landmark map, as
-//! a robot with a camera in a room with several known fiducials would use; no marker stands
-//! on the path, so the robot never walks through one.
+//! posts beside the path, by default a pair at every station (one left, one right), each at a
+//! known, surveyed placement Σ_Mk in the **reference target frame** Σ_R (the `[scene]`
+//! target; ψ is always the head's pose in Σ_R). No marker stands on the path, so the robot
+//! never walks through one.
 //!
-//! Which marker: each marker carries a colour code (the standard marker's six colours shifted
-//! by k mod 6 over its spheres, so neighbours differ at every sphere), and the one to track is
-//! chosen by prediction (data association) — from the last valid ψ, each marker's pose in the camera is predicted,
-//! and the tracker stays on its marker while that is well inside the image, otherwise hands
-//! over to the nearest marker that is (and is not seen too obliquely). Markers are 1.5 m apart
-//! and the head moves a few mm per frame, so the prediction is never ambiguous.
+//! The estimator matches the whole map at once ([`Course::model`]: every sphere of every
+//! marker, placed in Σ_R), so the pose it finds is Σ_R in the camera directly and ψ follows
+//! as R_T_H = (C_T_R)⁻¹ · C_T_H. Whichever markers are in view take part; as the robot walks
+//! they come and go without a hand-over. The markers carry colour codes (the standard
+//! marker's six colours shifted by k mod 6 over its spheres, so neighbours differ at every
+//! sphere), so a hypothesis shifted by one marker does not match. Pairs are needed because
+//! the head yaws by ±40° with the trunk's twist while the half field of view is 30°: a
+//! single alternating row leaves stretches where the head looks away from every marker.
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -33,28 +33,34 @@ pub struct CourseConfig {
     /// Distance between consecutive markers along x_R, m.
     pub spacing: f64,
     /// Lateral distance |y| of each marker from the path's centre line, m; the first is on
-    /// the left (+y), then they alternate.
+    /// the left (+y), then they alternate (or, with `both_sides`, pair up).
     pub lateral: f64,
+    /// A marker on each side at every station (markers 2j left and 2j + 1 right, both at
+    /// x = first + j · spacing), so that one is in view whichever way the head yaws; else
+    /// one marker per station, alternately left and right.
+    pub both_sides: bool,
     /// Height of the markers' origins above Σ_R's, m.
     pub height: f64,
     /// Each marker is turned about z to face a point on the centre line this far before it,
     /// m, so that it is seen squarely when it is tracked (0: all face along −x_R).
     pub face_from: f64,
     /// Size of each marker relative to the standard marker (about 30 cm across, spheres of
-    /// 2.5–3.5 cm radius; see [`Target::standard`]).
+    /// 2.5–3.5 cm radius; see [`Target::standard`]). Default 2: 60 cm markers, so that the
+    /// nearest, 1.5–3 m away, span 50–110 pixels of a 320-pixel image.
     pub marker_scale: f64,
 }
 
 impl Default for CourseConfig {
     fn default() -> Self {
         Self {
-            count: 16,
+            count: 32,
             first: 0.0,
             spacing: 1.5,
             lateral: 0.4,
+            both_sides: true,
             height: 0.0,
             face_from: 1.5,
-            marker_scale: 1.0,
+            marker_scale: 2.0,
         }
     }
 }
@@ -125,7 +131,8 @@ impl Course {
     pub fn new(cfg: &CourseConfig) -> Self {
         let markers = (0..cfg.count)
             .map(|k| {
-                let x = cfg.first + k as f64 * cfg.spacing;
+                let station = if cfg.both_sides { k / 2 } else { k };
+                let x = cfg.first + station as f64 * cfg.spacing;
                 let y = if k % 2 == 0 {
                     cfg.lateral
                 } else {
@@ -146,6 +153,24 @@ impl Course {
             markers,
             targets: (0..cfg.count)
                 .map(|k| Target::coded(cfg.marker_scale, k))
+                .collect(),
+        }
+    }
+
+    /// The whole map as one rigid model in Σ_R: every marker's spheres placed by its
+    /// R_T_Mk, marker by marker.
+    pub fn model(&self) -> Target {
+        Target {
+            spheres: self
+                .markers
+                .iter()
+                .zip(&self.targets)
+                .flat_map(|(m, t)| {
+                    t.spheres.iter().map(move |s| crate::Sphere {
+                        centre: m * s.centre,
+                        ..*s
+                    })
+                })
                 .collect(),
         }
     }
@@ -205,36 +230,6 @@ impl Course {
             obliquity: facing.dot(&to_cam).clamp(-1.0, 1.0).acos(),
         }
     }
-
-    /// The marker to track from a head believed at `head_in_reference`: `current` while it
-    /// stays at least `keep_px` inside the image, nearer than 0.5 m never; otherwise the
-    /// nearest marker at least `2 · keep_px` inside and seen within 60° of square. Returns
-    /// `current` when no marker qualifies.
-    pub fn select(
-        &self,
-        current: usize,
-        head_in_reference: &Isometry3<f64>,
-        mount: &Mount,
-        camera: &Camera,
-        keep_px: f64,
-    ) -> usize {
-        let ok = |v: &View, px: f64| {
-            v.margin_px >= px && v.distance >= 0.5 && v.obliquity < 60f64.to_radians()
-        };
-        if current < self.markers.len()
-            && ok(
-                &self.view(current, head_in_reference, mount, camera),
-                keep_px,
-            )
-        {
-            return current;
-        }
-        (0..self.markers.len())
-            .map(|k| (k, self.view(k, head_in_reference, mount, camera)))
-            .filter(|(_, v)| ok(v, 2.0 * keep_px))
-            .min_by(|a, b| a.1.distance.total_cmp(&b.1.distance))
-            .map_or(current, |(k, _)| k)
-    }
 }
 
 #[cfg(test)]
@@ -242,25 +237,62 @@ mod tests {
     use super::*;
 
     #[test]
-    fn markers_alternate_beside_the_path_and_are_handed_over_as_the_head_walks() {
+    fn some_marker_is_in_view_wherever_the_head_is_along_the_path_and_however_it_yaws() {
         let course = Course::new(&CourseConfig::default());
-        assert_eq!(course.markers.len(), 16);
+        assert_eq!(course.markers.len(), 32);
         assert!(course.markers[0].translation.y > 0.0 && course.markers[1].translation.y < 0.0);
+        assert_eq!(course.markers[0].translation.x, course.markers[1].translation.x);
+        assert_eq!(course.model().spheres.len(), 32 * 6);
         let cam = Camera::with_hfov(320, 240, 60.0);
         let mount = Mount::default();
-        // Σ_R at head height 1.5 m ahead of the start: walk the head along x_R.
-        let mut current = 0;
-        let mut seen = vec![];
-        for i in 0..200 {
-            let head = Isometry3::translation(-1.5 + 0.1 * f64::from(i), 0.0, 0.05);
-            current = course.select(current, &head, &mount, &cam, 10.0);
-            let v = course.view(current, &head, &mount, &cam);
-            assert!(v.margin_px >= 10.0, "at {i}: marker {current} {v:?}");
-            if seen.last() != Some(&current) {
-                seen.push(current);
+        // Sphere centres in the image within 4 m: the estimator needs six spheres at least
+        // half in view.
+        let seen = |course: &Course, head: &Isometry3<f64>| {
+            (0..course.markers.len())
+                .map(|k| {
+                    let v = course.view(k, head, &mount, &cam);
+                    if v.distance >= 4.0 {
+                        return 0;
+                    }
+                    course.targets[k]
+                        .spheres
+                        .iter()
+                        .filter(|s| {
+                            let c = v.marker_in_camera * s.centre;
+                            c.z > 0.1 && cam.project(&c).is_some_and(|(u, v)| {
+                                u >= 0.0
+                                    && v >= 0.0
+                                    && u < f64::from(cam.width)
+                                    && v < f64::from(cam.height)
+                            })
+                        })
+                        .count()
+                })
+                .sum::<usize>()
+        };
+        // The head walks from 1.5 m before Σ_R to the last station, yawing up to ±40°.
+        for i in 0..=220 {
+            for yaw in [-40.0f64, -20.0, 0.0, 20.0, 40.0] {
+                let head = Isometry3::from_parts(
+                    Translation3::new(-1.5 + 0.1 * f64::from(i), 0.0, 0.05),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw.to_radians()),
+                );
+                assert!(seen(&course, &head) >= 6, "head at step {i}, yaw {yaw}°");
             }
         }
-        assert!(seen.len() >= 12, "{seen:?}");
-        assert_eq!(seen, (0..seen.len()).collect::<Vec<_>>());
+        // One row alternating sides would not do.
+        let single = Course::new(&CourseConfig {
+            both_sides: false,
+            count: 16,
+            ..CourseConfig::default()
+        });
+        let blind = (0..=220).any(|i| {
+            let head = Isometry3::from_parts(
+                Translation3::new(-1.5 + 0.1 * f64::from(i), 0.0, 0.05),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 40f64.to_radians()),
+            );
+            seen(&single, &head) < 6
+        });
+        assert!(blind);
     }
 }

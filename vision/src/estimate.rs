@@ -56,6 +56,9 @@ pub struct EstimatorConfig {
     pub generations: usize,
     /// Pattern-search sweeps over the six pose coordinates after the GA.
     pub refine_sweeps: usize,
+    /// Further GA rounds (generations + refinement, wider steps) on the same image while the
+    /// fit is poor.
+    pub retries: usize,
     /// Smallest mutation step of the position, m (standard deviation per axis).
     pub min_step_position: f64,
     /// Smallest mutation step of the orientation, rad (standard deviation per axis).
@@ -70,6 +73,11 @@ pub struct EstimatorConfig {
     /// Off when several markers may be in view: their blobs would merge; a course re-seeds
     /// the tracker from its prediction instead ([`Estimator::track_from`]).
     pub acquire: bool,
+    /// Spheres that must lie wholly in the image at the best pose for a valid estimate.
+    pub min_spheres: usize,
+    /// Spheres that would look smaller than this radius, pixels, are left out of the fitness
+    /// (too few pixels to say anything; far markers of a course).
+    pub min_radius_px: f64,
 }
 
 impl EstimatorConfig {
@@ -84,12 +92,15 @@ impl EstimatorConfig {
             elite: 2,
             generations: 3,
             refine_sweeps: 4,
+            retries: 0,
             min_step_position: 0.002,
             min_step_rotation: 0.005,
             min_quality: 0.6,
             chroma_threshold: 20.0,
             chroma_ramp: 50.0,
             acquire: true,
+            min_spheres: 6,
+            min_radius_px: 1.5,
         }
     }
 }
@@ -135,6 +146,11 @@ pub struct Estimate {
     pub quality: f64,
     /// Whether the pose can be used, and why not.
     pub valid: Result<(), InvalidReason>,
+    /// Model spheres that took part in the fitness (near the view, big enough, not hidden
+    /// by a nearer one).
+    pub active: usize,
+    /// Active spheres at least half in the image at `pose`.
+    pub in_view: usize,
 }
 
 impl Estimate {
@@ -157,19 +173,19 @@ impl Estimate {
 
 /// A pose hypothesis: Σ_R in Σ_C, f32.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Pose {
+pub(crate) struct Pose {
     t: Vector3<f32>,
     q: UnitQuaternion<f32>,
 }
 
 impl Pose {
-    fn from_iso(p: &Isometry3<f64>) -> Self {
+    pub(crate) fn from_iso(p: &Isometry3<f64>) -> Self {
         Self {
             t: p.translation.vector.cast(),
             q: p.rotation.cast(),
         }
     }
-    fn to_iso(self) -> Isometry3<f64> {
+    pub(crate) fn to_iso(self) -> Isometry3<f64> {
         Isometry3::from_parts(Translation3::from(self.t.cast::<f64>()), self.q.cast())
     }
 }
@@ -206,8 +222,29 @@ struct Ring {
 struct SphereScore {
     /// Mean surface match minus mean strip match.
     score: f32,
-    /// Whether all samples fell on the image.
-    in_view: bool,
+    /// Whether it was judged at all (at least half its surface samples on the image).
+    seen: bool,
+}
+
+/// How the active spheres fare at a pose.
+#[derive(Debug, Clone, Copy, Default)]
+struct Counts {
+    /// Active spheres judged (at least half their surface samples on the image).
+    in_view: usize,
+    /// Active spheres whose colour is found where the pose puts them (score > 0.3).
+    visible: usize,
+    /// Mean score of the spheres judged (0 with none).
+    quality: f32,
+    /// Spheres that must be judged for a valid estimate: `min_spheres`, or all the active
+    /// ones if fewer (a marker turned so that one sphere hides another).
+    need: usize,
+}
+
+impl Counts {
+    /// Enough of the model in view, matching well enough, for a valid estimate.
+    fn good(&self, cfg: &EstimatorConfig) -> bool {
+        self.in_view >= self.need && f64::from(self.quality) >= cfg.min_quality
+    }
 }
 
 /// Blob statistics of one colour from an acquisition scan: pixel count, sums of u and v.
@@ -230,6 +267,8 @@ pub struct Estimator {
     rings: Vec<Ring>,
     /// Unit (cos, sin) of every sample, ring by ring.
     dirs: Vec<(f32, f32)>,
+    /// Surface samples per sphere.
+    surface_samples: usize,
     pop: Vec<Individual>,
     next: Vec<Individual>,
     blobs: Vec<Blob>,
@@ -243,10 +282,19 @@ pub struct Estimator {
     motion: Option<(UnitQuaternion<f32>, Vector3<f32>)>,
     /// Whether the last frame gave a valid estimate.
     last_valid: bool,
+    /// The spheres taking part in this frame's fitness (near the view at the predicted pose,
+    /// big enough), indices into `spheres`.
+    active: Vec<usize>,
+    /// Scratch: whether each active sphere is hidden by a nearer one.
+    hidden: Vec<bool>,
+    /// Centre of rotation of the mutations and the refinement, in the model frame Σ_R: the
+    /// centroid of the active spheres (a rotation about a far-away Σ_R origin would sweep
+    /// the visible spheres across the image).
+    pivot: Vector3<f32>,
 }
 
 /// Fraction of the last frame's motion predicted for the next (damped constant velocity).
-const PREDICTION_GAIN: f32 = 0.8;
+const PREDICTION_GAIN: f32 = 1.0;
 
 const SURFACE_RINGS: [(f32, f32, usize); 2] = [(0.5, 0.0, 6), (1.0, -0.5, 12)];
 const STRIP_RINGS: [(f32, f32, usize); 2] = [(1.0, 0.5, 12), (1.6, 1.0, 8)];
@@ -258,15 +306,10 @@ impl Estimator {
             .target
             .spheres
             .iter()
-            .map(|s| {
-                let c = Vector3::from(s.colour.map(|x| x as f32));
-                let grey = (c.x + c.y + c.z) / 3.0;
-                let chroma = c - Vector3::repeat(grey);
-                ModelSphere {
-                    centre: s.centre.coords.cast(),
-                    radius: s.radius as f32,
-                    hue: chroma.try_normalize(1e-6).unwrap_or_else(Vector3::zeros),
-                }
+            .map(|s| ModelSphere {
+                centre: s.centre.coords.cast(),
+                radius: s.radius as f32,
+                hue: hue_of(s.colour),
             })
             .collect();
         let mut rings = Vec::new();
@@ -290,7 +333,9 @@ impl Estimator {
             }
         }
         let n = config.population.max(config.elite + 2);
+        let surface_samples = rings.iter().filter(|r| r.surface).map(|r| r.count).sum();
         let mut est = Self {
+            surface_samples,
             spheres,
             rings,
             dirs,
@@ -304,6 +349,9 @@ impl Estimator {
             last_best: Pose::from_iso(&config.prior),
             motion: None,
             last_valid: false,
+            active: Vec::with_capacity(config.target.spheres.len()),
+            hidden: Vec::with_capacity(config.target.spheres.len()),
+            pivot: Vector3::zeros(),
             config,
         };
         est.reset();
@@ -382,12 +430,31 @@ impl Estimator {
             cam.width,
             cam.height
         );
-        if let Some((dq, dt)) = self.motion {
-            for ind in &mut self.pop {
-                ind.pose = Pose {
-                    t: ind.pose.t + dt,
-                    q: dq * ind.pose.q,
-                };
+        // The previous best where it was, in case the head reversed (the rest are moved by
+        // the constant-velocity prediction).
+        let unmoved = self.leader();
+        if let Some((dq, dc)) = self.motion {
+            for k in 0..self.pop.len() {
+                let p = self.rotate(self.pop[k].pose, dq);
+                self.pop[k].pose = Pose { t: p.t + dc, ..p };
+            }
+        }
+        let lead = self.leader().pose;
+        self.select_active(&lead);
+        if self.active.is_empty() {
+            // Nothing of the model can be near the view: no search, out of view.
+            self.adapt(&Individual { pose: lead, fit: 0.0 }, false);
+            return Estimate {
+                pose: lead.to_iso(),
+                quality: 0.0,
+                valid: Err(InvalidReason::OutOfView { in_view: 0 }),
+                active: 0,
+                in_view: 0,
+            };
+        }
+        if self.motion.is_some() {
+            if let Some(worst) = self.pop.iter_mut().min_by(|a, b| a.fit.total_cmp(&b.fit)) {
+                *worst = unmoved;
             }
         }
         for k in 0..self.pop.len() {
@@ -395,10 +462,28 @@ impl Estimator {
         }
         self.evolve(image);
         let mut best = self.refine(self.best(), image);
+        let mut counts = self.counts(&best.pose, image);
+        // A poor fit is more often a search that fell short than a bad image: search again
+        // from the population with wider steps (a few times at most).
+        for _ in 0..self.config.retries {
+            if counts.good(&self.config) {
+                break;
+            }
+            self.step_t = (2.0 * self.step_t).min(0.05);
+            self.step_r = (2.0 * self.step_r).min(0.1);
+            if let Some(worst) = self.pop.iter_mut().min_by(|a, b| a.fit.total_cmp(&b.fit)) {
+                *worst = best;
+            }
+            self.evolve(image);
+            let again = self.refine(self.best(), image);
+            if again.fit > best.fit {
+                best = again;
+                counts = self.counts(&best.pose, image);
+            }
+        }
 
-        let min_q = self.config.min_quality as f32;
         let mut present = usize::MAX; // colours found by an acquisition scan, if one ran
-        if best.fit < min_q && self.config.acquire {
+        if !counts.good(&self.config) && self.config.acquire {
             present = self.scan(image);
             if present >= 3 {
                 self.inject_from_blobs();
@@ -409,6 +494,7 @@ impl Estimator {
                 let again = self.refine(self.best(), image);
                 if again.fit > best.fit {
                     best = again;
+                    counts = self.counts(&best.pose, image);
                 }
             }
         }
@@ -417,47 +503,196 @@ impl Estimator {
             *worst = best;
         }
 
-        let quality = f64::from(best.fit.clamp(0.0, 1.0));
-        let valid = if best.fit >= min_q {
+        let quality = f64::from(counts.quality.clamp(0.0, 1.0));
+        let valid = if counts.good(&self.config) {
             Ok(())
         } else {
-            Err(self.reason(&best.pose, present, image, quality))
+            Err(self.reason(&counts, present, quality))
         };
         self.adapt(&best, valid.is_ok());
         Estimate {
             pose: best.pose.to_iso(),
             quality,
             valid,
+            active: self.active.len(),
+            in_view: counts.in_view,
         }
     }
 
-    /// Classify a failure: out of view, occluded, or low fitness.
-    fn reason(&self, best: &Pose, present: usize, image: &Image, quality: f64) -> InvalidReason {
-        let n = self.spheres.len();
-        let mut scores = [SphereScore::default(); 16];
-        let scores = &mut scores[..n.min(16)];
-        self.detail(best, image, scores);
-        let visible = scores.iter().filter(|s| s.score > 0.3).count();
-        // Trust the best hypothesis for where the target is if it explains part of the image,
-        // otherwise the last good pose.
-        let reference = if visible >= 2 {
-            Some(*best)
-        } else {
-            self.last_good
-        };
-        let in_view = match reference {
-            Some(p) => {
-                self.detail(&p, image, scores);
-                scores.iter().filter(|s| s.in_view).count()
+    /// Fitness and quality of `pose` (Σ_R in Σ_C) on `image`, with the active spheres chosen
+    /// at that pose; for diagnosis. Changes the active set and pivot, not the population.
+    pub fn score(&mut self, pose: &Isometry3<f64>, image: &Image) -> (f64, f64) {
+        let p = Pose::from_iso(pose);
+        self.select_active(&p);
+        let c = self.counts(&p, image);
+        (f64::from(self.fitness(&p, image)), f64::from(c.quality))
+    }
+
+    /// The hypothesis the frame starts from: the best of the previous frame (the first of
+    /// equals, so a fresh population starts from its seed).
+    fn leader(&self) -> Individual {
+        let mut lead = self.pop[0];
+        for ind in &self.pop[1..] {
+            if ind.fit > lead.fit {
+                lead = *ind;
             }
-            None => 0,
+        }
+        lead
+    }
+
+    /// Choose this frame's active spheres from the pose `at`: in front of the camera, at
+    /// least `min_radius_px` big, centre within a quarter of the image width beyond the
+    /// border (the search may move them in). Sets the pivot to their centroid weighted by
+    /// apparent area. With
+    /// acquisition on and nothing near the view, all spheres (the scan may find them).
+    fn select_active(&mut self, at: &Pose) {
+        let cam = self.config.camera;
+        let (fx, fy, cx, cy) = (cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+        let (w, h) = (cam.width as f32, cam.height as f32);
+        let margin = 0.25 * w;
+        let rot = at.q.to_rotation_matrix().into_inner();
+        let min_r = self.config.min_radius_px as f32;
+        self.active.clear();
+        for (k, s) in self.spheres.iter().enumerate() {
+            let p = rot * s.centre + at.t;
+            if p.z < 0.2 {
+                continue;
+            }
+            let (u, v) = (fx * p.x / p.z + cx, fy * p.y / p.z + cy);
+            let r = fx * s.radius / p.z;
+            if r >= min_r && u > -margin && u < w + margin && v > -margin && v < h + margin {
+                self.active.push(k);
+            }
+        }
+        // Spheres of the model that hide each other (markers of a course in a row): one whose
+        // disk or strip a nearer sphere's disk covers is left out, it cannot be seen whole.
+        // Few spheres are active, so the pairwise test is cheap.
+        let disk = |k: usize| {
+            let s = &self.spheres[k];
+            let p = rot * s.centre + at.t;
+            (fx * p.x / p.z + cx, fy * p.y / p.z + cy, fx * s.radius / p.z, p.z)
         };
-        if in_view < n {
+        self.hidden.clear();
+        for &i in &self.active {
+            let (u, v, r, z) = disk(i);
+            let strip = STRIP_RINGS[1].0 * r + STRIP_RINGS[1].1;
+            self.hidden.push(self.active.iter().any(|&j| {
+                let (uj, vj, rj, zj) = disk(j);
+                zj < z && (u - uj).powi(2) + (v - vj).powi(2) < (strip + rj + 1.0).powi(2)
+            }));
+        }
+        let mut flags = self.hidden.iter();
+        self.active.retain(|_| !flags.next().copied().unwrap_or(false));
+        if self.active.is_empty() && self.config.acquire {
+            self.active.extend(0..self.spheres.len());
+        }
+        // Weighted by apparent area: the near markers, which the fit rests on, dominate.
+        let (mut sum, mut wsum) = (Vector3::zeros(), 0.0f32);
+        for &k in &self.active {
+            let s = &self.spheres[k];
+            let z = (rot * s.centre + at.t).z.max(0.2);
+            let w = (s.radius / z).powi(2);
+            sum += s.centre * w;
+            wsum += w;
+        }
+        if wsum > 0.0 {
+            self.pivot = sum / wsum;
+        }
+    }
+
+    /// How the active spheres fare at `pose`.
+    fn counts(&self, pose: &Pose, image: &Image) -> Counts {
+        let rot = pose.q.to_rotation_matrix().into_inner();
+        let mut c = Counts {
+            need: self.config.min_spheres.min(self.active.len()).max(1),
+            ..Counts::default()
+        };
+        let mut sum = 0.0;
+        for &k in &self.active {
+            let s = self.sphere_score(&rot, &pose.t, &self.spheres[k], image);
+            if s.seen {
+                c.in_view += 1;
+                sum += s.score;
+            }
+            if s.score > 0.3 {
+                c.visible += 1;
+            }
+        }
+        c.quality = if c.in_view > 0 {
+            sum / c.in_view as f32
+        } else {
+            0.0
+        };
+        c
+    }
+
+    /// Classify a failure: out of view, occluded, or low fitness.
+    fn reason(
+        &self,
+        counts: &Counts,
+        present: usize,
+        quality: f64,
+    ) -> InvalidReason {
+        // Where is the target? At the best hypothesis if that explains part of the image;
+        // otherwise it vanished since the last good pose: through the border if it was then
+        // near it (within a tenth of the image width), else in the middle (occluded).
+        let need = counts.need;
+        let explains = counts.visible >= 3 && f64::from(counts.quality) >= 0.5 * self.config.min_quality;
+        let in_view = match self.last_good {
+            Some(p) if !explains => {
+                let edge = 0.1 * self.config.camera.width as f32;
+                let inside = self.inside(&p, edge);
+                if inside >= self.config.min_spheres.min(self.spheres.len()) {
+                    need
+                } else {
+                    need.saturating_sub(1)
+                }
+            }
+            _ => counts.in_view,
+        };
+        if in_view < need {
             InvalidReason::OutOfView { in_view }
-        } else if visible < 3 || present < 3 {
-            InvalidReason::Occluded { visible }
+        } else if counts.visible < 3 || present < 3 {
+            InvalidReason::Occluded {
+                visible: counts.visible,
+            }
         } else {
             InvalidReason::LowFitness { quality }
+        }
+    }
+
+    /// Model spheres whose projected disk lies at least `margin` pixels inside the image at
+    /// `p` (from the sphere geometry alone, no image).
+    fn inside(&self, p: &Pose, margin: f32) -> usize {
+        let cam = self.config.camera;
+        let (fx, fy, cx, cy) = (cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+        let (w, h) = ((cam.width - 1) as f32, (cam.height - 1) as f32);
+        let rot = p.q.to_rotation_matrix().into_inner();
+        self.spheres
+            .iter()
+            .filter(|s| {
+                let c = rot * s.centre + p.t;
+                if c.z <= 2.0 * s.radius {
+                    return false;
+                }
+                let (u, v, r) = (fx * c.x / c.z + cx, fy * c.y / c.z + cy, fx * s.radius / c.z);
+                let m = margin + r;
+                u >= m && v >= m && u <= w - m && v <= h - m
+            })
+            .count()
+    }
+
+    /// Where the pivot is seen from the camera at `p`.
+    fn pivot_in_camera(&self, p: &Pose) -> Vector3<f32> {
+        p.q * self.pivot + p.t
+    }
+
+    /// `p` turned by `dq` (Σ_C axes) about the pivot.
+    fn rotate(&self, p: Pose, dq: UnitQuaternion<f32>) -> Pose {
+        let c = self.pivot_in_camera(&p);
+        Pose {
+            t: dq * (p.t - c) + c,
+            q: dq * p.q,
         }
     }
 
@@ -468,15 +703,16 @@ impl Estimator {
             self.config.min_step_position as f32,
             self.config.min_step_rotation as f32,
         );
-        // What the prediction missed this frame (or the whole motion without one).
+        // What the prediction missed this frame (or the whole motion without one), at the
+        // pivot.
         let predicted = match self.motion {
-            Some((dq, dt)) => Pose {
-                t: self.last_best.t + dt,
-                q: dq * self.last_best.q,
-            },
+            Some((dq, dc)) => {
+                let p = self.rotate(self.last_best, dq);
+                Pose { t: p.t + dc, ..p }
+            }
             None => self.last_best,
         };
-        let miss_t = (best.pose.t - predicted.t).norm();
+        let miss_t = (self.pivot_in_camera(&best.pose) - self.pivot_in_camera(&predicted)).norm();
         let miss_r = best.pose.q.angle_to(&predicted.q);
         if valid {
             self.step_t = (1.5 * miss_t).clamp(min_t, 0.05);
@@ -485,7 +721,8 @@ impl Estimator {
             self.motion = self.last_valid.then(|| {
                 let prev = self.last_best;
                 let dq = (best.pose.q * prev.q.inverse()).powf(PREDICTION_GAIN);
-                (dq, (best.pose.t - prev.t) * PREDICTION_GAIN)
+                let dc = self.pivot_in_camera(&best.pose) - self.pivot_in_camera(&prev);
+                (dq, dc * PREDICTION_GAIN)
             });
             self.last_good = Some(best.pose);
         } else {
@@ -521,9 +758,12 @@ impl Estimator {
                 let child = if self.rng.uniform() < 0.5 {
                     let b = self.tournament();
                     let w = self.rng.uniform() as f32;
+                    // Blend where the parents put the pivot, and their orientations.
+                    let c = self.pivot_in_camera(&a) * w + self.pivot_in_camera(&b) * (1.0 - w);
+                    let q = a.q.try_slerp(&b.q, 1.0 - w, 1e-6).unwrap_or(a.q);
                     Pose {
-                        t: a.t * w + b.t * (1.0 - w),
-                        q: a.q.try_slerp(&b.q, 1.0 - w, 1e-6).unwrap_or(a.q),
+                        t: c - q * self.pivot,
+                        q,
                     }
                 } else {
                     a
@@ -551,24 +791,22 @@ impl Estimator {
     }
 
     /// Gaussian mutation: position per axis, orientation as a small rotation about the
-    /// target origin (in Σ_C axes), both scaled from the current adaptive steps.
+    /// pivot (in Σ_C axes), both scaled from the current adaptive steps.
     fn mutate(&mut self, p: Pose, scale: f32) -> Pose {
         let (st, sr) = (self.step_t * scale, self.step_r * scale);
         let mut n = || self.rng.normal() as f32;
         let dt = Vector3::new(n(), n(), n()) * st;
         let dr = Vector3::new(n(), n(), n()) * sr;
-        Pose {
-            t: p.t + dt,
-            q: UnitQuaternion::from_scaled_axis(dr) * p.q,
-        }
+        let p = self.rotate(p, UnitQuaternion::from_scaled_axis(dr));
+        Pose { t: p.t + dt, ..p }
     }
 
     /// Pattern search from `start`: for each of x, y, z and the rotations about x, y, z (Σ_C
-    /// axes through the target origin), try ± the step; keep improvements, halve the step of
-    /// a coordinate that did not improve.
+    /// axes through the pivot), try ± the step; keep improvements, halve the step of a
+    /// coordinate that did not improve.
     fn refine(&self, start: Individual, image: &Image) -> Individual {
         let mut best = start;
-        let z = best.pose.t.z.max(0.1);
+        let z = self.pivot_in_camera(&best.pose).z.max(0.1);
         // About a pixel for x and y, more in depth (seen by size and spread only).
         let px = z / self.config.camera.fx as f32;
         let mut steps = [px, px, 4.0 * px, 0.004, 0.004, 0.004];
@@ -583,7 +821,7 @@ impl Estimator {
                     } else {
                         let mut axis = Vector3::zeros();
                         axis[k - 3] = d;
-                        cand.q = UnitQuaternion::from_scaled_axis(axis) * cand.q;
+                        cand = self.rotate(cand, UnitQuaternion::from_scaled_axis(axis));
                     }
                     let fit = self.fitness(&cand, image);
                     if fit > best.fit {
@@ -600,22 +838,15 @@ impl Estimator {
         best
     }
 
-    /// Fitness of a pose: mean over spheres of (mean surface match − mean strip match).
+    /// Fitness of a pose: mean over the active spheres of (mean surface match − mean strip
+    /// match); a sphere the pose puts outside the image counts 0.
     fn fitness(&self, pose: &Pose, image: &Image) -> f32 {
         let rot = pose.q.to_rotation_matrix().into_inner();
         let mut total = 0.0;
-        for s in &self.spheres {
-            total += self.sphere_score(&rot, &pose.t, s, image).score;
+        for &k in &self.active {
+            total += self.sphere_score(&rot, &pose.t, &self.spheres[k], image).score;
         }
-        total / self.spheres.len() as f32
-    }
-
-    /// Per-sphere scores of a pose into `out`.
-    fn detail(&self, pose: &Pose, image: &Image, out: &mut [SphereScore]) {
-        let rot = pose.q.to_rotation_matrix().into_inner();
-        for (s, o) in self.spheres.iter().zip(out.iter_mut()) {
-            *o = self.sphere_score(&rot, &pose.t, s, image);
-        }
+        total / self.active.len().max(1) as f32
     }
 
     fn sphere_score(
@@ -633,6 +864,13 @@ impl Estimator {
         if p.z <= 2.0 * r || d2 <= 4.0 * r * r {
             return SphereScore::default();
         }
+        // Wholly off the image, strip included: no sample would land on it.
+        let (uc, vc) = (fx * p.x / p.z + cx, fy * p.y / p.z + cy);
+        let reach = 2.0 * fx * r / p.z + 2.0;
+        let (w, h) = (image.width as f32, image.height as f32);
+        if uc < -reach || vc < -reach || uc > w + reach || vc > h + reach {
+            return SphereScore::default();
+        }
         let d = d2.sqrt();
         let axis = p / d;
         let sin_a = r / d;
@@ -644,32 +882,36 @@ impl Estimator {
         let px_per_tan = fx / axis.z;
         let (w, h) = (image.width as usize, image.height as usize);
         let (umax, vmax) = ((w - 1) as f32, (h - 1) as f32);
+        // Means over the samples that land on the image: a sphere cut by the border is judged
+        // by its visible part, so the fit is not pulled to drag it inside. Less than half of
+        // its surface on the image: it does not count.
         let (mut surf, mut nsurf, mut strip, mut nstrip) = (0.0f32, 0usize, 0.0f32, 0usize);
-        let mut all_in = true;
         for ring in &self.rings {
             let radius = tan_a * ring.scale + ring.offset_px / px_per_tan;
-            let mut acc = 0.0;
+            let (mut acc, mut n) = (0.0, 0usize);
             for &(c, sn) in &self.dirs[ring.first..ring.first + ring.count] {
                 let dir = axis + (e1 * c + e2 * sn) * radius;
                 let u = fx * dir.x / dir.z + cx;
                 let v = fy * dir.y / dir.z + cy;
                 if u >= 0.0 && v >= 0.0 && u < umax && v < vmax {
                     acc += self.matching(&bilinear(&image.data, w, u, v), &s.hue);
-                } else {
-                    all_in = false;
+                    n += 1;
                 }
             }
             if ring.surface {
                 surf += acc;
-                nsurf += ring.count;
+                nsurf += n;
             } else {
                 strip += acc;
-                nstrip += ring.count;
+                nstrip += n;
             }
         }
+        if 2 * nsurf < self.surface_samples {
+            return SphereScore::default();
+        }
         SphereScore {
-            score: surf / nsurf as f32 - strip / nstrip as f32,
-            in_view: all_in,
+            score: surf / nsurf as f32 - strip / nstrip.max(1) as f32,
+            seen: true,
         }
     }
 
@@ -677,15 +919,12 @@ impl Estimator {
     /// chroma along the hue less the chroma across it, through a ramp.
     #[inline]
     fn matching(&self, rgb: &[f32; 3], hue: &Vector3<f32>) -> f32 {
-        let grey = (rgb[0] + rgb[1] + rgb[2]) * (1.0 / 3.0);
-        let chroma = Vector3::new(rgb[0] - grey, rgb[1] - grey, rgb[2] - grey);
-        let along = chroma.dot(hue);
-        let across = (chroma.norm_squared() - along * along).max(0.0).sqrt();
-        let (c0, ramp) = (
+        colour_match(
+            rgb,
+            hue,
             self.config.chroma_threshold as f32,
             self.config.chroma_ramp as f32,
-        );
-        ((along - across - c0) / ramp).clamp(0.0, 1.0)
+        )
     }
 
     /// Scan the image for target-coloured pixels (every other pixel and row); fill the blob
@@ -789,6 +1028,27 @@ impl Estimator {
     }
 }
 
+/// How well colour `rgb` (0–255) matches the unit chroma direction `hue`, in [0, 1]: chroma
+/// along the hue less the chroma across it, above `threshold` and through a `ramp` (grey
+/// levels).
+#[inline]
+pub(crate) fn colour_match(rgb: &[f32; 3], hue: &Vector3<f32>, threshold: f32, ramp: f32) -> f32 {
+    let grey = (rgb[0] + rgb[1] + rgb[2]) * (1.0 / 3.0);
+    let chroma = Vector3::new(rgb[0] - grey, rgb[1] - grey, rgb[2] - grey);
+    let along = chroma.dot(hue);
+    let across = (chroma.norm_squared() - along * along).max(0.0).sqrt();
+    ((along - across - threshold) / ramp).clamp(0.0, 1.0)
+}
+
+/// Unit chroma direction of an albedo (the colour minus its grey part).
+pub(crate) fn hue_of(colour: [f64; 3]) -> Vector3<f32> {
+    let c = Vector3::from(colour.map(|x| x as f32));
+    let grey = (c.x + c.y + c.z) / 3.0;
+    (c - Vector3::repeat(grey))
+        .try_normalize(1e-6)
+        .unwrap_or_else(Vector3::zeros)
+}
+
 /// Bilinear sample of an RGB8 image at (u, v), which must satisfy 0 ≤ u < w − 1,
 /// 0 ≤ v < h − 1.
 #[inline]
@@ -812,7 +1072,7 @@ fn bilinear(data: &[u8], w: usize, u: f32, v: f32) -> [f32; 3] {
 
 /// Rigid transform taking `model` points onto `seen` points in the least-squares sense
 /// (Kabsch/Horn); `None` with fewer than three points or a degenerate configuration.
-fn kabsch(model: &[Vector3<f32>], seen: &[Vector3<f32>]) -> Option<Pose> {
+pub(crate) fn kabsch(model: &[Vector3<f32>], seen: &[Vector3<f32>]) -> Option<Pose> {
     if model.len() < 3 {
         return None;
     }
@@ -835,7 +1095,7 @@ fn kabsch(model: &[Vector3<f32>], seen: &[Vector3<f32>]) -> Option<Pose> {
 
 /// Gauss–Newton on the reprojection error of the model points `model` (Σ_R) against image
 /// points `seen` (pixels), from `start`; returns `start` if it does not improve.
-fn pnp(start: Pose, model: &[Vector3<f32>], seen: &[(f32, f32)], cam: &Camera) -> Pose {
+pub(crate) fn pnp(start: Pose, model: &[Vector3<f32>], seen: &[(f32, f32)], cam: &Camera) -> Pose {
     if model.len() < 3 {
         return start;
     }

@@ -6,6 +6,7 @@
 //!   view, x right, y down).
 //! - [`scene`]: the target (a marker of six coloured spheres), floor, wall, occluders.
 //! - [`course`]: the markers along the walking path, placed in the reference frame Σ_R.
+//! - [`relocate`]: markers found from scratch by their colours (re-acquisition of a course).
 //! - [`pipeline`]: ψ from the image — render at the true head pose, estimate, compose.
 //! - [`render`](mod@render): a z-buffer renderer with Lambert shading and optional sensor noise.
 //! - [`image`]: the RGB8 image and PNG output.
@@ -26,13 +27,14 @@ pub mod estimate;
 pub mod image;
 pub mod node;
 pub mod pipeline;
+pub mod relocate;
 pub mod render;
 pub mod scene;
 pub mod trajectory;
 pub mod truth;
 
 pub use camera::{Camera, Mount};
-pub use config::{CameraConfig, Source, VisionConfig};
+pub use config::{CameraConfig, EstimatorSettings, Source, VisionConfig};
 pub use course::{Course, CourseConfig};
 pub use estimate::{Estimate, Estimator, EstimatorConfig, InvalidReason};
 pub use image::Image;

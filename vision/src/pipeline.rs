@@ -1,7 +1,7 @@
 //! ψ from the image alone (`vision.source = "vision"`): render the view of the head camera at
 //! the plant's **true** head pose (the world the camera lives in), estimate the pose of the
-//! tracked course marker from that image, and express the head's pose in Σ_R through the
-//! marker's known placement. The vision process and the in-process runner both use
+//! course (all its markers as one model in Σ_R) in the camera from that image, and invert it
+//! into the head's pose in Σ_R. The vision process and the in-process runner both use
 //! [`CameraSource`], so both produce the same ψ for the same states.
 //!
 //! The true head pose is used for two things only: to place the camera when rendering, and
@@ -17,16 +17,33 @@ use crate::config::VisionConfig;
 use crate::course::Course;
 use crate::estimate::{Estimator, EstimatorConfig, InvalidReason};
 use crate::image::Image;
+use crate::relocate::find_markers;
 use crate::render::{Noise, Renderer};
 use crate::scene::Scene;
 use crate::truth::{head_in_world, truth_psi};
 
-/// Keep tracking a marker while its spheres stay this far inside the image, as a fraction of
-/// the image width (hand over before it reaches the border).
-const KEEP_MARGIN: f64 = 0.04;
+/// A valid ψ farther than this from the previous valid one (plus the head's travel at
+/// `max_head_speed`) is implausible, m.
+const PLAUSIBLE_JUMP: f64 = 0.02;
 
 /// How long a previous valid estimate is trusted for the plausibility test, s.
 const PLAUSIBLE_WINDOW: f64 = 0.1;
+
+/// The head velocity used to predict across lost frames is the mean over about this long
+/// of valid ψ, s (a step or two: the sway and bob average out, the walking speed stays).
+const VELOCITY_WINDOW: f64 = 0.5;
+
+/// Head yaws (degrees, about z_H) tried around the prediction when re-seeding after a lost
+/// frame; the head yaws by up to ±40° with the trunk's twist.
+const RESEED_YAWS: [f64; 9] = [0.0, -10.0, 10.0, -20.0, 20.0, -30.0, 30.0, -40.0, 40.0];
+
+/// Offsets along x_R (m) tried with each yaw: the prediction's along-path error grows with
+/// the time lost.
+const RESEED_SHIFTS: [f64; 3] = [0.0, -0.06, 0.06];
+
+/// Re-seeds tried per lost frame (the next frame goes on through the yaw × shift list),
+/// bounding the cost of a lost frame to about this many tracked ones.
+const RESEEDS_PER_FRAME: usize = 3;
 
 /// Render + estimate, frame after frame. Deterministic: the same states give the same
 /// messages, bit for bit.
@@ -41,19 +58,21 @@ pub struct CameraSource {
     scene: Scene,
     reference: common::Scene,
     renderer: Renderer,
-    /// One estimator per colour code (a marker's model), indexed by marker k mod 6.
-    estimators: Vec<Estimator>,
+    /// The estimator, matching the whole course ([`Course::model`]) as one rigid model in Σ_R.
+    estimator: Estimator,
     image: Image,
-    /// The marker being tracked.
-    current: usize,
+    /// The last frame's estimate.
+    estimate: Option<crate::Estimate>,
     /// Last valid ψ (R_T_H) and its capture time, s.
     last: Option<(f64, Isometry3<f64>)>,
-    /// The valid ψ before `last`, for a constant-velocity prediction.
-    before: Option<(f64, Isometry3<f64>)>,
+    /// Recent valid head positions in Σ_R with their times, oldest first (for the velocity).
+    track: std::collections::VecDeque<(f64, Vector3<f64>)>,
     /// Camera period, s.
     period: f64,
     /// The prior head pose in Σ_R for the first frame.
     start: Isometry3<f64>,
+    /// Frames since the last valid one (0 while tracking); picks the re-seed yaws.
+    lost_frames: usize,
     started: bool,
 }
 
@@ -67,15 +86,17 @@ impl CameraSource {
         let course = Course::new(&cfg.course);
         let w_t_r = scene.target_pose();
         let render_scene = course.scene(&w_t_r);
-        let codes = course.targets.len().min(6);
-        let estimators = course.targets[..codes]
-            .iter()
-            .map(|t| {
-                let mut e = EstimatorConfig::new(camera, t.clone());
-                e.acquire = course.markers.len() == 1;
-                Estimator::new(e, cfg.seed)
-            })
-            .collect();
+        let mut e = EstimatorConfig::new(camera, course.model());
+        // A lone marker may be searched for over the whole image; on a course the blobs of
+        // several markers would merge, so re-acquisition goes by the prediction instead.
+        e.acquire = course.markers.len() == 1;
+        let x = &cfg.estimator;
+        e.population = x.population;
+        e.generations = x.generations;
+        e.refine_sweeps = x.refine_sweeps;
+        e.retries = x.retries;
+        e.min_quality = x.min_quality;
+        e.min_radius_px = x.min_radius_px;
         let s = cfg.start_head;
         let start = w_t_r.inverse()
             * Isometry3::from_parts(
@@ -92,15 +113,21 @@ impl CameraSource {
             scene: render_scene,
             reference: scene.clone(),
             renderer: Renderer::new(camera),
-            estimators,
+            estimator: Estimator::new(e, cfg.seed),
             image: Image::new(c.width, c.height),
-            current: 0,
+            estimate: None,
             last: None,
-            before: None,
+            track: std::collections::VecDeque::new(),
             period: 1.0 / cfg.rate_hz.max(1e-3),
             start,
+            lost_frames: 0,
             started: false,
         })
+    }
+
+    /// The estimate of the last frame (pose of Σ_R in the camera), for diagnosis.
+    pub fn last_estimate(&self) -> Option<&crate::Estimate> {
+        self.estimate.as_ref()
     }
 
     /// The last rendered image.
@@ -118,28 +145,82 @@ impl CameraSource {
         &mut self.scene
     }
 
-    /// The marker being tracked (index into the course).
-    pub fn current_marker(&self) -> usize {
-        self.current
+    /// The markers wholly in the image seen from a head at `head_in_reference` (R_T_H).
+    pub fn markers_in_view(&self, head_in_reference: &Isometry3<f64>) -> usize {
+        (0..self.course.markers.len())
+            .filter(|&k| {
+                self.course
+                    .view(k, head_in_reference, &self.mount, &self.camera)
+                    .margin_px
+                    >= 0.0
+            })
+            .count()
     }
 
-    /// The head pose in Σ_R expected at time `t` s: the last valid ψ moved on at the velocity
-    /// between the last two (if they are less than 50 ms apart and the last is less than
-    /// 50 ms old), else the last valid ψ, else the starting place.
+    /// The head pose in Σ_R expected at time `t` s: the last valid ψ moved on at the mean
+    /// velocity of the recent valid ψ (for at most 2 s), else the starting place.
     fn predict(&self, t: f64) -> Isometry3<f64> {
-        match (self.before, self.last) {
-            (Some((t0, p0)), Some((t1, p1))) if t1 - t0 < 0.05 && t - t1 < 0.05 && t1 > t0 => {
-                let k = (t - t1) / (t1 - t0);
-                let dq = (p1.rotation * p0.rotation.inverse()).powf(k);
-                let dt = (p1.translation.vector - p0.translation.vector) * k;
+        let velocity = match (self.track.front(), self.track.back()) {
+            (Some((t0, p0)), Some((t1, p1))) if t1 - t0 > 0.5 * VELOCITY_WINDOW => {
+                (p1 - p0) / (t1 - t0)
+            }
+            _ => Vector3::zeros(),
+        };
+        match self.last {
+            Some((t1, p)) => {
+                let dt = (t - t1).clamp(0.0, 2.0);
                 Isometry3::from_parts(
-                    Translation3::from(p1.translation.vector + dt),
-                    dq * p1.rotation,
+                    Translation3::from(p.translation.vector + velocity * dt),
+                    p.rotation,
                 )
             }
-            (_, Some((_, p))) => p,
-            _ => self.start,
+            None => self.start,
         }
+    }
+
+    /// After a lost frame: find markers in the image by their colours, take each (best
+    /// first, at most two) as the course marker of its code nearest the prediction (within
+    /// 2 m), and track from there. The estimate if one is valid.
+    fn relocate(&mut self, t: f64) -> Option<crate::Estimate> {
+        let cfg = self.estimator.config();
+        let codes = &self.course.targets[..self.course.targets.len().min(6)];
+        let found = find_markers(
+            &self.image,
+            &self.camera,
+            codes,
+            cfg.chroma_threshold,
+            cfg.chroma_ramp,
+        );
+        let predicted = self.predict(t).translation.vector;
+        let cam_in_head = self.mount.camera_in_head;
+        for sight in found.iter().take(2) {
+            // C_T_R = C_T_Mk · (R_T_Mk)⁻¹ for the marker k of this code nearest the prediction.
+            let best = (sight.code..self.course.markers.len())
+                .step_by(codes.len())
+                .map(|k| {
+                    let c_t_r = sight.marker_in_camera * self.course.markers[k].inverse();
+                    let head = c_t_r.inverse() * cam_in_head.inverse();
+                    (c_t_r, (head.translation.vector - predicted).norm())
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let Some((c_t_r, dist)) = best.filter(|b| b.1 < 2.0) else {
+                continue;
+            };
+            let _ = dist;
+            let mut e = self.estimator.clone();
+            e.track_from(&c_t_r, 0.01, 0.02);
+            let r = e.estimate(&self.image);
+            if r.is_valid() {
+                self.estimator = e;
+                return Some(r);
+            }
+        }
+        None
+    }
+
+    /// Σ_R in the camera (C_T_R) for a head at `head` (R_T_H).
+    fn reference_in_camera(&self, head: &Isometry3<f64>) -> Isometry3<f64> {
+        (head * self.mount.camera_in_head).inverse()
     }
 
     /// Capture the frame of `state` and estimate ψ from it. The message has `state_seq`,
@@ -156,66 +237,50 @@ impl CameraSource {
         self.renderer
             .render(&self.scene, &cam_in_world, noise, &mut self.image);
 
-        // Which marker, predicted from the last two valid ψ (or the starting place).
-        let predicted = self.predict(state.t_sim);
-        let keep = KEEP_MARGIN * f64::from(self.camera.width);
-        let next = self
-            .course
-            .select(self.current, &predicted, &self.mount, &self.camera, keep);
+        let t = state.t_sim;
         let lost = self
             .last
-            .is_none_or(|(t0, _)| state.t_sim - t0 > 1e-9 + self.period);
-        let code = next % self.estimators.len();
-        let reseed =
-            next != self.current || !self.started || (lost && self.course.markers.len() > 1);
-        let est = if !reseed {
-            self.estimators[code].estimate(&self.image)
+            .is_none_or(|(t0, _)| t - t0 > 1e-9 + self.period);
+        let est = if self.started && !lost {
+            self.estimator.estimate(&self.image)
+        } else if let Some(found) = self.started.then(|| self.relocate(t)).flatten() {
+            found
         } else {
-            // Hand over (or re-seed after a lost frame) from the predicted view. After a lost
-            // frame the head may have turned a lot since the last valid ψ (it yaws ±30° with
-            // the trunk's twist), so a few head yaws around the prediction are tried and the
-            // best fit kept.
-            let yaws: &[f64] = if self.started && !lost {
-                &[0.0]
-            } else {
-                &[0.0, -10.0, 10.0, -20.0, 20.0, -30.0, 30.0]
-            };
-            let (st, sr) = if self.started && !lost {
-                (0.01, 0.02)
-            } else {
-                (0.04, 0.08)
-            };
+            // Start, or re-seed after a lost frame, from the prediction. The head may have
+            // turned a lot since the last valid ψ, so a few head yaws around it are tried
+            // (a different few each lost frame) and the best fit kept.
+            let predicted = self.predict(t);
+            let (st, sr) = if self.started { (0.02, 0.02) } else { (0.02, 0.02) };
+            // Straight from the prediction first, then two of the turned and shifted ones, a
+            // different two each lost frame.
+            let turns = RESEED_YAWS.len() * RESEED_SHIFTS.len() - 1;
+            let first = (self.lost_frames * (RESEEDS_PER_FRAME - 1)) % turns;
             let mut best: Option<(Estimator, crate::Estimate)> = None;
-            for yaw in yaws {
-                let turned = predicted
-                    * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw.to_radians());
-                let view = self.course.view(next, &turned, &self.mount, &self.camera);
-                let mut e = self.estimators[code].clone();
-                e.track_from(&view.marker_in_camera, st, sr);
+            for n in 0..RESEEDS_PER_FRAME {
+                let k = if n == 0 { 0 } else { 1 + (first + n - 1) % turns };
+                let yaw = RESEED_YAWS[k % RESEED_YAWS.len()].to_radians();
+                let shift = RESEED_SHIFTS[k / RESEED_YAWS.len()];
+                let turned = Translation3::new(shift, 0.0, 0.0)
+                    * predicted
+                    * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
+                let mut e = self.estimator.clone();
+                e.track_from(&self.reference_in_camera(&turned), st, sr);
                 let r = e.estimate(&self.image);
-                let better = best.as_ref().is_none_or(|(_, b)| r.quality > b.quality);
-                if better {
+                if best.as_ref().is_none_or(|(_, b)| r.quality > b.quality) {
                     best = Some((e, r));
                 }
                 if r.is_valid() {
                     break;
                 }
             }
-            self.current = next;
             self.started = true;
-            match best {
-                Some((e, r)) => {
-                    self.estimators[code] = e;
-                    r
-                }
-                None => self.estimators[code].estimate(&self.image),
-            }
+            let (e, r) = best.expect("at least one re-seed");
+            self.estimator = e;
+            r
         };
-        // ψ = R_T_H = R_T_M · (C_T_M)⁻¹ · (H_T_C)⁻¹.
-        let psi = self.course.markers[self.current]
-            * est.pose.inverse()
-            * self.mount.camera_in_head.inverse();
-        let t = state.t_sim;
+        self.estimate = Some(est);
+        // ψ = R_T_H = (C_T_R)⁻¹ · (H_T_C)⁻¹.
+        let psi = est.pose.inverse() * self.mount.camera_in_head.inverse();
         let mut valid = est.valid.map_err(|r| match r {
             InvalidReason::OutOfView { .. } => WireReason::TargetNotVisible,
             InvalidReason::Occluded { .. } => WireReason::Occluded,
@@ -224,14 +289,24 @@ impl CameraSource {
         if valid.is_ok() {
             if let Some((t0, p0)) = self.last.filter(|(t0, _)| t - t0 <= PLAUSIBLE_WINDOW) {
                 let jump = (psi.translation.vector - p0.translation.vector).norm();
-                if jump > 0.02 + self.max_head_speed * (t - t0) {
+                if jump > PLAUSIBLE_JUMP + self.max_head_speed * (t - t0) {
                     valid = Err(WireReason::Implausible);
                 }
             }
         }
         if valid.is_ok() {
-            self.before = self.last;
+            self.track.push_back((t, psi.translation.vector));
+            while self
+                .track
+                .front()
+                .is_some_and(|(t0, _)| t - t0 > VELOCITY_WINDOW)
+            {
+                self.track.pop_front();
+            }
             self.last = Some((t, psi));
+            self.lost_frames = 0;
+        } else {
+            self.lost_frames += 1;
         }
         let q = psi.rotation.quaternion();
         HeadPoseMsg {
