@@ -21,6 +21,11 @@ fn main() -> Result<()> {
         .unwrap_or(10);
     let mut cfg = RunConfig::load("walk")?;
     cfg.run.max_time = secs;
+    if std::env::var_os("LOOP").is_some() {
+        // Record the head of a walk with vision in the loop (replayed below bit for bit).
+        cfg.vision.source = vision::Source::Vision;
+        cfg.vision.rate_hz = 100.0;
+    }
     let mut r = Runner::new(&cfg)?;
     r.record_head = true;
     let o = r.run(None, |_, _| {})?;
@@ -66,7 +71,11 @@ fn main() -> Result<()> {
         let (pe, re) = psi_error(&m);
         if std::env::var_os("PROBE").is_some() {
             // TEMP: re-seed from the truth on this image.
-            let camera = vision::Camera::with_hfov(vcfg.camera.width, vcfg.camera.height, vcfg.camera.hfov_deg);
+            let camera = vision::Camera::with_hfov(
+                vcfg.camera.width,
+                vcfg.camera.height,
+                vcfg.camera.hfov_deg,
+            );
             let course = vision::Course::new(&vcfg.course);
             let mut ec = vision::EstimatorConfig::new(camera, course.model());
             ec.min_radius_px = 3.0;
@@ -85,7 +94,10 @@ fn main() -> Result<()> {
             e.track_from(&c_t_r, 0.005, 0.005);
             let r = e.estimate(cam.image());
             let err = vision::estimate::position_error(&r.pose, &c_t_r) * 1e3;
-            println!("   probe from truth: q {:.3} {:?} err {err:.1} mm", r.quality, r.valid);
+            println!(
+                "   probe from truth: q {:.3} {:?} err {err:.1} mm",
+                r.quality, r.valid
+            );
         }
         stats.add(&m);
         if n % every == 0 {
@@ -111,7 +123,10 @@ fn main() -> Result<()> {
             let (a, b) = v.split_once('-')?;
             Some((a.parse::<usize>().ok()?, b.parse::<usize>().ok()?))
         });
-        if n % 50 == 0 || (m.valid == 0 && n % 5 == 0) || save.is_some_and(|(a, b)| (a..=b).contains(&n)) {
+        if n % 50 == 0
+            || (m.valid == 0 && n % 5 == 0)
+            || save.is_some_and(|(a, b)| (a..=b).contains(&n))
+        {
             cam.image().save_png(dir.join(format!("f{n:05}.png")))?;
         }
     }
@@ -125,7 +140,10 @@ fn main() -> Result<()> {
 }
 
 fn e_probe_pop(ec: &mut vision::EstimatorConfig) {
-    if let Some(v) = std::env::var("PROBE_STEP").ok().and_then(|v| v.parse().ok()) {
+    if let Some(v) = std::env::var("PROBE_STEP")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
         ec.min_step_position = v;
     }
 }

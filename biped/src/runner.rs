@@ -230,6 +230,13 @@ impl Runner {
             ),
             None => (None, None),
         };
+        let psi_log = match dir {
+            Some(d) if self.psi_source.is_camera() => Some(
+                CsvLog::<vision::PsiRecord>::create(&d.join("psi.csv"))
+                    .context("cannot create psi.csv")?,
+            ),
+            _ => None,
+        };
         let dt = self.plant.config().dt;
         let run = self.cfg.run.clone();
         let mut out = Outcome::empty();
@@ -247,6 +254,9 @@ impl Runner {
             if k % every == 0 {
                 let psi = self.psi_source.capture(&state);
                 errors.add(&psi);
+                if let Some(l) = &psi_log {
+                    l.send(vision::PsiRecord(psi));
+                }
                 newest = Some(psi);
             }
             if self.record_head {
@@ -325,6 +335,9 @@ impl Runner {
         }
         if let Some(l) = terms_log {
             l.finish().context("cannot write controller.csv")?;
+        }
+        if let Some(l) = psi_log {
+            l.finish().context("cannot write psi.csv")?;
         }
         Ok(out)
     }

@@ -63,6 +63,8 @@ pub struct EstimatorSettings {
     pub retries: usize,
     /// Below this quality (mean sphere score, 0–1) an estimate is invalid.
     pub min_quality: f64,
+    /// Fewer spheres (at least half in the image) than this: invalid.
+    pub min_spheres: usize,
     /// Spheres that would look smaller than this radius, pixels, are left out of the fit.
     pub min_radius_px: f64,
 }
@@ -74,7 +76,8 @@ impl Default for EstimatorSettings {
             generations: 5,
             refine_sweeps: 6,
             retries: 2,
-            min_quality: 0.6,
+            min_quality: 0.68,
+            min_spheres: 4,
             min_radius_px: 3.0,
         }
     }
@@ -187,7 +190,11 @@ impl VisionConfig {
             return bad("estimator.min_quality", e.min_quality, "must be in [0, 1)");
         }
         if !(e.min_radius_px.is_finite() && e.min_radius_px >= 0.5) {
-            return bad("estimator.min_radius_px", e.min_radius_px, "must be >= 0.5 pixels");
+            return bad(
+                "estimator.min_radius_px",
+                e.min_radius_px,
+                "must be >= 0.5 pixels",
+            );
         }
         self.course.validate()
     }

@@ -33,7 +33,8 @@ pub struct CourseConfig {
     /// Distance between consecutive markers along x_R, m.
     pub spacing: f64,
     /// Lateral distance |y| of each marker from the path's centre line, m; the first is on
-    /// the left (+y), then they alternate (or, with `both_sides`, pair up).
+    /// the left (+y), then they alternate (or, with `both_sides`, pair up). Default 0.8 m:
+    /// nearer, the head passes a marker so closely that it fills the view, cut by the border.
     pub lateral: f64,
     /// A marker on each side at every station (markers 2j left and 2j + 1 right, both at
     /// x = first + j · spacing), so that one is in view whichever way the head yaws; else
@@ -56,7 +57,7 @@ impl Default for CourseConfig {
             count: 32,
             first: 0.0,
             spacing: 1.5,
-            lateral: 0.4,
+            lateral: 0.8,
             both_sides: true,
             height: 0.0,
             face_from: 1.5,
@@ -241,12 +242,17 @@ mod tests {
         let course = Course::new(&CourseConfig::default());
         assert_eq!(course.markers.len(), 32);
         assert!(course.markers[0].translation.y > 0.0 && course.markers[1].translation.y < 0.0);
-        assert_eq!(course.markers[0].translation.x, course.markers[1].translation.x);
+        assert_eq!(
+            course.markers[0].translation.x,
+            course.markers[1].translation.x
+        );
         assert_eq!(course.model().spheres.len(), 32 * 6);
         let cam = Camera::with_hfov(320, 240, 60.0);
         let mount = Mount::default();
-        // Sphere centres in the image within 4 m: the estimator needs six spheres at least
-        // half in view.
+        // Sphere centres well inside the image (a tenth of its width), within 4 m: the
+        // estimator needs several spheres in view, and the search room around them.
+        let (w, h) = (f64::from(cam.width), f64::from(cam.height));
+        let m = 0.1 * w;
         let seen = |course: &Course, head: &Isometry3<f64>| {
             (0..course.markers.len())
                 .map(|k| {
@@ -259,12 +265,10 @@ mod tests {
                         .iter()
                         .filter(|s| {
                             let c = v.marker_in_camera * s.centre;
-                            c.z > 0.1 && cam.project(&c).is_some_and(|(u, v)| {
-                                u >= 0.0
-                                    && v >= 0.0
-                                    && u < f64::from(cam.width)
-                                    && v < f64::from(cam.height)
-                            })
+                            c.z > 0.1
+                                && cam.project(&c).is_some_and(|(u, v)| {
+                                    u >= m && v >= m && u < w - m && v < h - m
+                                })
                         })
                         .count()
                 })

@@ -443,7 +443,13 @@ impl Estimator {
         self.select_active(&lead);
         if self.active.is_empty() {
             // Nothing of the model can be near the view: no search, out of view.
-            self.adapt(&Individual { pose: lead, fit: 0.0 }, false);
+            self.adapt(
+                &Individual {
+                    pose: lead,
+                    fit: 0.0,
+                },
+                false,
+            );
             return Estimate {
                 pose: lead.to_iso(),
                 quality: 0.0,
@@ -570,7 +576,12 @@ impl Estimator {
         let disk = |k: usize| {
             let s = &self.spheres[k];
             let p = rot * s.centre + at.t;
-            (fx * p.x / p.z + cx, fy * p.y / p.z + cy, fx * s.radius / p.z, p.z)
+            (
+                fx * p.x / p.z + cx,
+                fy * p.y / p.z + cy,
+                fx * s.radius / p.z,
+                p.z,
+            )
         };
         self.hidden.clear();
         for &i in &self.active {
@@ -582,7 +593,8 @@ impl Estimator {
             }));
         }
         let mut flags = self.hidden.iter();
-        self.active.retain(|_| !flags.next().copied().unwrap_or(false));
+        self.active
+            .retain(|_| !flags.next().copied().unwrap_or(false));
         if self.active.is_empty() && self.config.acquire {
             self.active.extend(0..self.spheres.len());
         }
@@ -627,17 +639,13 @@ impl Estimator {
     }
 
     /// Classify a failure: out of view, occluded, or low fitness.
-    fn reason(
-        &self,
-        counts: &Counts,
-        present: usize,
-        quality: f64,
-    ) -> InvalidReason {
+    fn reason(&self, counts: &Counts, present: usize, quality: f64) -> InvalidReason {
         // Where is the target? At the best hypothesis if that explains part of the image;
         // otherwise it vanished since the last good pose: through the border if it was then
         // near it (within a tenth of the image width), else in the middle (occluded).
         let need = counts.need;
-        let explains = counts.visible >= 3 && f64::from(counts.quality) >= 0.5 * self.config.min_quality;
+        let explains =
+            counts.visible >= 3 && f64::from(counts.quality) >= 0.5 * self.config.min_quality;
         let in_view = match self.last_good {
             Some(p) if !explains => {
                 let edge = 0.1 * self.config.camera.width as f32;
@@ -675,7 +683,11 @@ impl Estimator {
                 if c.z <= 2.0 * s.radius {
                     return false;
                 }
-                let (u, v, r) = (fx * c.x / c.z + cx, fy * c.y / c.z + cy, fx * s.radius / c.z);
+                let (u, v, r) = (
+                    fx * c.x / c.z + cx,
+                    fy * c.y / c.z + cy,
+                    fx * s.radius / c.z,
+                );
                 let m = margin + r;
                 u >= m && v >= m && u <= w - m && v <= h - m
             })
@@ -844,7 +856,9 @@ impl Estimator {
         let rot = pose.q.to_rotation_matrix().into_inner();
         let mut total = 0.0;
         for &k in &self.active {
-            total += self.sphere_score(&rot, &pose.t, &self.spheres[k], image).score;
+            total += self
+                .sphere_score(&rot, &pose.t, &self.spheres[k], image)
+                .score;
         }
         total / self.active.len().max(1) as f32
     }

@@ -38,7 +38,7 @@ pub use config::{CameraConfig, EstimatorSettings, Source, VisionConfig};
 pub use course::{Course, CourseConfig};
 pub use estimate::{Estimate, Estimator, EstimatorConfig, InvalidReason};
 pub use image::Image;
-pub use pipeline::{frame_every, CameraSource, PsiErrorStats, PsiSource};
+pub use pipeline::{frame_every, CameraSource, PsiErrorStats, PsiRecord, PsiSource};
 pub use render::{render, Noise, Renderer};
 pub use scene::{Scene, Sphere, Target};
 

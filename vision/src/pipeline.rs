@@ -71,6 +71,8 @@ pub struct CameraSource {
     period: f64,
     /// The prior head pose in Σ_R for the first frame.
     start: Isometry3<f64>,
+    /// An implausible ψ and its time, kept to see whether the next frame confirms it.
+    pending: Option<(f64, Isometry3<f64>)>,
     /// Frames since the last valid one (0 while tracking); picks the re-seed yaws.
     lost_frames: usize,
     started: bool,
@@ -96,6 +98,7 @@ impl CameraSource {
         e.refine_sweeps = x.refine_sweeps;
         e.retries = x.retries;
         e.min_quality = x.min_quality;
+        e.min_spheres = x.min_spheres;
         e.min_radius_px = x.min_radius_px;
         let s = cfg.start_head;
         let start = w_t_r.inverse()
@@ -120,6 +123,7 @@ impl CameraSource {
             track: std::collections::VecDeque::new(),
             period: 1.0 / cfg.rate_hz.max(1e-3),
             start,
+            pending: None,
             lost_frames: 0,
             started: false,
         })
@@ -218,6 +222,40 @@ impl CameraSource {
         None
     }
 
+    /// Re-seed from the prediction at time `t`: the head may have turned a lot since the last
+    /// valid ψ, so straight from the prediction first, then two of the turned and shifted
+    /// ones (a different two each lost frame); the best fit is kept.
+    fn reseed(&mut self, t: f64) -> crate::Estimate {
+        let predicted = self.predict(t);
+        let turns = RESEED_YAWS.len() * RESEED_SHIFTS.len() - 1;
+        let first = (self.lost_frames * (RESEEDS_PER_FRAME - 1)) % turns;
+        let mut best: Option<(Estimator, crate::Estimate)> = None;
+        for n in 0..RESEEDS_PER_FRAME {
+            let k = if n == 0 {
+                0
+            } else {
+                1 + (first + n - 1) % turns
+            };
+            let yaw = RESEED_YAWS[k % RESEED_YAWS.len()].to_radians();
+            let shift = RESEED_SHIFTS[k / RESEED_YAWS.len()];
+            let turned = Translation3::new(shift, 0.0, 0.0)
+                * predicted
+                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
+            let mut e = self.estimator.clone();
+            e.track_from(&self.reference_in_camera(&turned), 0.02, 0.02);
+            let r = e.estimate(&self.image);
+            if best.as_ref().is_none_or(|(_, b)| r.quality > b.quality) {
+                best = Some((e, r));
+            }
+            if r.is_valid() {
+                break;
+            }
+        }
+        let (e, r) = best.expect("RESEEDS_PER_FRAME > 0");
+        self.estimator = e;
+        r
+    }
+
     /// Σ_R in the camera (C_T_R) for a head at `head` (R_T_H).
     fn reference_in_camera(&self, head: &Isometry3<f64>) -> Isometry3<f64> {
         (head * self.mount.camera_in_head).inverse()
@@ -238,45 +276,29 @@ impl CameraSource {
             .render(&self.scene, &cam_in_world, noise, &mut self.image);
 
         let t = state.t_sim;
-        let lost = self
-            .last
-            .is_none_or(|(t0, _)| t - t0 > 1e-9 + self.period);
-        let est = if self.started && !lost {
-            self.estimator.estimate(&self.image)
-        } else if let Some(found) = self.started.then(|| self.relocate(t)).flatten() {
-            found
+        let lost = self.last.is_none_or(|(t0, _)| t - t0 > 1e-9 + self.period);
+        let est = if !self.started {
+            let e = self.reseed(t);
+            self.started = true;
+            e
         } else {
-            // Start, or re-seed after a lost frame, from the prediction. The head may have
-            // turned a lot since the last valid ψ, so a few head yaws around it are tried
-            // (a different few each lost frame) and the best fit kept.
-            let predicted = self.predict(t);
-            let (st, sr) = if self.started { (0.02, 0.02) } else { (0.02, 0.02) };
-            // Straight from the prediction first, then two of the turned and shifted ones, a
-            // different two each lost frame.
-            let turns = RESEED_YAWS.len() * RESEED_SHIFTS.len() - 1;
-            let first = (self.lost_frames * (RESEEDS_PER_FRAME - 1)) % turns;
-            let mut best: Option<(Estimator, crate::Estimate)> = None;
-            for n in 0..RESEEDS_PER_FRAME {
-                let k = if n == 0 { 0 } else { 1 + (first + n - 1) % turns };
-                let yaw = RESEED_YAWS[k % RESEED_YAWS.len()].to_radians();
-                let shift = RESEED_SHIFTS[k / RESEED_YAWS.len()];
-                let turned = Translation3::new(shift, 0.0, 0.0)
-                    * predicted
-                    * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
-                let mut e = self.estimator.clone();
-                e.track_from(&self.reference_in_camera(&turned), st, sr);
-                let r = e.estimate(&self.image);
-                if best.as_ref().is_none_or(|(_, b)| r.quality > b.quality) {
-                    best = Some((e, r));
-                }
-                if r.is_valid() {
-                    break;
+            // Go on tracking; after a lost frame, if that fails, look for markers from
+            // scratch, then try seeds around the prediction.
+            let own = self.estimator.estimate(&self.image);
+            if own.is_valid() || !lost {
+                own
+            } else if let Some(found) = self.relocate(t) {
+                found
+            } else {
+                let kept = self.estimator.clone();
+                let r = self.reseed(t);
+                if r.quality >= own.quality {
+                    r
+                } else {
+                    self.estimator = kept;
+                    own
                 }
             }
-            self.started = true;
-            let (e, r) = best.expect("at least one re-seed");
-            self.estimator = e;
-            r
         };
         self.estimate = Some(est);
         // ψ = R_T_H = (C_T_R)⁻¹ · (H_T_C)⁻¹.
@@ -287,11 +309,21 @@ impl CameraSource {
             InvalidReason::LowFitness { .. } => WireReason::NotConverged,
         });
         if valid.is_ok() {
-            if let Some((t0, p0)) = self.last.filter(|(t0, _)| t - t0 <= PLAUSIBLE_WINDOW) {
-                let jump = (psi.translation.vector - p0.translation.vector).norm();
-                if jump > PLAUSIBLE_JUMP + self.max_head_speed * (t - t0) {
-                    valid = Err(WireReason::Implausible);
-                }
+            // Against the last valid ψ; an implausible one that the next frame confirms
+            // replaces it (the last valid one was the outlier).
+            let near = |p: Option<(f64, Isometry3<f64>)>| {
+                p.filter(|(t0, _)| t - t0 <= PLAUSIBLE_WINDOW)
+                    .is_none_or(|(t0, p0)| {
+                        (psi.translation.vector - p0.translation.vector).norm()
+                            <= PLAUSIBLE_JUMP + self.max_head_speed * (t - t0)
+                    })
+            };
+            let confirmed = self.pending.is_some() && near(self.pending);
+            if !near(self.last) && !confirmed {
+                valid = Err(WireReason::Implausible);
+                self.pending = Some((t, psi));
+            } else {
+                self.pending = None;
             }
         }
         if valid.is_ok() {
@@ -332,6 +364,36 @@ pub fn psi_error(msg: &HeadPoseMsg) -> (f64, f64) {
         dp.norm(),
         q(msg.orientation).angle_to(&q(msg.truth_orientation)),
     )
+}
+
+/// One row of `psi.csv`: a camera frame's ψ (in Σ_R), its validity, and the truth beside it
+/// (evaluation only).
+#[derive(Debug, Clone, Copy)]
+pub struct PsiRecord(pub HeadPoseMsg);
+
+impl common::csvlog::CsvRecord for PsiRecord {
+    fn header() -> String {
+        "t,valid,reason,quality,x,y,z,qw,qx,qy,qz,truth_x,truth_y,truth_z,truth_qw,truth_qx,truth_qy,truth_qz,position_error_mm,rotation_error_deg".into()
+    }
+
+    fn write_row(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        let m = &self.0;
+        let (pe, re) = psi_error(m);
+        let [x, y, z] = m.position;
+        let [qw, qx, qy, qz] = m.orientation;
+        let [tx, ty, tz] = m.truth_position;
+        let [tw, ti, tj, tk] = m.truth_orientation;
+        write!(
+            w,
+            "{},{},{},{},{x},{y},{z},{qw},{qx},{qy},{qz},{tx},{ty},{tz},{tw},{ti},{tj},{tk},{},{}",
+            m.t_sim_capture,
+            m.valid,
+            m.invalid_reason,
+            m.quality,
+            pe * 1e3,
+            re.to_degrees()
+        )
+    }
 }
 
 /// Error statistics of ψ against the truth over a run (evaluation only).

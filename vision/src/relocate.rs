@@ -78,8 +78,7 @@ pub fn find_markers(
                 .filter(|&j| {
                     let o = blobs[j];
                     let ratio = o.n / b.n;
-                    (0.2..5.0).contains(&ratio)
-                        && (o.u - b.u).hypot(o.v - b.v) < 8.0 * b.r.max(o.r)
+                    (0.2..5.0).contains(&ratio) && (o.u - b.u).hypot(o.v - b.v) < 8.0 * b.r.max(o.r)
                 })
                 .min_by(|&j, &k| {
                     let d = |o: Blob| (o.u - b.u).hypot(o.v - b.v);
@@ -90,8 +89,12 @@ pub fn find_markers(
         if group.len() < 4 {
             continue;
         }
-        if let Some(s) = identify(&group.iter().map(|&j| blobs[j]).collect::<Vec<_>>(), camera, codes, &palette)
-        {
+        if let Some(s) = identify(
+            &group.iter().map(|&j| blobs[j]).collect::<Vec<_>>(),
+            camera,
+            codes,
+            &palette,
+        ) {
             for &j in &group {
                 used[j] = true;
             }
@@ -132,7 +135,10 @@ fn blobs(image: &Image, hues: &[Vector3<f32>], threshold: f32, ramp: f32) -> Vec
             if label[k] == u8::MAX {
                 continue;
             }
-            for n in [(i > 0).then(|| k - 1), (j > 0).then(|| k - w)].into_iter().flatten() {
+            for n in [(i > 0).then(|| k - 1), (j > 0).then(|| k - w)]
+                .into_iter()
+                .flatten()
+            {
                 if label[n] == label[k] {
                     let (a, b) = (root(&mut parent, k as u32), root(&mut parent, n as u32));
                     if a != b {
@@ -169,7 +175,12 @@ fn blobs(image: &Image, hues: &[Vector3<f32>], threshold: f32, ramp: f32) -> Vec
 }
 
 /// The code and pose that explain a group of blobs best, if well enough.
-fn identify(group: &[Blob], camera: &Camera, codes: &[Target], palette: &[[f64; 3]]) -> Option<Sighting> {
+fn identify(
+    group: &[Blob],
+    camera: &Camera,
+    codes: &[Target],
+    palette: &[[f64; 3]],
+) -> Option<Sighting> {
     let (fx, fy, cx, cy) = (
         camera.fx as f32,
         camera.fy as f32,
@@ -182,7 +193,11 @@ fn identify(group: &[Blob], camera: &Camera, codes: &[Target], palette: &[[f64; 
         let mut lifted = Vec::new();
         let mut seen = Vec::new();
         for b in group {
-            let Some(s) = target.spheres.iter().find(|s| s.colour == palette[b.colour]) else {
+            let Some(s) = target
+                .spheres
+                .iter()
+                .find(|s| s.colour == palette[b.colour])
+            else {
                 continue;
             };
             let ray = Vector3::new((b.u - cx) / fx, (b.v - cy) / fy, 1.0).normalize();
