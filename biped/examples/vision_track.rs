@@ -1,8 +1,12 @@
-//! Diagnose the camera source on a recorded walk: run the walk with true ψ, then feed its
-//! states to the camera source and print the error per frame (every `EVERY`-th line) and
-//! save a few frames as PNG under target/vision_track/.
+//! Diagnose the camera source on a recorded walk: run the walk (true ψ; with `LOOP=1` vision
+//! in the loop, replayed bit for bit), then feed its head poses to a fresh camera source and
+//! print the error per frame (every `print_every`-th line) and save frames as PNG under
+//! target/vision_track/ (every 50th, every 5th invalid one, and `SAVE=a-b`).
 //!
 //! `cargo run --release -p biped --example vision_track -- [seconds] [print_every]`
+//!
+//! Overrides for experiments: `RATE`, `HFOV`, `SCALE`, `SPACING`, `LATERAL`, `WIDTH` (camera
+//! and course), `VPOP`, `VGEN`, `VREF`, `VMINR`, `VMINQ`, `VPOLISH` (estimator).
 
 use anyhow::Result;
 use biped::{RunConfig, Runner};
@@ -53,6 +57,25 @@ fn main() -> Result<()> {
         vcfg.camera.width = v as u32;
         vcfg.camera.height = (v * 0.75) as u32;
     }
+    let envu = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<usize>().ok());
+    if let Some(v) = envu("VPOP") {
+        vcfg.estimator.population = v;
+    }
+    if let Some(v) = envu("VGEN") {
+        vcfg.estimator.generations = v;
+    }
+    if let Some(v) = envu("VREF") {
+        vcfg.estimator.refine_sweeps = v;
+    }
+    if let Some(v) = env("VMINR") {
+        vcfg.estimator.min_radius_px = v;
+    }
+    if let Some(v) = env("VMINQ") {
+        vcfg.estimator.min_quality = v;
+    }
+    if let Some(v) = envu("VPOLISH") {
+        vcfg.estimator.polish = v != 0;
+    }
     let mut stats = vision::PsiErrorStats::default();
     let t0 = std::time::Instant::now();
     let mut cam = CameraSource::new(&vcfg, &cfg.scene).map_err(anyhow::Error::msg)?;
@@ -69,36 +92,6 @@ fn main() -> Result<()> {
         };
         let m = cam.capture(&state);
         let (pe, re) = psi_error(&m);
-        if std::env::var_os("PROBE").is_some() {
-            // TEMP: re-seed from the truth on this image.
-            let camera = vision::Camera::with_hfov(
-                vcfg.camera.width,
-                vcfg.camera.height,
-                vcfg.camera.hfov_deg,
-            );
-            let course = vision::Course::new(&vcfg.course);
-            let mut ec = vision::EstimatorConfig::new(camera, course.model());
-            ec.min_radius_px = 3.0;
-            e_probe_pop(&mut ec);
-            ec.acquire = false;
-            let mut e = vision::Estimator::new(ec, 5);
-            let mount = vision::Mount::default();
-            let head_r = cfg.scene.target_pose().inverse() * *head;
-            let c_t_r = (head_r * mount.camera_in_head).inverse();
-            if let Some(est) = cam.last_estimate() {
-                let mut e2 = e.clone();
-                let (ft, qt) = e2.score(&c_t_r, cam.image());
-                let (fe, qe) = e2.score(&est.pose, cam.image());
-                println!("   truth fit {ft:.3} q {qt:.3} | estimate fit {fe:.3} q {qe:.3}");
-            }
-            e.track_from(&c_t_r, 0.005, 0.005);
-            let r = e.estimate(cam.image());
-            let err = vision::estimate::position_error(&r.pose, &c_t_r) * 1e3;
-            println!(
-                "   probe from truth: q {:.3} {:?} err {err:.1} mm",
-                r.quality, r.valid
-            );
-        }
         stats.add(&m);
         if n % every == 0 {
             let (r, p, y) = head.rotation.euler_angles();
@@ -137,13 +130,4 @@ fn main() -> Result<()> {
         t0.elapsed().as_secs_f64() * 1e3 / stats.frames as f64
     );
     Ok(())
-}
-
-fn e_probe_pop(ec: &mut vision::EstimatorConfig) {
-    if let Some(v) = std::env::var("PROBE_STEP")
-        .ok()
-        .and_then(|v| v.parse().ok())
-    {
-        ec.min_step_position = v;
-    }
 }

@@ -30,6 +30,8 @@ pub enum Command {
     Walk(WalkArgs),
     /// Stand with τh alone (no τt, no τw, ψd fixed) for a range of K_p.
     Stand(StandArgs),
+    /// The walk with vision in the loop beside the same walk with true ψ at the same rate.
+    VisionVsTruth(VisionVsTruthArgs),
     /// The gait's tables: each added term switched off in turn, and the robustness variations.
     GaitTable(GaitTableArgs),
 }
@@ -122,6 +124,119 @@ fn stand(a: &StandArgs) -> Result<()> {
     Ok(())
 }
 
+/// `biped vision-vs-truth`.
+#[derive(Debug, clap::Args)]
+pub struct VisionVsTruthArgs {
+    /// D of Eq. (9), N·m (repeatable).
+    #[arg(long = "d", default_values_t = vec![25.0, 50.0])]
+    pub d: Vec<f64>,
+    /// Stop after this many steps (overrides `run.steps`).
+    #[arg(long)]
+    pub steps: Option<u32>,
+    /// A preset name or a TOML config file.
+    #[arg(long, default_value = "walk")]
+    pub config: String,
+    /// Output directory: `d<D>/truth`, `d<D>/vision` and `vision_vs_truth.md`.
+    #[arg(long, default_value = "out/vision")]
+    pub out: PathBuf,
+}
+
+/// One row of the side-by-side table.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SideBySide {
+    /// D, N·m.
+    pub d: f64,
+    /// `truth` or `vision`.
+    pub source: String,
+    /// Forward steps.
+    pub steps: u32,
+    /// Why it stopped early, if it did.
+    pub fall: Option<String>,
+    /// Simulated time, s.
+    pub sim_time: f64,
+    /// Frames with a valid ψ / frames (1 for truth).
+    pub psi_valid_share: f64,
+    /// Mean and 95th-percentile position error of ψ, mm (0 for truth).
+    pub psi_error_mean_mm: f64,
+    /// See `psi_error_mean_mm`.
+    pub psi_error_p95_mm: f64,
+    /// Control periods on a held ψ, and with τh = 0 (ψ too old).
+    pub psi_held: u64,
+    /// See `psi_held`.
+    pub psi_dropped: u64,
+}
+
+/// Run the walk for each D with ψ from the true head pose and from the camera, both at the
+/// camera rate (`vision.rate_hz`, 100 Hz if 0), and write the side-by-side table.
+pub fn vision_vs_truth(a: &VisionVsTruthArgs) -> Result<Vec<SideBySide>> {
+    let mut base = RunConfig::load(&a.config)?;
+    if let Some(s) = a.steps {
+        base.run.steps = s;
+    }
+    if base.vision.rate_hz == 0.0 {
+        base.vision.rate_hz = 100.0;
+    }
+    let mut rows = Vec::new();
+    for &d in &a.d {
+        for source in [vision::Source::Truth, vision::Source::Vision] {
+            let mut cfg = base.clone();
+            cfg.vision.source = source;
+            let name = if source == vision::Source::Truth {
+                "truth"
+            } else {
+                "vision"
+            };
+            let (o, r) = walk_one(&cfg, d, &a.out.join(format!("d{d}")).join(name))?;
+            let e = o.psi_errors.clone().unwrap_or_default();
+            let u = o.psi_use.unwrap_or_default();
+            rows.push(SideBySide {
+                d,
+                source: name.into(),
+                steps: r.steps,
+                fall: r.fall_reason.clone(),
+                sim_time: o.sim_time,
+                psi_valid_share: if e.frames > 0 {
+                    e.valid as f64 / e.frames as f64
+                } else {
+                    1.0
+                },
+                psi_error_mean_mm: e.position_mean_mm,
+                psi_error_p95_mm: e.position_p95_mm,
+                psi_held: u.held,
+                psi_dropped: u.dropped,
+            });
+        }
+    }
+    let mut md = format!(
+        "# The walk with ψ from the camera beside true ψ ({}, ψ at {} Hz)\n\n| D | ψ | steps | stopped | simulated s | valid ψ | error mean / p95 mm | held / τh = 0 periods |\n|---|---|---|---|---|---|---|---|\n",
+        base.name, base.vision.rate_hz
+    );
+    for r in &rows {
+        md += &format!(
+            "| {} | {} | {} | {} | {:.1} | {:.1} % | {:.2} / {:.2} | {} / {} |\n",
+            r.d,
+            r.source,
+            r.steps,
+            r.fall.as_deref().unwrap_or("no"),
+            r.sim_time,
+            100.0 * r.psi_valid_share,
+            r.psi_error_mean_mm,
+            r.psi_error_p95_mm,
+            r.psi_held,
+            r.psi_dropped
+        );
+    }
+    std::fs::create_dir_all(&a.out)?;
+    let path = a.out.join("vision_vs_truth.md");
+    std::fs::write(&path, &md).with_context(|| format!("cannot write {}", path.display()))?;
+    std::fs::write(
+        a.out.join("vision_vs_truth.json"),
+        serde_json::to_string_pretty(&rows)? + "\n",
+    )?;
+    println!("{md}\ntable: {}", path.display());
+    Ok(rows)
+}
+
 /// `biped walk`.
 #[derive(Debug, clap::Args)]
 pub struct WalkArgs {
@@ -153,6 +268,7 @@ pub fn run(args: Args) -> Result<()> {
         Command::Run(a) => crate::launch::run(&a).map(|_| ()),
         Command::Compare(a) => crate::launch::compare(&a),
         Command::Walk(w) => walk(&w),
+        Command::VisionVsTruth(a) => vision_vs_truth(&a).map(|_| ()),
         Command::Stand(a) => stand(&a),
         Command::GaitTable(a) => gait_table(&a),
     }

@@ -96,6 +96,45 @@ fn any_start_order_gives_the_in_process_log_and_leaves_nothing_behind() {
 }
 
 #[test]
+fn with_psi_from_the_camera_the_three_processes_give_the_in_process_log() {
+    let dir = test_dir("vision-source");
+    let mut cfg = biped::RunConfig::load("walk").expect("preset");
+    cfg.run.max_time = 1.5;
+    cfg.vision.source = vision::Source::Vision;
+    cfg.vision.rate_hz = 100.0;
+    let path = dir.join("config.toml");
+    std::fs::write(&path, cfg.to_toml().expect("toml")).expect("write config");
+    let cfg = path.to_string_lossy().into_owned();
+    let reference = in_process_log(&cfg, &dir);
+    let dom = domain("visn");
+    let mut vision = start("vision", &cfg, &dom, &dir, &[]);
+    let mut controller = start("controller", &cfg, &dom, &dir, &[]);
+    let mut plant = start("plant", &cfg, &dom, &dir, &[]);
+    let status = plant
+        .wait_timeout(Duration::from_secs(120))
+        .expect("the plant should finish");
+    assert!(status.success(), "plant failed: {}", plant.stderr());
+    for p in [&mut vision, &mut controller] {
+        let st = p.stop().expect("stopped");
+        assert!(st.success(), "{} exited with {st}: {}", p.name, p.stderr());
+    }
+    // The vision process rendered and estimated every 10th state, as the runner did.
+    assert!(
+        vision.stderr().contains("ψ from the camera: 150 frames"),
+        "{}",
+        vision.stderr()
+    );
+    let log = std::fs::read(dir.join("log.csv")).expect("log");
+    assert!(
+        log == reference,
+        "the lockstep log with vision in the loop differs from the in-process runner's"
+    );
+    let left = leftovers(&dom);
+    assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_killed_controller_is_replaced_mid_walk_and_the_plant_lives_on() {
     let dir = test_dir("swap");
     let cfg = config(&dir, 8.0);

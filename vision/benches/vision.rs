@@ -1,32 +1,87 @@
 //! Vision benchmark: ms per frame (render, estimate, both) and pose error against the
-//! truth, at 320×240 and 640×480, for a still head and a synthetic walking head.
+//! truth, at 320×240 and 640×480, on a head trajectory recorded from a real walk
+//! (`benches/data/head_walk_d25.csv`: 10 s of the `walk` preset at D = 25 with true ψ,
+//! 100 Hz; remake it with `cargo run --release -p biped --example record_head`).
 //!
 //! `cargo bench -p vision` (add `-- --quick` for fewer repeats). Single-threaded; pin it to
 //! one core with `taskset -c 0` for steadier numbers.
 //!
-//! Each sequence is 120 frames at 100 Hz with σ = 3 grey-level noise; the target stands
-//! 1 m ahead of the still head, and the walking head goes from 1.3 m to 0.7 m from it
-//! (0.5 m/s, 2 Hz bob ±2.5 cm, sway ±2 cm, pitch ±3°, roll ±1.5°, yaw ±1°). Errors are of the
-//! target pose in the camera frame, over all frames after the first three (acquisition from
-//! the 1 m prior). Timings are per frame, median and 90th percentile over all repeats; the
-//! estimator is restarted from the same state for each repeat, so every repeat does the
-//! same work. "both CPU ms" is the thread's CPU time per render + estimate frame (mean),
-//! which other load on the machine does not inflate.
+//! Two settings:
+//! - **one marker about 1 m away** (the accuracy targets): the standard marker 1 m
+//!   ahead of the walking head. The recorded head's mean forward progression (a straight-line
+//!   fit of x over time) is taken out, so the target stays about 1 m away; the bob, sway,
+//!   pitch, roll and the ±30–40° yaw of the trunk's twist are the walk's own. "still" holds
+//!   the recorded pose at t = 0. The first 400 frames (4 s, about nine steps).
+//! - **the course** (what runs in the loop): the raw recorded head walking past the marker
+//!   course of `VisionConfig::default()`, through [`vision::CameraSource`] (render + estimate
+//!   + relocalisation after a loss), all 1000 frames. Errors are of ψ (head in Σ_R).
+//!
+//! Frames have σ = 3 grey-level noise. Errors are over all frames after the first three.
+//! Timings per frame: median and 90th percentile over all repeats (one-marker rows; the
+//! estimator restarts from the same state each repeat) or over the one pass (course rows).
+//! "both CPU ms" is the thread's CPU time per render + estimate frame (mean), which other
+//! load on the machine does not inflate. The render time is the baseline measured in the
+//! same run: "est / render" is the ratio of the estimate's median to it.
 
 use std::hint::black_box;
 use std::time::Instant;
 
-use nalgebra::Isometry3;
+use common::msg::PlantState;
+use nalgebra::{Isometry3, Translation3};
 use vision::estimate::{position_error, rotation_error};
-use vision::trajectory::{still_head, Walk};
-use vision::{Camera, Estimator, EstimatorConfig, Image, Mount, Noise, Renderer, Scene};
+use vision::pipeline::psi_error;
+use vision::{
+    Camera, CameraSource, Estimator, EstimatorConfig, Image, Mount, Noise, Renderer, Scene, Source,
+    VisionConfig,
+};
 
-const RATE_HZ: f64 = 100.0;
-const FRAMES: usize = 120;
+const FRAMES: usize = 400;
 const WARMUP: usize = 3;
 
-/// Head pose in the world as a function of time, s.
-type HeadPath = Box<dyn Fn(f64) -> Isometry3<f64>>;
+/// The recorded walk: (t s, head pose in the world).
+fn recorded_walk() -> Vec<(f64, Isometry3<f64>)> {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/benches/data/head_walk_d25.csv"
+    );
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l
+                .split(',')
+                .map(|x| x.parse().unwrap_or_else(|e| panic!("{path}: {l}: {e}")))
+                .collect();
+            assert_eq!(v.len(), 8, "{path}: {l}");
+            let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                v[4], v[5], v[6], v[7],
+            ));
+            (
+                v[0],
+                Isometry3::from_parts(Translation3::new(v[1], v[2], v[3]), q),
+            )
+        })
+        .collect()
+}
+
+/// The recorded head with its mean forward progression taken out (least-squares line of x
+/// over t), so that it walks on the spot.
+fn on_the_spot(walk: &[(f64, Isometry3<f64>)]) -> Vec<Isometry3<f64>> {
+    let n = walk.len() as f64;
+    let (st, sx) = walk
+        .iter()
+        .fold((0.0, 0.0), |a, (t, h)| (a.0 + t, a.1 + h.translation.x));
+    let (mt, mx) = (st / n, sx / n);
+    let (mut num, mut den) = (0.0, 0.0);
+    for (t, h) in walk {
+        num += (t - mt) * (h.translation.x - mx);
+        den += (t - mt) * (t - mt);
+    }
+    let speed = num / den.max(1e-12);
+    walk.iter()
+        .map(|(t, h)| Translation3::new(-(mx + speed * (t - mt)), 0.0, 0.0) * h)
+        .collect()
+}
 
 /// CPU time this thread has run, ns, from `/proc/thread-self/schedstat` (Linux); `None`
 /// elsewhere. Unlike wall-clock time it does not count time lost to other processes.
@@ -40,7 +95,7 @@ struct Stats {
     p90: f64,
 }
 
-fn stats(mut ms: Vec<f64>) -> Stats {
+fn stats_of(mut ms: Vec<f64>) -> Stats {
     ms.sort_by(f64::total_cmp);
     let at = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
     Stats {
@@ -51,28 +106,36 @@ fn stats(mut ms: Vec<f64>) -> Stats {
 
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
-    let repeats = if quick { 2 } else { 7 };
-    let scene = Scene::ahead(1.0, vision::trajectory::HEAD_HEIGHT);
+    let repeats = if quick { 1 } else { 3 };
+    let walk = recorded_walk();
+    let spot = on_the_spot(&walk[..FRAMES.min(walk.len())]);
+    // The target 1 m ahead of the head's mean place, at its mean height, facing it.
+    let n = spot.len() as f64;
+    let mean = spot
+        .iter()
+        .map(|h| h.translation.vector)
+        .sum::<nalgebra::Vector3<f64>>()
+        / n;
+    let scene = Scene::ahead(mean.x + 1.0, mean.z);
     let mount = Mount::default();
-    let walk = Walk::default();
-    let trajectories: [(&str, HeadPath); 2] = [
-        ("still", Box::new(|_| still_head(0.0))),
-        ("walking", Box::new(move |t| walk.head(t))),
+    let trajectories: [(&str, Vec<Isometry3<f64>>); 2] = [
+        ("still", vec![spot[0]; spot.len()]),
+        ("walking", spot.clone()),
     ];
 
     println!(
-        "vision benchmark: {FRAMES} frames at {RATE_HZ} Hz, {repeats} timing repeats, noise σ = 3"
+        "vision benchmark: recorded walk, {} frames at 100 Hz, {repeats} timing repeats, noise σ = 3",
+        spot.len()
     );
     println!();
-    println!("| resolution | head    | render ms (med/p90) | estimate ms (med/p90) | both ms (med/p90) | both CPU ms | pos err mean/max mm | rot err mean/max ° | valid |");
-    println!("|------------|---------|---------------------|-----------------------|-------------------|-------------|---------------------|--------------------|-------|");
+    println!("| resolution | head    | render ms (med/p90) | estimate ms (med/p90) | both ms (med/p90) | both CPU ms | est / render | pos err mean/max mm | rot err mean/max ° | valid |");
+    println!("|------------|---------|---------------------|-----------------------|-------------------|-------------|--------------|---------------------|--------------------|-------|");
     for (w, h) in [(320u32, 240u32), (640, 480)] {
         let camera = Camera::with_hfov(w, h, 60.0);
         let config = EstimatorConfig::new(camera, scene.target.clone());
         for (name, head) in &trajectories {
-            let cams: Vec<Isometry3<f64>> = (0..FRAMES)
-                .map(|f| mount.camera_in_world(&head(f as f64 / RATE_HZ)))
-                .collect();
+            let cams: Vec<Isometry3<f64>> = head.iter().map(|h| mount.camera_in_world(h)).collect();
+            let frames = cams.len();
             let mut renderer = Renderer::new(camera);
             let images: Vec<Image> = cams
                 .iter()
@@ -153,21 +216,82 @@ fn main() {
                     cpu_both += b - a;
                 }
             }
-            let (r, e, b) = (stats(t_render), stats(t_est), stats(t_both));
-            let cpu = cpu_both as f64 * 1e-6 / (repeats * FRAMES) as f64;
+            let (r, e, b) = (stats_of(t_render), stats_of(t_est), stats_of(t_both));
+            let cpu = cpu_both as f64 * 1e-6 / (repeats * frames) as f64;
             println!(
-                "| {w}x{h:<6} | {name:<7} | {:>8.3} / {:<8.3} | {:>9.3} / {:<9.3} | {:>7.3} / {:<7.3} | {cpu:>8.3} | {:>8.2} / {:<8.2} | {:>7.3} / {:<8.3} | {valid:>3}/{FRAMES} |",
+                "| {w}x{h:<6} | {name:<7} | {:>8.3} / {:<8.3} | {:>9.3} / {:<9.3} | {:>7.3} / {:<7.3} | {cpu:>8.3} | {:>9.2} | {:>8.2} / {:<8.2} | {:>7.3} / {:<8.3} | {valid:>3}/{frames} |",
                 r.median,
                 r.p90,
                 e.median,
                 e.p90,
                 b.median,
                 b.p90,
+                e.median / r.median,
                 mean(&pe),
                 max(&pe),
                 mean(&re),
                 max(&re),
             );
         }
+    }
+
+    println!();
+    println!(
+        "course (the loop's configuration), the raw recorded walk, {} frames:",
+        walk.len()
+    );
+    println!();
+    println!("| resolution | both ms (med/p90) | both CPU ms | pos err mean/p95/max mm | rot err mean/max ° | valid |");
+    println!("|------------|-------------------|-------------|-------------------------|--------------------|-------|");
+    for (w, h) in [(320u32, 240u32), (640, 480)] {
+        let mut cfg = VisionConfig {
+            source: Source::Vision,
+            rate_hz: 100.0,
+            ..VisionConfig::default()
+        };
+        cfg.camera.width = w;
+        cfg.camera.height = h;
+        // The same angular size threshold at either resolution.
+        cfg.estimator.min_radius_px *= f64::from(w) / 320.0;
+        let scene = common::Scene::default();
+        let mut cam = CameraSource::new(&cfg, &scene).expect("camera source");
+        let mut stats = vision::PsiErrorStats::default();
+        let mut times = Vec::new();
+        let cpu0 = thread_cpu_ns();
+        for (k, (t, head)) in walk.iter().enumerate() {
+            let q = head.rotation.quaternion();
+            let state = PlantState {
+                seq: 10 * k as u64,
+                t_sim: *t,
+                head_position: head.translation.vector.into(),
+                head_orientation: [q.w, q.i, q.j, q.k],
+                ..PlantState::default()
+            };
+            let t0 = Instant::now();
+            let m = black_box(cam.capture(&state));
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+            if k >= WARMUP {
+                stats.add(&m);
+            }
+            black_box(psi_error(&m));
+        }
+        let cpu = match (cpu0, thread_cpu_ns()) {
+            (Some(a), Some(b)) => (b - a) as f64 * 1e-6 / walk.len() as f64,
+            _ => f64::NAN,
+        };
+        stats.finish();
+        let b = stats_of(times);
+        println!(
+            "| {w}x{h:<6} | {:>7.3} / {:<7.3} | {cpu:>8.3} | {:>6.2} / {:>6.2} / {:<6.2} | {:>7.3} / {:<8.3} | {}/{} |",
+            b.median,
+            b.p90,
+            stats.position_mean_mm,
+            stats.position_p95_mm,
+            stats.position_max_mm,
+            stats.rotation_mean_deg,
+            stats.rotation_max_deg,
+            stats.valid,
+            stats.frames
+        );
     }
 }

@@ -61,6 +61,10 @@ pub struct EstimatorSettings {
     pub refine_sweeps: usize,
     /// Further GA rounds on the same frame while the fit is poor.
     pub retries: usize,
+    /// Quality below which a frame is searched again (up to `retries` times), 0–1.
+    pub retry_below: f64,
+    /// Polish the pose on the spheres' sub-pixel colour centroids after the search.
+    pub polish: bool,
     /// Below this quality (mean sphere score, 0–1) an estimate is invalid.
     pub min_quality: f64,
     /// Fewer spheres (at least half in the image) than this: invalid.
@@ -74,8 +78,10 @@ impl Default for EstimatorSettings {
         Self {
             population: 24,
             generations: 5,
-            refine_sweeps: 6,
+            refine_sweeps: 10,
             retries: 2,
+            retry_below: 0.74,
+            polish: true,
             min_quality: 0.68,
             min_spheres: 4,
             min_radius_px: 3.0,
@@ -108,6 +114,10 @@ pub struct VisionConfig {
     /// `2 cm + max_head_speed · Δt` from the previous valid one (within 0.1 s) is marked
     /// `Implausible`.
     pub max_head_speed: f64,
+    /// With `source = "truth"`: white Gaussian noise added to each axis of the position, σ in
+    /// mm (0: exact), seeded by `seed` and the state's sequence number. For studying how
+    /// much ψ noise a controller takes.
+    pub truth_noise_mm: f64,
 }
 
 impl Default for VisionConfig {
@@ -121,6 +131,7 @@ impl Default for VisionConfig {
             seed: 1,
             start_head: [0.0, 0.0, 1.57],
             max_head_speed: 2.0,
+            truth_noise_mm: 0.0,
         }
     }
 }
@@ -170,6 +181,9 @@ impl VisionConfig {
                 "must be >= 0 grey levels",
             );
         }
+        if !(self.truth_noise_mm.is_finite() && self.truth_noise_mm >= 0.0) {
+            return bad("truth_noise_mm", self.truth_noise_mm, "must be >= 0 mm");
+        }
         if !(self.max_head_speed.is_finite() && self.max_head_speed > 0.0) {
             return bad("max_head_speed", self.max_head_speed, "must be > 0 m/s");
         }
@@ -185,6 +199,9 @@ impl VisionConfig {
                 "vision config: `vision.estimator`: generations {} (max 100), refine_sweeps {} (max 100), retries {} (max 10) out of range",
                 e.generations, e.refine_sweeps, e.retries
             ));
+        }
+        if !(e.retry_below.is_finite() && (0.0..=1.0).contains(&e.retry_below)) {
+            return bad("estimator.retry_below", e.retry_below, "must be in [0, 1]");
         }
         if !(e.min_quality.is_finite() && (0.0..1.0).contains(&e.min_quality)) {
             return bad("estimator.min_quality", e.min_quality, "must be in [0, 1)");

@@ -57,8 +57,13 @@ pub struct EstimatorConfig {
     /// Pattern-search sweeps over the six pose coordinates after the GA.
     pub refine_sweeps: usize,
     /// Further GA rounds (generations + refinement, wider steps) on the same image while the
-    /// fit is poor.
+    /// fit is poor (quality below `retry_below`, or invalid).
     pub retries: usize,
+    /// Quality below which a frame is searched again (up to `retries` times).
+    pub retry_below: f64,
+    /// After the search, polish the pose on the sub-pixel centroids of the spheres' colours
+    /// (Gauss–Newton on their reprojection), when that keeps the fitness.
+    pub polish: bool,
     /// Smallest mutation step of the position, m (standard deviation per axis).
     pub min_step_position: f64,
     /// Smallest mutation step of the orientation, rad (standard deviation per axis).
@@ -93,6 +98,8 @@ impl EstimatorConfig {
             generations: 3,
             refine_sweeps: 4,
             retries: 0,
+            retry_below: 0.0,
+            polish: true,
             min_step_position: 0.002,
             min_step_rotation: 0.005,
             min_quality: 0.6,
@@ -293,6 +300,12 @@ pub struct Estimator {
     pivot: Vector3<f32>,
 }
 
+/// The polished pose is taken if its fitness is at most this much below the searched one's.
+const POLISH_FIT_SLACK: f32 = 0.01;
+
+/// Largest RMS reprojection error of the sphere centroids for a polished pose, pixels.
+const POLISH_MAX_RMS_PX: f32 = 0.6;
+
 /// Fraction of the last frame's motion predicted for the next (damped constant velocity).
 const PREDICTION_GAIN: f32 = 1.0;
 
@@ -470,9 +483,10 @@ impl Estimator {
         let mut best = self.refine(self.best(), image);
         let mut counts = self.counts(&best.pose, image);
         // A poor fit is more often a search that fell short than a bad image: search again
-        // from the population with wider steps (a few times at most).
+        // from the population with wider steps (a few times at most) while the quality is
+        // below `retry_below`.
         for _ in 0..self.config.retries {
-            if counts.good(&self.config) {
+            if counts.good(&self.config) && f64::from(counts.quality) >= self.config.retry_below {
                 break;
             }
             self.step_t = (2.0 * self.step_t).min(0.05);
@@ -485,6 +499,16 @@ impl Estimator {
             if again.fit > best.fit {
                 best = again;
                 counts = self.counts(&best.pose, image);
+            }
+        }
+
+        if self.config.polish && counts.good(&self.config) {
+            if let Some(p) = self.polish(&best.pose, image) {
+                let fit = self.fitness(&p, image);
+                if fit >= best.fit - POLISH_FIT_SLACK {
+                    best = Individual { pose: p, fit };
+                    counts = self.counts(&best.pose, image);
+                }
             }
         }
 
@@ -692,6 +716,70 @@ impl Estimator {
                 u >= m && v >= m && u <= w - m && v <= h - m
             })
             .count()
+    }
+
+    /// Sub-pixel polish of `pose`: the centroid of each active sphere's colour in a window
+    /// around where `pose` projects it (pixels matching its colour, each counted once, so
+    /// shading does not pull the centroid), for spheres wholly in the image and mostly
+    /// found; then Gauss–Newton on the reprojection of their centres. `None` with fewer than
+    /// four such spheres or a poor reprojection.
+    fn polish(&self, pose: &Pose, image: &Image) -> Option<Pose> {
+        let cam = self.config.camera;
+        let (fx, fy, cx, cy) = (cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+        let (w, h) = (image.width as i32, image.height as i32);
+        let rot = pose.q.to_rotation_matrix().into_inner();
+        let mut model = Vec::new();
+        let mut seen = Vec::new();
+        for &k in &self.active {
+            let s = &self.spheres[k];
+            let c = rot * s.centre + pose.t;
+            if c.z <= 2.0 * s.radius {
+                continue;
+            }
+            let (u0, v0, r) = (
+                fx * c.x / c.z + cx,
+                fy * c.y / c.z + cy,
+                fx * s.radius / c.z,
+            );
+            let half = (1.3 * r + 1.0).ceil() as i32;
+            let (i0, j0) = (u0.round() as i32 - half, v0.round() as i32 - half);
+            if r < 2.0 || i0 < 0 || j0 < 0 || i0 + 2 * half >= w || j0 + 2 * half >= h {
+                continue;
+            }
+            let (mut n, mut su, mut sv) = (0.0f32, 0.0f32, 0.0f32);
+            for j in j0..=j0 + 2 * half {
+                for i in i0..=i0 + 2 * half {
+                    let o = 3 * (j as usize * w as usize + i as usize);
+                    let rgb = [0, 1, 2].map(|c| f32::from(image.data[o + c]));
+                    if self.matching(&rgb, &s.hue) > 0.2 {
+                        n += 1.0;
+                        su += i as f32;
+                        sv += j as f32;
+                    }
+                }
+            }
+            let area = std::f32::consts::PI * r * r;
+            if !(0.7 * area..1.3 * area + 4.0).contains(&n) {
+                continue; // partly hidden, or another blob of the colour in the window
+            }
+            let (u, v) = (su / n, sv / n);
+            if (u - u0).hypot(v - v0) > 0.5 * r {
+                continue;
+            }
+            model.push(s.centre);
+            seen.push((u, v));
+        }
+        if model.len() < 4 {
+            return None;
+        }
+        let p = pnp(*pose, &model, &seen, &cam);
+        let rot = p.q.to_rotation_matrix().into_inner();
+        let mut sum = 0.0;
+        for (m, &(u, v)) in model.iter().zip(&seen) {
+            let c = rot * m + p.t;
+            sum += (fx * c.x / c.z + cx - u).powi(2) + (fy * c.y / c.z + cy - v).powi(2);
+        }
+        (sum / model.len() as f32 <= POLISH_MAX_RMS_PX * POLISH_MAX_RMS_PX).then_some(p)
     }
 
     /// Where the pivot is seen from the camera at `p`.

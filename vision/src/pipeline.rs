@@ -97,6 +97,8 @@ impl CameraSource {
         e.generations = x.generations;
         e.refine_sweeps = x.refine_sweeps;
         e.retries = x.retries;
+        e.retry_below = x.retry_below;
+        e.polish = x.polish;
         e.min_quality = x.min_quality;
         e.min_spheres = x.min_spheres;
         e.min_radius_px = x.min_radius_px;
@@ -490,8 +492,9 @@ impl PsiErrorStats {
 /// Where ψ comes from, for the vision process and the in-process runner alike.
 #[derive(Debug, Clone)]
 pub enum PsiSource {
-    /// The true head pose (`vision.source = "truth"`), in the scene's Σ_R.
-    Truth(common::Scene),
+    /// The true head pose (`vision.source = "truth"`), in the scene's Σ_R, with optional
+    /// white noise on the position: (σ per axis in m, seed) from `vision.truth_noise_mm`.
+    Truth(common::Scene, Option<(f64, u64)>),
     /// The head camera and the estimator (`vision.source = "vision"`).
     Camera(Box<CameraSource>),
 }
@@ -500,7 +503,10 @@ impl PsiSource {
     /// The source `cfg` asks for, with the reference target frame of `scene`.
     pub fn new(cfg: &VisionConfig, scene: &common::Scene) -> Result<Self, String> {
         Ok(match cfg.source {
-            crate::Source::Truth => Self::Truth(scene.clone()),
+            crate::Source::Truth => Self::Truth(
+                scene.clone(),
+                (cfg.truth_noise_mm > 0.0).then_some((cfg.truth_noise_mm * 1e-3, cfg.seed)),
+            ),
             crate::Source::Vision => Self::Camera(Box::new(CameraSource::new(cfg, scene)?)),
         })
     }
@@ -508,7 +514,18 @@ impl PsiSource {
     /// ψ for `state` (`seq` and wall-clock stamps are the caller's).
     pub fn capture(&mut self, state: &PlantState) -> HeadPoseMsg {
         match self {
-            Self::Truth(scene) => truth_psi(state, scene),
+            Self::Truth(scene, noise) => {
+                let mut m = truth_psi(state, scene);
+                if let Some((sigma, seed)) = *noise {
+                    let mut r = common::SplitMix64::new(
+                        seed ^ state.seq.wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                    );
+                    for p in &mut m.position {
+                        *p += r.normal() * sigma;
+                    }
+                }
+                m
+            }
             Self::Camera(c) => c.capture(state),
         }
     }

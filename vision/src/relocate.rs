@@ -149,12 +149,12 @@ fn blobs(image: &Image, hues: &[Vector3<f32>], threshold: f32, ramp: f32) -> Vec
         }
     }
     let mut stats: std::collections::BTreeMap<u32, (usize, f32, f32, f32)> = Default::default();
-    for k in 0..w * h {
-        if label[k] == u8::MAX {
+    for (k, &l) in label.iter().enumerate() {
+        if l == u8::MAX {
             continue;
         }
         let r = root(&mut parent, k as u32);
-        let e = stats.entry(r).or_insert((label[k] as usize, 0.0, 0.0, 0.0));
+        let e = stats.entry(r).or_insert((usize::from(l), 0.0, 0.0, 0.0));
         e.1 += 1.0;
         e.2 += (k % w) as f32;
         e.3 += (k / w) as f32;
@@ -235,4 +235,55 @@ fn identify(
     // pixels of error.
     let size = group.iter().map(|b| b.r).sum::<f32>() / group.len() as f32;
     best.filter(|s| s.rms_px < (0.25 * f64::from(size)).max(1.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    use super::*;
+    use crate::estimate::{position_error, rotation_error};
+    use crate::{Mount, Noise, Renderer, Scene};
+
+    #[test]
+    fn a_coded_marker_is_found_with_its_code_and_pose() {
+        let camera = Camera::with_hfov(320, 240, 60.0);
+        let codes: Vec<Target> = (0..6).map(|k| Target::coded(2.0, k)).collect();
+        for code in [0usize, 3, 5] {
+            // The marker 2 m ahead, a little left, turned 20°.
+            let marker = nalgebra::Isometry3::from_parts(
+                Translation3::new(2.0, 0.2, 1.55),
+                UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), 0.35),
+            );
+            let mut scene = Scene::standard(marker);
+            scene.target = codes[code].clone();
+            let head = nalgebra::Isometry3::translation(0.0, 0.0, 1.55);
+            let cam = Mount::default().camera_in_world(&head);
+            let mut image = Image::new(320, 240);
+            Renderer::new(camera).render(
+                &scene,
+                &cam,
+                Some(Noise {
+                    sigma: 3.0,
+                    seed: 1,
+                }),
+                &mut image,
+            );
+            let found = find_markers(&image, &camera, &codes, 20.0, 50.0);
+            let s = found
+                .first()
+                .unwrap_or_else(|| panic!("code {code}: nothing found"));
+            assert_eq!(s.code, code);
+            let truth = cam.inverse() * marker;
+            let (pe, re) = (
+                position_error(&s.marker_in_camera, &truth),
+                rotation_error(&s.marker_in_camera.rotation, &truth.rotation),
+            );
+            // A seed for the tracker: centimetres and a few degrees.
+            assert!(
+                pe < 0.05 && re.to_degrees() < 5.0,
+                "code {code}: {pe} m, {re} rad"
+            );
+        }
+    }
 }

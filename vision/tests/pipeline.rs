@@ -81,3 +81,32 @@ fn occluded_target_is_invalid_with_a_reason() {
         assert_ne!(m.invalid_reason, 0);
     }
 }
+
+fn state_at(seq: u64, x: f64, yaw_deg: f64) -> PlantState {
+    PlantState {
+        head_position: [x, 0.0, 1.57],
+        ..state(seq, yaw_deg)
+    }
+}
+
+#[test]
+fn a_course_lost_by_a_jump_is_reacquired_from_the_colours() {
+    let mut s = source(32);
+    for k in 0..5 {
+        assert_eq!(s.capture(&state_at(10 * k, 0.0, 0.0)).valid, 1, "frame {k}");
+    }
+    // The head jumps 1.2 m ahead and turns 20° between two frames: far beyond the tracker's
+    // search around its prediction. Markers found by colour bring it back.
+    let mut first_valid = None;
+    for k in 5..15 {
+        let m = s.capture(&state_at(10 * k, 1.2, 20.0));
+        if m.valid == 1 {
+            first_valid.get_or_insert(k);
+            let (p, r) = psi_error(&m);
+            assert!(p < 0.02 && r.to_degrees() < 1.0, "frame {k}: {p} m {r} rad");
+        }
+    }
+    // The first re-found ψ is 1.2 m from the last one: implausible until the next frame
+    // confirms it.
+    assert!(first_valid.is_some_and(|k| k <= 8), "{first_valid:?}");
+}
