@@ -16,7 +16,9 @@
 //!   course of `VisionConfig::default()`, through [`vision::CameraSource`] (render + estimate
 //!   + relocalisation after a loss), all 1000 frames. Errors are of ψ (head in Σ_R).
 //!
-//! Frames have σ = 3 grey-level noise. Errors are over all frames after the first three.
+//! Frames have σ = 3 grey-level noise. Errors are over the valid estimates after the first
+//! three frames ("valid" counts them; in the one-marker walking rows the head's ±40° yaw
+//! takes the 30 cm marker out of the 60° view for part of every step).
 //! Timings per frame: median and 90th percentile over all repeats (one-marker rows; the
 //! estimator restarts from the same state each repeat) or over the one pass (course rows).
 //! "both CPU ms" is the thread's CPU time per render + estimate frame (mean), which other
@@ -162,7 +164,8 @@ fn main() {
             for (f, (img, cam)) in images.iter().zip(&cams).enumerate() {
                 let e = est.estimate(img);
                 valid += usize::from(e.is_valid());
-                if f >= WARMUP {
+                // Accuracy of the estimates that are given out as valid.
+                if f >= WARMUP && e.is_valid() {
                     let truth = cam.inverse() * scene.target_in_world;
                     pe.push(position_error(&e.pose, &truth) * 1e3);
                     re.push(rotation_error(&e.pose.rotation, &truth.rotation).to_degrees());
