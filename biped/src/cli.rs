@@ -26,7 +26,7 @@ pub enum Command {
     Run(crate::launch::RunArgs),
     /// Overlay the pictures of several `biped run` outputs (D = 25 and 50).
     Compare(crate::launch::CompareArgs),
-    /// Walk in-process (plant + controller in one loop, ψ from the true head pose).
+    /// Walk in-process (plant, controller and the ψ source in one loop).
     Walk(WalkArgs),
     /// Stand with τh alone (no τt, no τw, ψd fixed) for a range of K_p.
     Stand(StandArgs),
@@ -124,18 +124,27 @@ fn stand(a: &StandArgs) -> Result<()> {
     Ok(())
 }
 
+/// Which walks: the D values, the step limit and the configuration (`biped walk` and
+/// `biped vision-vs-truth`).
+#[derive(Debug, clap::Args)]
+pub struct WalkSelection {
+    /// D of Eq. (9), N·m; give it twice (`--d 25 --d 50`) to run both.
+    #[arg(long = "d", default_values_t = vec![25.0, 50.0])]
+    pub d: Vec<f64>,
+    /// Stop after this many steps (overrides the config's `run.steps`).
+    #[arg(long)]
+    pub steps: Option<u32>,
+    /// A preset name (`walk`, the gait; `paper`, the law as printed) or a TOML config file.
+    #[arg(long, default_value = "walk")]
+    pub config: String,
+}
+
 /// `biped vision-vs-truth`.
 #[derive(Debug, clap::Args)]
 pub struct VisionVsTruthArgs {
-    /// D of Eq. (9), N·m (repeatable).
-    #[arg(long = "d", default_values_t = vec![25.0, 50.0])]
-    pub d: Vec<f64>,
-    /// Stop after this many steps (overrides `run.steps`).
-    #[arg(long)]
-    pub steps: Option<u32>,
-    /// A preset name or a TOML config file.
-    #[arg(long, default_value = "walk")]
-    pub config: String,
+    /// The walks.
+    #[command(flatten)]
+    pub walks: WalkSelection,
     /// Output directory: `d<D>/truth`, `d<D>/vision` and `vision_vs_truth.md`.
     #[arg(long, default_value = "out/vision")]
     pub out: PathBuf,
@@ -169,15 +178,15 @@ pub struct SideBySide {
 /// Run the walk for each D with ψ from the true head pose and from the camera, both at the
 /// camera rate (`vision.rate_hz`, 100 Hz if 0), and write the side-by-side table.
 pub fn vision_vs_truth(a: &VisionVsTruthArgs) -> Result<Vec<SideBySide>> {
-    let mut base = RunConfig::load(&a.config)?;
-    if let Some(s) = a.steps {
+    let mut base = RunConfig::load(&a.walks.config)?;
+    if let Some(s) = a.walks.steps {
         base.run.steps = s;
     }
     if base.vision.rate_hz == 0.0 {
         base.vision.rate_hz = 100.0;
     }
     let mut rows = Vec::new();
-    for &d in &a.d {
+    for &d in &a.walks.d {
         for source in [vision::Source::Truth, vision::Source::Vision] {
             let mut cfg = base.clone();
             cfg.vision.source = source;
@@ -240,15 +249,9 @@ pub fn vision_vs_truth(a: &VisionVsTruthArgs) -> Result<Vec<SideBySide>> {
 /// `biped walk`.
 #[derive(Debug, clap::Args)]
 pub struct WalkArgs {
-    /// D of Eq. (9), N·m; give it twice (`--d 25 --d 50`) to run both and overlay them.
-    #[arg(long = "d", default_values_t = vec![25.0, 50.0])]
-    pub d: Vec<f64>,
-    /// Stop after this many steps (overrides the config's `run.steps`).
-    #[arg(long)]
-    pub steps: Option<u32>,
-    /// A preset name (`walk`, the gait; `paper`, the law as printed) or a TOML config file.
-    #[arg(long, default_value = "walk")]
-    pub config: String,
+    /// The walks (several D values are overlaid).
+    #[command(flatten)]
+    pub walks: WalkSelection,
     /// Output directory.
     #[arg(long, default_value = "out/walk")]
     pub out: PathBuf,
@@ -388,8 +391,8 @@ pub fn write_pictures(
 }
 
 fn walk(w: &WalkArgs) -> Result<()> {
-    let mut cfg = RunConfig::load(&w.config)?;
-    if let Some(s) = w.steps {
+    let mut cfg = RunConfig::load(&w.walks.config)?;
+    if let Some(s) = w.walks.steps {
         cfg.run.steps = s;
     }
     if let Some(s) = w.source {
@@ -401,14 +404,14 @@ fn walk(w: &WalkArgs) -> Result<()> {
     if let Some(r) = w.rate_hz {
         cfg.vision.rate_hz = r;
     }
-    for d in &w.d {
+    for d in &w.walks.d {
         if !d.is_finite() {
             anyhow::bail!("--d {d}: must be finite");
         }
     }
-    let single = w.d.len() == 1;
+    let single = w.walks.d.len() == 1;
     let mut runs = Vec::new();
-    for &d in &w.d {
+    for &d in &w.walks.d {
         let dir = if single {
             w.out.clone()
         } else {
