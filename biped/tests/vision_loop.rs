@@ -1,7 +1,7 @@
 //! Vision in the loop (issue 6): the walk with ψ estimated from the head camera's images,
-//! in-process. What the loop achieves today is asserted as it is: the tracking quality over
-//! the walk, and at D = 25 the walking for the first 8 s (the README and the issue notes say
-//! how far it gets beyond, and that 100 steps are not reached reliably).
+//! in-process, with the default estimator seed. Asserted as it is today: the tracking quality
+//! and the first 20 s of walking at D = 25 and 50. 100 steps are reached with some seeds and
+//! not others (the README's table gives every seed tried), so they are not asserted here.
 
 use biped::{RunConfig, Runner};
 
@@ -9,6 +9,7 @@ fn walk_with_vision(d: f64, max_time: f64) -> biped::Outcome {
     let mut cfg = RunConfig::load("walk").expect("walk preset");
     cfg.controller.d = d;
     cfg.run.max_time = max_time;
+    cfg.run.steps = 100;
     cfg.vision.source = vision::Source::Vision;
     cfg.vision.rate_hz = 100.0;
     Runner::new(&cfg)
@@ -38,21 +39,41 @@ fn check_tracking(d: f64, o: &biped::Outcome) {
     assert_eq!(u.periods, u.fresh + u.held + u.dropped, "{u:?}");
 }
 
-#[test]
-fn with_vision_in_the_loop_the_robot_walks_at_d25_and_psi_stays_within_6_mm() {
-    let o = walk_with_vision(25.0, 8.0);
-    check_tracking(25.0, &o);
+/// Walk 20 s with vision in the loop and with true ψ at the same rate: no fall, at least 80 %
+/// of the true-ψ walk's steps, and ψ within bounds.
+fn check_20_s(d: f64) {
+    let o = walk_with_vision(d, 20.0);
+    check_tracking(d, &o);
     assert!(
         o.fall.is_none() && o.error.is_none(),
-        "{:?} {:?}",
+        "{} steps: {:?} {:?}",
+        o.steps,
         o.fall,
         o.error
     );
-    assert!(o.steps >= 14, "{} steps in 8 s", o.steps);
+    let mut cfg = RunConfig::load("walk").expect("walk preset");
+    cfg.controller.d = d;
+    cfg.run.max_time = 20.0;
+    cfg.vision.rate_hz = 100.0;
+    let truth = Runner::new(&cfg)
+        .expect("runner")
+        .run(None, |_, _| {})
+        .expect("run");
+    println!("D = {d}: true ψ at 100 Hz: {} steps in 20 s", truth.steps);
+    assert!(
+        f64::from(o.steps) >= 0.8 * f64::from(truth.steps),
+        "D = {d}: {} steps with vision, {} with true ψ",
+        o.steps,
+        truth.steps
+    );
 }
 
 #[test]
-fn with_vision_in_the_loop_at_d50_psi_stays_within_6_mm() {
-    let o = walk_with_vision(50.0, 3.0);
-    check_tracking(50.0, &o);
+fn with_vision_in_the_loop_at_d25_the_robot_walks_20_s_and_psi_stays_within_6_mm() {
+    check_20_s(25.0);
+}
+
+#[test]
+fn with_vision_in_the_loop_at_d50_the_robot_walks_20_s_and_psi_stays_within_6_mm() {
+    check_20_s(50.0);
 }

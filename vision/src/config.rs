@@ -25,6 +25,8 @@ pub struct CameraConfig {
     /// Image height, pixels.
     pub height: u32,
     /// Horizontal field of view, degrees (square pixels, principal point at the centre).
+    /// Default 90°: the head yaws ±40–50° with the trunk's twist, and with 60° the markers
+    /// leave the view often enough to stop the walk at D = 50 within a few steps.
     pub hfov_deg: f64,
     /// Optical centre in the head frame Σ_H (x forward, y left, z up), m.
     pub offset: [f64; 3],
@@ -40,7 +42,7 @@ impl Default for CameraConfig {
         Self {
             width: 320,
             height: 240,
-            hfov_deg: 60.0,
+            hfov_deg: 90.0,
             offset: [0.0; 3],
             tilt_down_deg: 0.0,
             noise_sigma: 3.0,
@@ -84,7 +86,7 @@ impl Default for EstimatorSettings {
             polish: true,
             min_quality: 0.68,
             min_spheres: 4,
-            min_radius_px: 3.0,
+            min_radius_px: 1.8,
         }
     }
 }
