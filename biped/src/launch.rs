@@ -38,6 +38,10 @@ pub struct RunArgs {
     /// The controller: the VLA law or the posture hold.
     #[arg(long, value_enum, default_value = "vla")]
     pub law: controller::node::Law,
+    /// Override `vision.source`: `truth` or `vision` (the head camera in the loop; a rate of
+    /// 0 in the config becomes 100 Hz).
+    #[arg(long, value_enum)]
+    pub source: Option<vision::node::SourceArg>,
     /// Output directory.
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
@@ -167,6 +171,12 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     }
     if let Some(t) = a.max_time {
         cfg.run.max_time = t;
+    }
+    if let Some(s) = a.source {
+        cfg.vision.source = s.into();
+        if cfg.vision.source == vision::Source::Vision && cfg.vision.rate_hz == 0.0 {
+            cfg.vision.rate_hz = 100.0;
+        }
     }
     cfg.validate()?;
     std::fs::create_dir_all(&a.out)
