@@ -26,6 +26,7 @@ fn main() -> anyhow::Result<()> {
         max_time,
         mode,
         law: controller::node::Law::Vla,
+        source: None,
         out: out.join(dir),
     };
     let lock = run(&args(plant::node::Mode::Lockstep, "lockstep", None, None))?;

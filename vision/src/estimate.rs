@@ -2,14 +2,25 @@
 //! group ("1-step GA", real-time pose tracking by Maeda, Minami et al.).
 //!
 //! # Method
-//! A population of pose hypotheses of the target frame Σ_R in the camera frame Σ_C is kept
-//! from frame to frame. Each new image is met by the population of the previous frame, which
-//! is then evolved for a few generations (elitism, tournament selection, blend crossover,
-//! Gaussian mutation with a step that adapts to the observed motion and shrinks over the
-//! generations) and the best hypothesis is polished by a pattern search (coordinate
-//! ascent with step halving) on the same fitness.
+//! A population of pose hypotheses of the model frame Σ_R in the camera frame Σ_C is kept
+//! from frame to frame. The model is a set of spheres in Σ_R: one marker, or a whole course
+//! of markers ([`crate::Course::model`]). Each new image is met by the population of the
+//! previous frame, moved on by a constant-velocity prediction (the previous best is also kept
+//! where it was, for a head that reverses), which is then evolved for a few generations
+//! (elitism, tournament selection, blend crossover, Gaussian mutation with a step that adapts
+//! to the observed motion and shrinks over the generations); the best hypothesis is polished
+//! by a pattern search (coordinate ascent with step halving) on the same fitness. While the
+//! quality stays below `retry_below`, up to `retries` further rounds run with wider steps.
+//! A last sub-pixel polish fits the sphere centres to the centroids of their colours
+//! (Gauss–Newton), kept if the fitness holds.
 //!
-//! **Fitness.** For a hypothesis, each model sphere is projected exactly: the rays grazing
+//! **Active spheres.** Each frame, only spheres near the view at the predicted pose (centre
+//! within a quarter image width of it), at least `min_radius_px` big and not hidden by a
+//! nearer sphere take part. Rotations (mutation, crossover, pattern search) turn about their
+//! centroid weighted by apparent area: about Σ_R's own origin, which on a course may be many
+//! metres away, a small turn would sweep the visible markers across the image.
+//!
+//! **Fitness.** For a hypothesis, each active sphere is projected exactly: the rays grazing
 //! it form a cone of half-angle α = asin(r/d), and sample rays are taken on concentric rings
 //! of that cone. *Surface* rings (inside the projected disk, the innermost edge ring half a
 //! pixel inside the rim) should show the sphere's colour; *strip* rings (an annulus just
@@ -17,16 +28,17 @@
 //! bilinearly, and a pixel's match to a sphere colour is its chroma (the colour minus its
 //! grey part) along that colour's hue, less the chroma across it — linear in how much of the
 //! pixel the sphere covers, so rim samples carry sub-pixel information and shading (which
-//! scales chroma) barely matters. The fitness is the mean over spheres of
-//! (mean surface match − mean strip match), in [−1, 1]; samples off the image count as no
-//! match.
+//! scales chroma) barely matters. A sphere scores (mean surface match − mean strip match) over
+//! its samples on the image, 0 if less than half its surface is on it; the fitness is the mean
+//! over the active spheres. The **quality** is the mean score of the spheres judged; an
+//! estimate is valid with quality ≥ `min_quality` and at least `min_spheres` judged.
 //!
-//! **Acquisition.** When the best hypothesis is poor (first frame, target lost), the image
-//! is scanned once for pixels of the target colours; if at least three colours show, two
-//! hypotheses built from their blobs (absolute orientation of the model centres to the blob
-//! centres lifted to 3-D by their apparent size, and the last good orientation placed at the
-//! blobs' centroid) are injected with a spread of mutants, and the GA runs again. This is the
-//! only global step; tracking itself is local.
+//! **Acquisition** (one marker only, `acquire`). When the best hypothesis is poor (first
+//! frame, target lost), the image is scanned once for pixels of the target colours; if at
+//! least three colours show, two hypotheses built from their blobs (absolute orientation of
+//! the model centres to the blob centres lifted to 3-D by their apparent size, and the last
+//! good orientation placed at the blobs' centroid) are injected with a spread of mutants, and
+//! the GA runs again. A course is re-acquired by [`crate::relocate`] instead.
 //!
 //! Everything is deterministic: f32 arithmetic in a fixed order and one seeded
 //! [`SplitMix64`], so the same seed and the same images give bit-identical estimates.
@@ -547,15 +559,6 @@ impl Estimator {
             active: self.active.len(),
             in_view: counts.in_view,
         }
-    }
-
-    /// Fitness and quality of `pose` (Σ_R in Σ_C) on `image`, with the active spheres chosen
-    /// at that pose; for diagnosis. Changes the active set and pivot, not the population.
-    pub fn score(&mut self, pose: &Isometry3<f64>, image: &Image) -> (f64, f64) {
-        let p = Pose::from_iso(pose);
-        self.select_active(&p);
-        let c = self.counts(&p, image);
-        (f64::from(self.fitness(&p, image)), f64::from(c.quality))
     }
 
     /// The hypothesis the frame starts from: the best of the previous frame (the first of

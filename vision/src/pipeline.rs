@@ -151,18 +151,6 @@ impl CameraSource {
         &mut self.scene
     }
 
-    /// The markers wholly in the image seen from a head at `head_in_reference` (R_T_H).
-    pub fn markers_in_view(&self, head_in_reference: &Isometry3<f64>) -> usize {
-        (0..self.course.markers.len())
-            .filter(|&k| {
-                self.course
-                    .view(k, head_in_reference, &self.mount, &self.camera)
-                    .margin_px
-                    >= 0.0
-            })
-            .count()
-    }
-
     /// The head pose in Σ_R expected at time `t` s: the last valid ψ moved on at the mean
     /// velocity of the recent valid ψ (for at most 2 s), else the starting place.
     fn predict(&self, t: f64) -> Isometry3<f64> {
