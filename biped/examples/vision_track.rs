@@ -28,7 +28,7 @@ fn main() -> Result<()> {
     if std::env::var_os("LOOP").is_some() {
         // Record the head of a walk with vision in the loop (replayed below bit for bit).
         cfg.vision.source = vision::Source::Vision;
-        cfg.vision.rate_hz = 100.0;
+        cfg.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
     }
     let mut r = Runner::new(&cfg)?;
     r.record_head = true;

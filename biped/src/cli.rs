@@ -176,14 +176,15 @@ pub struct SideBySide {
 }
 
 /// Run the walk for each D with ψ from the true head pose and from the camera, both at the
-/// camera rate (`vision.rate_hz`, 100 Hz if 0), and write the side-by-side table.
+/// camera rate (`vision.rate_hz`, [`vision::config::CAMERA_RATE_HZ`] if 0), and write the
+/// side-by-side table.
 pub fn vision_vs_truth(a: &VisionVsTruthArgs) -> Result<Vec<SideBySide>> {
     let mut base = RunConfig::load(&a.walks.config)?;
     if let Some(s) = a.walks.steps {
         base.run.steps = s;
     }
     if base.vision.rate_hz == 0.0 {
-        base.vision.rate_hz = 100.0;
+        base.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
     }
     let mut rows = Vec::new();
     for &d in &a.walks.d {
@@ -260,7 +261,7 @@ pub struct WalkArgs {
     #[arg(long, value_enum)]
     pub source: Option<vision::node::SourceArg>,
     /// Override `vision.rate_hz`, frames per simulated second (`--source vision` with a rate
-    /// of 0 in the config uses 100).
+    /// of 0 in the config uses 200).
     #[arg(long)]
     pub rate_hz: Option<f64>,
 }
@@ -397,9 +398,7 @@ fn walk(w: &WalkArgs) -> Result<()> {
     }
     if let Some(s) = w.source {
         cfg.vision.source = s.into();
-        if cfg.vision.source == vision::Source::Vision && cfg.vision.rate_hz == 0.0 {
-            cfg.vision.rate_hz = 100.0;
-        }
+        cfg.vision.fill_camera_rate();
     }
     if let Some(r) = w.rate_hz {
         cfg.vision.rate_hz = r;

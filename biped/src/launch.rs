@@ -39,7 +39,7 @@ pub struct RunArgs {
     #[arg(long, value_enum, default_value = "vla")]
     pub law: controller::node::Law,
     /// Override `vision.source`: `truth` or `vision` (the head camera in the loop; a rate of
-    /// 0 in the config becomes 100 Hz).
+    /// 0 in the config becomes 200 Hz).
     #[arg(long, value_enum)]
     pub source: Option<vision::node::SourceArg>,
     /// Output directory.
@@ -174,9 +174,7 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     }
     if let Some(s) = a.source {
         cfg.vision.source = s.into();
-        if cfg.vision.source == vision::Source::Vision && cfg.vision.rate_hz == 0.0 {
-            cfg.vision.rate_hz = 100.0;
-        }
+        cfg.vision.fill_camera_rate();
     }
     cfg.validate()?;
     std::fs::create_dir_all(&a.out)

@@ -11,7 +11,7 @@ fn walk_with_vision(d: f64, max_time: f64) -> biped::Outcome {
     cfg.run.max_time = max_time;
     cfg.run.steps = 100;
     cfg.vision.source = vision::Source::Vision;
-    cfg.vision.rate_hz = 100.0;
+    cfg.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
     Runner::new(&cfg)
         .expect("runner")
         .run(None, |_, _| {})
@@ -26,7 +26,7 @@ fn check_tracking(d: f64, o: &biped::Outcome) {
         o.sim_time,
         e.line()
     );
-    let frames = (o.sim_time * 100.0).round() as u64;
+    let frames = (o.sim_time * vision::config::CAMERA_RATE_HZ).round() as u64;
     assert!(e.frames + 1 >= frames, "D = {d}: {} frames", e.frames);
     let share = e.valid as f64 / e.frames as f64;
     assert!(share >= 0.9, "D = {d}: only {:.1} % valid", 100.0 * share);
@@ -54,12 +54,15 @@ fn check_20_s(d: f64) {
     let mut cfg = RunConfig::load("walk").expect("walk preset");
     cfg.controller.d = d;
     cfg.run.max_time = 20.0;
-    cfg.vision.rate_hz = 100.0;
+    cfg.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
     let truth = Runner::new(&cfg)
         .expect("runner")
         .run(None, |_, _| {})
         .expect("run");
-    println!("D = {d}: true ψ at 100 Hz: {} steps in 20 s", truth.steps);
+    println!(
+        "D = {d}: true ψ at the camera rate: {} steps in 20 s",
+        truth.steps
+    );
     assert!(
         f64::from(o.steps) >= 0.8 * f64::from(truth.steps),
         "D = {d}: {} steps with vision, {} with true ψ",

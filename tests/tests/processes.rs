@@ -101,7 +101,7 @@ fn with_psi_from_the_camera_the_three_processes_give_the_in_process_log() {
     let mut cfg = biped::RunConfig::load("walk").expect("preset");
     cfg.run.max_time = 1.5;
     cfg.vision.source = vision::Source::Vision;
-    cfg.vision.rate_hz = 100.0;
+    cfg.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
     let path = dir.join("config.toml");
     std::fs::write(&path, cfg.to_toml().expect("toml")).expect("write config");
     let cfg = path.to_string_lossy().into_owned();
@@ -118,9 +118,9 @@ fn with_psi_from_the_camera_the_three_processes_give_the_in_process_log() {
         let st = p.stop().expect("stopped");
         assert!(st.success(), "{} exited with {st}: {}", p.name, p.stderr());
     }
-    // The vision process rendered and estimated every 10th state, as the runner did.
+    // The vision process rendered and estimated every 5th state (200 Hz), as the runner did.
     assert!(
-        vision.stderr().contains("ψ from the camera: 150 frames"),
+        vision.stderr().contains("ψ from the camera: 300 frames"),
         "{}",
         vision.stderr()
     );

@@ -91,6 +91,10 @@ impl Default for EstimatorSettings {
     }
 }
 
+/// Camera frames per second of simulated time when `source = "vision"` and `rate_hz` is 0.
+/// 200 Hz: at 100 Hz the walk at D = 50 took 30–46 steps for seeds where 200 Hz took 98–100.
+pub const CAMERA_RATE_HZ: f64 = 200.0;
+
 /// The vision process's configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -139,6 +143,13 @@ impl Default for VisionConfig {
 }
 
 impl VisionConfig {
+    /// With the camera source and no rate set (0), use [`CAMERA_RATE_HZ`].
+    pub fn fill_camera_rate(&mut self) {
+        if self.source == Source::Vision && self.rate_hz == 0.0 {
+            self.rate_hz = CAMERA_RATE_HZ;
+        }
+    }
+
     /// Check the values.
     pub fn validate(&self) -> Result<(), String> {
         let bad =

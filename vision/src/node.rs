@@ -52,9 +52,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let mut cfg: VisionConfig = file.section("vision")?;
     if let Some(s) = args.source {
         cfg.source = s.into();
-        if cfg.source == Source::Vision && cfg.rate_hz == 0.0 {
-            cfg.rate_hz = 100.0;
-        }
+        cfg.fill_camera_rate();
     }
     cfg.validate().map_err(anyhow::Error::msg)?;
     let mut source = PsiSource::new(&cfg, &file.scene).map_err(anyhow::Error::msg)?;
