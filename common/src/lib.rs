@@ -6,6 +6,7 @@
 //! services of a run (`--domain`), and [`ipc`] is the typed transport over iceoryx2 that
 //! every process uses.
 
+pub mod cli;
 pub mod config;
 pub mod contact;
 pub mod csvlog;

@@ -36,12 +36,9 @@ pub enum Law {
 /// `controller run`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
-    /// A preset name (`walk`, `paper`) or a TOML config file.
-    #[arg(long, default_value = "walk")]
-    pub config: String,
-    /// Run prefix of the iceoryx2 services.
-    #[arg(long, default_value = common::service::DEFAULT_DOMAIN)]
-    pub domain: String,
+    /// The config and the domain.
+    #[command(flatten)]
+    pub peer: common::cli::PeerArgs,
     /// The control law.
     #[arg(long, value_enum, default_value = "vla")]
     pub law: Law,
@@ -58,7 +55,7 @@ pub struct RunArgs {
 
 /// Run until the plant says the run is over, or SIGINT/SIGTERM.
 pub fn run(args: &RunArgs) -> Result<()> {
-    let file = ConfigFile::load(&args.config)?;
+    let file = ConfigFile::load(&args.peer.config)?;
     let mut cfg: VlaConfig = file.section("controller")?;
     if let Some(d) = args.d {
         cfg.d = d;
@@ -74,7 +71,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
     } else {
         1
     };
-    let domain = Domain::new(&args.domain).with_context(|| format!("--domain {}", args.domain))?;
+    let domain =
+        Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
     let mut law: Box<dyn ControlLaw> = match args.law {
         Law::Vla => Box::new(Vla::new(
             plant::Humanoid::default_model()?,

@@ -48,12 +48,9 @@ pub enum Mode {
 /// `plant run`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
-    /// A preset name (`walk`, `paper`) or a TOML config file.
-    #[arg(long, default_value = "walk")]
-    pub config: String,
-    /// Run prefix of the iceoryx2 services (letters, digits, `-`).
-    #[arg(long, default_value = common::service::DEFAULT_DOMAIN)]
-    pub domain: String,
+    /// The config and the domain.
+    #[command(flatten)]
+    pub peer: common::cli::PeerArgs,
     /// Lockstep or real time.
     #[arg(long, value_enum, default_value = "lockstep")]
     pub mode: Mode,
@@ -147,7 +144,7 @@ pub struct Summary {
 
 /// Run the plant process until the run's end, a fall, an error or a signal.
 pub fn run(args: &RunArgs) -> Result<Summary> {
-    let file = ConfigFile::load(&args.config)?;
+    let file = ConfigFile::load(&args.peer.config)?;
     let mut cfg: PlantConfig = file.section("plant")?;
     let mut run: RunSection = file.run.clone();
     if let Some(dt) = args.dt {
@@ -161,7 +158,8 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     }
     cfg.validate()?;
     run.validate().map_err(anyhow::Error::msg)?;
-    let domain = Domain::new(&args.domain).with_context(|| format!("--domain {}", args.domain))?;
+    let domain =
+        Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let mut plant = Plant::new(Humanoid::default_model()?, cfg.clone())?;

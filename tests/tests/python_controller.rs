@@ -122,6 +122,15 @@ fn assert_no_leftovers(domain: &str) {
 /// fails the other checks or costs every period after the first.
 const MAX_FALLBACK_PERIODS: u64 = 10;
 
+/// The example Python controller (`examples/python/controller.py`) on `dom`, with `extra`
+/// arguments.
+fn start_python_controller(dir: &std::path::Path, dom: &str, extra: &[&str]) -> Proc {
+    let script = controller_py();
+    let mut args = vec![script.as_str(), "--domain", dom];
+    args.extend_from_slice(extra);
+    Proc::start("py-controller", &python(), &args, dir)
+}
+
 /// The real plant in lockstep on config `paper`, for `max_time` s, writing into `out`.
 fn start_plant(dir: &std::path::Path, dom: &str, max_time: &str, out: &str) -> Proc {
     let args = [
@@ -270,12 +279,7 @@ fn python_controller_drives_the_lockstep_plant() {
         &["run", "--config", "paper", "--domain", &dom],
         &dir,
     );
-    let mut py = Proc::start(
-        "py-controller",
-        &python(),
-        &[&controller_py(), "--domain", &dom],
-        &dir,
-    );
+    let mut py = start_python_controller(&dir, &dom, &[]);
     let py_pid = py.pid();
 
     let status = plant
@@ -435,12 +439,7 @@ fn python_peer_with_a_wrong_torque_type_is_refused_and_the_plant_goes_on() {
     }
 
     // The plant is unaffected: a correct Python controller now runs it to the end.
-    let mut py = Proc::start(
-        "py-controller",
-        &python(),
-        &[&controller_py(), "--domain", &dom],
-        &dir,
-    );
+    let mut py = start_python_controller(&dir, &dom, &[]);
     let py_pid = py.pid();
     let status = plant
         .wait_timeout(Duration::from_secs(15))
@@ -465,12 +464,7 @@ fn python_controller_stops_cleanly_on_sigterm() {
     let _serial = serial();
     let dir = test_dir("python-sigterm");
     let dom = domain("pyterm");
-    let mut py = Proc::start(
-        "py-controller",
-        &python(),
-        &[&controller_py(), "--domain", &dom, "--wait", "event"],
-        &dir,
-    );
+    let mut py = start_python_controller(&dir, &dom, &["--wait", "event"]);
     wait_for_stderr(&mut py, "waiting for the plant", Duration::from_secs(10));
     assert!(
         !leftovers(&dom).is_empty(),

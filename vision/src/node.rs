@@ -17,12 +17,9 @@ use crate::pipeline::{frame_every, PsiErrorStats, PsiSource};
 /// `vision run`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
-    /// A preset name (`walk`, `paper`) or a TOML config file.
-    #[arg(long, default_value = "walk")]
-    pub config: String,
-    /// Run prefix of the iceoryx2 services.
-    #[arg(long, default_value = common::service::DEFAULT_DOMAIN)]
-    pub domain: String,
+    /// The config and the domain.
+    #[command(flatten)]
+    pub peer: common::cli::PeerArgs,
     /// Override `vision.source`.
     #[arg(long, value_enum)]
     pub source: Option<SourceArg>,
@@ -48,7 +45,7 @@ impl From<SourceArg> for Source {
 
 /// Run until the plant ends the run, or SIGINT/SIGTERM.
 pub fn run(args: &RunArgs) -> Result<()> {
-    let file = ConfigFile::load(&args.config)?;
+    let file = ConfigFile::load(&args.peer.config)?;
     let mut cfg: VisionConfig = file.section("vision")?;
     if let Some(s) = args.source {
         cfg.source = s.into();
@@ -63,7 +60,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
         .and_then(|v| v.as_float())
         .unwrap_or(1e-3);
     let every = frame_every(cfg.rate_hz, dt);
-    let domain = Domain::new(&args.domain).with_context(|| format!("--domain {}", args.domain))?;
+    let domain =
+        Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
     let part = Participant::new(&domain, "vision")?;
     let state_sub = part.subscriber::<StateMsg>(WaitStrategy::Hybrid {
         spin: Duration::from_micros(20),
