@@ -392,49 +392,37 @@ impl Estimator {
     /// continues).
     pub fn reset(&mut self) {
         let prior = Pose::from_iso(&self.config.prior);
-        self.last_good = None;
-        self.last_best = prior;
-        self.motion = None;
-        self.last_valid = false;
-        self.step_t = 0.05;
-        self.step_r = 0.1;
-        let n = self.config.population.max(self.config.elite + 2);
-        self.pop.clear();
-        self.pop.push(Individual {
-            pose: prior,
-            fit: f32::NEG_INFINITY,
-        });
-        while self.pop.len() < n {
-            let p = self.mutate(prior, 1.0);
-            self.pop.push(Individual {
-                pose: p,
-                fit: f32::NEG_INFINITY,
-            });
-        }
+        self.restart(prior, None, 0.05, 0.1);
     }
 
     /// Track from a known pose: spread the population around `pose` (Σ_R in Σ_C,
     /// translation in m) with mutation steps `step_position` m and `step_rotation` rad, and
     /// take it as the last good pose (for the out-of-view test and re-acquisition). Used to
-    /// hand over to another marker of a course, or to start from a predicted pose.
+    /// re-seed a course from a predicted or relocalised pose.
     pub fn track_from(&mut self, pose: &Isometry3<f64>, step_position: f64, step_rotation: f64) {
         let p = Pose::from_iso(pose);
-        self.last_good = Some(p);
-        self.last_best = p;
+        self.restart(p, Some(p), step_position as f32, step_rotation as f32);
+    }
+
+    /// A fresh population: `centre` and mutants of it at steps `step_t` m, `step_r` rad; no
+    /// motion, `last_good` as given.
+    fn restart(&mut self, centre: Pose, last_good: Option<Pose>, step_t: f32, step_r: f32) {
+        self.last_good = last_good;
+        self.last_best = centre;
         self.motion = None;
         self.last_valid = false;
-        self.step_t = step_position as f32;
-        self.step_r = step_rotation as f32;
+        self.step_t = step_t;
+        self.step_r = step_r;
         let n = self.config.population.max(self.config.elite + 2);
         self.pop.clear();
         self.pop.push(Individual {
-            pose: p,
+            pose: centre,
             fit: f32::NEG_INFINITY,
         });
         while self.pop.len() < n {
-            let q = self.mutate(p, 1.0);
+            let p = self.mutate(centre, 1.0);
             self.pop.push(Individual {
-                pose: q,
+                pose: p,
                 fit: f32::NEG_INFINITY,
             });
         }
