@@ -280,10 +280,10 @@ pub fn run(args: Args) -> Result<()> {
 
 /// One D: run, write the log, report and pictures into `dir`. Returns the outcome and report.
 pub fn walk_one(cfg: &RunConfig, d: f64, dir: &Path) -> Result<(Outcome, Report)> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let mut cfg = cfg.clone();
     cfg.controller.d = d;
     cfg.validate()?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let mut runner = Runner::new(&cfg)?;
     let outcome = runner.run(Some(dir), |s, steps| {
         eprint!(

@@ -39,7 +39,7 @@ impl RunConfig {
             scene: f.scene.clone(),
             run: f.run.clone(),
         };
-        cfg.validate()
+        cfg.validate_sections()
             .with_context(|| format!("config {}", f.origin))?;
         Ok(cfg)
     }
@@ -54,14 +54,70 @@ impl RunConfig {
         Self::from_file(&ConfigFile::load(name_or_path)?)
     }
 
-    /// Check every section.
+    /// Check every section and how they fit together (call it after overriding keys, e.g.
+    /// from the command line: loading checks only the sections one by one).
     pub fn validate(&self) -> Result<()> {
+        self.validate_sections()?;
+        self.check_course_length()
+    }
+
+    /// Check every section on its own.
+    pub fn validate_sections(&self) -> Result<()> {
         self.plant.validate()?;
         self.controller.validate()?;
         self.vision.validate().map_err(anyhow::Error::msg)?;
         self.run
             .validate()
             .map_err(|m| anyhow::anyhow!("run config: {m}"))?;
+        Ok(())
+    }
+
+    /// Longest step the reach estimate allows, m (the 17-link body's legs are 0.8 m long; its
+    /// steps are 0.2–0.3 m).
+    pub const MAX_STEP: f64 = 0.5;
+
+    /// How far along x_R the head can get in this run, m: from the start along the desired
+    /// head's path (`speed` from `start` until `run.max_time`, in `time` mode), and never
+    /// farther than `run.steps` steps of [`Self::MAX_STEP`].
+    pub fn head_reach_x(&self) -> f64 {
+        let h = &self.controller.desired_head;
+        let start = self.scene.target_pose().inverse()
+            * nalgebra::Point3::from(nalgebra::Vector3::from(self.vision.start_head));
+        let by_steps = self.run.steps as f64 * Self::MAX_STEP;
+        let travel = match h.mode {
+            controller::vla::HeadMode::Time => {
+                (h.speed.max(0.0) * (self.run.max_time - h.start).max(0.0)).min(by_steps)
+            }
+            controller::vla::HeadMode::Support => by_steps,
+        };
+        start.x + travel
+    }
+
+    /// With the camera in the loop the course must reach two stations past where the head can
+    /// get: near the last station there is nothing left ahead to see, ψ is lost and the walk
+    /// falls (a 32-marker course ended 1 m short of a 100-step walk at D = 50).
+    fn check_course_length(&self) -> Result<()> {
+        if self.vision.source != vision::Source::Vision {
+            return Ok(());
+        }
+        let c = &self.vision.course;
+        let needed = self.head_reach_x() + 2.0 * c.spacing;
+        if c.last_x() < needed {
+            let stations = ((needed - c.first) / c.spacing).ceil() as usize + 1;
+            let count = if c.both_sides { 2 * stations } else { stations };
+            anyhow::bail!(
+                "vision config: `vision.course` ends at x_R = {:.1} m, but the head can reach \
+                 x_R = {:.1} m in this run (run.steps = {}, run.max_time = {} s, \
+                 controller.desired_head.speed = {} m/s) and needs markers {:.1} m beyond: \
+                 set `vision.course.count` to at least {count}",
+                c.last_x(),
+                self.head_reach_x(),
+                self.run.steps,
+                self.run.max_time,
+                self.controller.desired_head.speed,
+                2.0 * c.spacing,
+            );
+        }
         Ok(())
     }
 

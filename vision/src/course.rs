@@ -1,7 +1,9 @@
 //! A course of markers along the walking path: the landmark map the head camera sees.
 //!
-//! The robot walks about 22 m in 100 steps, so a single marker ahead of it is passed after a
-//! few steps. The course is a row of markers of the same geometry ([`crate::Target::coded`]) on
+//! The robot walks about 24 m in 100 steps, so a single marker ahead of it is passed after a
+//! few steps, and the course must reach past where the walk ends (the default, 36 stations
+//! over 52.5 m, covers 100 steps at 0.5 m/s with room to spare; the runner refuses a course
+//! that ends before the run could, see `biped::RunConfig::validate`). The course is a row of markers of the same geometry ([`crate::Target::coded`]) on
 //! posts beside the path, by default a pair at every station (one left, one right), each at a
 //! known, surveyed placement Σ_Mk in the **reference target frame** Σ_R (the `[scene]`
 //! target; ψ is always the head's pose in Σ_R). No marker stands on the path, so the robot
@@ -26,7 +28,8 @@ use crate::scene::{Scene, Target};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CourseConfig {
-    /// Number of markers.
+    /// Number of markers (with `both_sides`, two per station). Default 72: 36 stations,
+    /// x_R = 0 … 52.5 m.
     pub count: usize,
     /// x of the first marker in Σ_R, m.
     pub first: f64,
@@ -54,7 +57,7 @@ pub struct CourseConfig {
 impl Default for CourseConfig {
     fn default() -> Self {
         Self {
-            count: 32,
+            count: 72,
             first: 0.0,
             spacing: 1.5,
             lateral: 0.8,
@@ -67,6 +70,20 @@ impl Default for CourseConfig {
 }
 
 impl CourseConfig {
+    /// Number of stations (x positions along the path).
+    pub fn stations(&self) -> usize {
+        if self.both_sides {
+            self.count.div_ceil(2)
+        } else {
+            self.count
+        }
+    }
+
+    /// x_R of the last station, m: beyond it there is nothing left to see ahead.
+    pub fn last_x(&self) -> f64 {
+        self.first + self.stations().saturating_sub(1) as f64 * self.spacing
+    }
+
     /// Check the values.
     pub fn validate(&self) -> Result<(), String> {
         let bad = |key: &str, v: f64, e: &str| {
@@ -239,14 +256,18 @@ mod tests {
 
     #[test]
     fn some_marker_is_in_view_wherever_the_head_is_along_the_path_and_however_it_yaws() {
-        let course = Course::new(&CourseConfig::default());
-        assert_eq!(course.markers.len(), 32);
+        let cfg = CourseConfig::default();
+        let course = Course::new(&cfg);
+        assert_eq!(
+            (course.markers.len(), cfg.stations(), cfg.last_x()),
+            (72, 36, 52.5)
+        );
         assert!(course.markers[0].translation.y > 0.0 && course.markers[1].translation.y < 0.0);
         assert_eq!(
             course.markers[0].translation.x,
             course.markers[1].translation.x
         );
-        assert_eq!(course.model().spheres.len(), 32 * 6);
+        assert_eq!(course.model().spheres.len(), 72 * 6);
         let cam = Camera::with_hfov(320, 240, 60.0);
         let mount = Mount::default();
         // Sphere centres well inside the image (a tenth of its width), within 4 m: the
@@ -274,8 +295,9 @@ mod tests {
                 })
                 .sum::<usize>()
         };
-        // The head walks from 1.5 m before Σ_R to the last station, yawing up to ±40°.
-        for i in 0..=220 {
+        // The head walks from 1.5 m before Σ_R to two stations (3 m) before the last one (the
+        // runner's margin), yawing up to ±40°.
+        for i in 0..=510 {
             for yaw in [-40.0f64, -20.0, 0.0, 20.0, 40.0] {
                 let head = Isometry3::from_parts(
                     Translation3::new(-1.5 + 0.1 * f64::from(i), 0.0, 0.05),
