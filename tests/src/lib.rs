@@ -1,7 +1,7 @@
 //! Helpers for the end-to-end tests in `tests/tests/`: where the workspace, its built binaries
 //! and the reference Python interpreter are.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The workspace root (the directory holding `scripts/`, `model/` and the crates).
 pub fn workspace_root() -> PathBuf {
@@ -131,12 +131,47 @@ impl Drop for Proc {
     }
 }
 
-/// A fresh directory for one test under the system temp dir.
-pub fn test_dir(name: &str) -> PathBuf {
+/// A fresh scratch directory for one test under the system temp dir
+/// (`biped-e2e-<pid>-<name>`). Removed when the test passes; kept, with its path printed,
+/// when the test fails (it panics), so that the logs of a failure can be read.
+pub struct TestDir(PathBuf);
+
+impl TestDir {
+    /// The directory, as a path.
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl std::ops::Deref for TestDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for TestDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TestDir {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("test failed: its files are kept in {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// A fresh [`TestDir`] named `name`.
+pub fn test_dir(name: &str) -> TestDir {
     let d = std::env::temp_dir().join(format!("biped-e2e-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("test dir");
-    d
+    TestDir(d)
 }
 
 /// A domain (iceoryx2 service prefix) unique to this test and process.

@@ -29,24 +29,6 @@ const QUANTITIES: [(&str, usize, usize); 5] = [
     ("head_jacobian", 3, N),
 ];
 
-/// A scratch directory removed on drop.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        let dir =
-            std::env::temp_dir().join(format!("biped-pinocchio-{tag}-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("cannot create a temp dir");
-        Self(dir)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
 /// `{"states":[...]}` with q uniform in [-1, 1] rad (inside every joint's range), q̇ in
 /// [-3, 3] rad/s and q̈ in [-10, 10] rad/s².
 fn random_states(seed: u64) -> Value {
@@ -181,15 +163,15 @@ fn check(support: &str, urdf: Option<PathBuf>, seed: u64) {
     } else {
         support.to_string()
     };
-    let tmp = TempDir::new(&tag);
+    let tmp = biped_tests::test_dir(&format!("pinocchio-{tag}"));
 
     let urdf = urdf.unwrap_or_else(|| {
         let text = run(&plant, &["model", "--urdf", "--support", support], None);
-        let path = tmp.0.join("model.urdf");
+        let path = tmp.join("model.urdf");
         std::fs::write(&path, text).expect("cannot write the URDF");
         path
     });
-    let states = tmp.0.join("states.json");
+    let states = tmp.join("states.json");
     std::fs::write(&states, random_states(seed).to_string()).expect("cannot write the states");
 
     let ours = run(&plant, &["dynamics", "--support", support], Some(&states));

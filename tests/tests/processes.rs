@@ -92,7 +92,6 @@ fn any_start_order_gives_the_in_process_log_and_leaves_nothing_behind() {
             "{tag}: shared memory left behind: {left:?}"
         );
     }
-    let _ = std::fs::remove_dir_all(&base);
 }
 
 #[test]
@@ -131,7 +130,6 @@ fn with_psi_from_the_camera_the_three_processes_give_the_in_process_log() {
     );
     let left = leftovers(&dom);
     assert!(left.is_empty(), "shared memory left behind: {left:?}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

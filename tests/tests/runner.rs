@@ -7,14 +7,7 @@ use biped::{RunConfig, Runner};
 use common::N_JOINTS;
 use controller::{ControlLaw, Observation};
 
-const BIPED: &str = env!("CARGO_BIN_EXE_biped");
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("biped-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("tmp dir");
-    d
-}
+use biped_tests::{bin, test_dir as tmp};
 
 #[test]
 fn head_lifting_alone_stands_for_30_seconds() {
@@ -78,15 +71,23 @@ fn the_same_config_gives_a_byte_identical_log() {
     // A different config gives a different log (the comparison can fail).
     cfg.controller.d = 50.0;
     assert!(run(&cfg, "d50").0 != a);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
-fn walk(config_text: &str, name: &str) -> (std::process::Output, std::path::PathBuf) {
+/// `biped walk --d 25` on a config file: its output, the scratch directory and the output
+/// directory (`out` in it).
+fn walk(
+    config_text: &str,
+    name: &str,
+) -> (
+    std::process::Output,
+    biped_tests::TestDir,
+    std::path::PathBuf,
+) {
     let dir = tmp(name);
     let cfg = dir.join("run.toml");
     std::fs::write(&cfg, config_text).expect("config");
     let out_dir = dir.join("out");
-    let out = Command::new(BIPED)
+    let out = Command::new(bin("biped"))
         .args([
             "walk",
             "--d",
@@ -98,7 +99,7 @@ fn walk(config_text: &str, name: &str) -> (std::process::Output, std::path::Path
         ])
         .output()
         .expect("run biped");
-    (out, out_dir)
+    (out, dir, out_dir)
 }
 
 #[test]
@@ -117,9 +118,13 @@ fn bad_configs_are_refused_before_anything_runs() {
         ),
         ("[run]\nmax_time = 0\n", "run.max_time"),
         ("[sceen]\n", "unknown field `sceen`"),
+        (
+            "[controller.desired_head]\nspeed = 0.5\n[vision]\nsource = \"vision\"\nrate_hz = 200\n[vision.course]\ncount = 32\n",
+            "set `vision.course.count` to at least",
+        ),
     ];
     for (k, (text, needle)) in cases.iter().enumerate() {
-        let (out, out_dir) = walk(text, &format!("bad{k}"));
+        let (out, _dir, out_dir) = walk(text, &format!("bad{k}"));
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{text}: {err}");
         assert!(
@@ -140,7 +145,7 @@ fn a_fall_stops_with_a_message_and_keeps_the_log_and_pictures() {
     let paper =
         include_str!("../../configs/paper.toml").replace("max_time = 120.0", "max_time = 20.0");
     assert!(paper.contains("max_time = 20.0"));
-    let (out, dir) = walk(&paper, "fall");
+    let (out, _scratch, dir) = walk(&paper, "fall");
     assert_eq!(
         out.status.code(),
         Some(0),
@@ -227,5 +232,4 @@ fn a_nan_torque_stops_the_run_with_a_clear_message_and_keeps_the_log() {
         1 + 200,
         "the log should hold every period before the NaN"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
