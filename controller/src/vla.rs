@@ -12,7 +12,7 @@
 
 use common::joints::{FREE_ANKLE, FREE_HIP, FREE_KNEE, SUPPORT_ANKLE, SUPPORT_KNEE, WAIST_TWIST};
 use common::{ContactPhase, Scene, Side, N_JOINTS};
-use nalgebra::{Isometry3, Translation3, Vector3};
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use plant::{Data, Humanoid};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -93,6 +93,15 @@ pub struct VlaConfig {
     /// How long the last valid ψ is held when the newest is invalid or missing, s of
     /// simulated time; beyond it τh = 0 ([`crate::psi_gate`]).
     pub psi_max_age: f64,
+    /// Carry each ψ forward from its capture to the period that uses it by the head's motion
+    /// over the support foot measured by the joint angles ([`crate::psi_gate`]); off: ψ is
+    /// used as captured.
+    pub psi_predict: bool,
+    /// With prediction: the fraction (0, 1] of the way each new ψ frame moves the estimate
+    /// carried forward from the previous frames (1: the newest ψ alone; below 1 a filter
+    /// whose prediction is the joint angles', so it smooths the camera's errors without the
+    /// lag of a filter on ψ alone).
+    pub psi_blend: f64,
 }
 
 impl Default for VlaConfig {
@@ -107,6 +116,8 @@ impl Default for VlaConfig {
             head: true,
             gait: GaitConfig::default(),
             psi_max_age: 0.1,
+            psi_predict: true,
+            psi_blend: 1.0,
         }
     }
 }
@@ -147,6 +158,9 @@ impl VlaConfig {
                 self.psi_max_age,
                 "must be a finite age >= 0 s",
             );
+        }
+        if !(self.psi_blend > 0.0 && self.psi_blend <= 1.0) {
+            return bad("psi_blend", self.psi_blend, "must be in (0, 1]");
         }
         let h = &self.desired_head;
         for (k, v) in [
@@ -225,7 +239,7 @@ impl Vla {
             Data::new(humanoid.fixed(Side::Left)),
         ];
         Ok(Self {
-            psi: PsiGate::new(cfg.psi_max_age),
+            psi: PsiGate::new(cfg.psi_max_age, cfg.psi_predict, cfg.psi_blend),
             gait: Gait::new(humanoid.clone(), cfg.gait.clone()),
             cfg,
             humanoid,
@@ -243,7 +257,23 @@ impl Vla {
     }
 
     fn head_torque(&mut self, obs: &Observation, out: &mut [f64; N_JOINTS]) {
-        let Some(psi) = self.psi.select(obs) else {
+        // J_h of the tree rooted at the supporting foot (root frame parallel to the world's).
+        let s = side_index(obs.support);
+        let model = self.humanoid.fixed(obs.support);
+        let (link, p) = self.humanoid.head_point(obs.support);
+        let data = &mut self.data[s];
+        if plant::forward_kinematics(model, data, &obs.q).is_err() {
+            return;
+        }
+        let ph = plant::point_position(data, link, &p);
+        // The head's pose over the support foot (F_T_H), for carrying ψ forward to now.
+        let f_t_h = Isometry3::from_parts(
+            Translation3::from(ph),
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                data.world_rot[link],
+            )),
+        );
+        let Some(psi) = self.psi.select(obs, &f_t_h) else {
             return; // τh = 0: no valid ψ within the age limit
         };
         // Head pose in the world from ψ: W_T_H = W_T_R · (H_T_R)⁻¹.
@@ -254,15 +284,6 @@ impl Vla {
         let head0 = *self
             .head0
             .get_or_insert(Translation3::new(-moved, 0.0, 0.0) * head);
-        // J_h of the tree rooted at the supporting foot (root frame parallel to the world's).
-        let s = side_index(obs.support);
-        let model = self.humanoid.fixed(obs.support);
-        let (link, p) = self.humanoid.head_point(obs.support);
-        let data = &mut self.data[s];
-        if plant::forward_kinematics(model, data, &obs.q).is_err() {
-            return;
-        }
-        let ph = plant::point_position(data, link, &p);
         let h = &self.cfg.desired_head;
         let mut desired =
             Translation3::new(h.speed * (obs.t - h.start).max(0.0), 0.0, h.height_offset) * head0;
