@@ -1,7 +1,7 @@
 //! Vision in the loop (issue 6): the walk with ψ estimated from the head camera's images,
-//! in-process, with the default estimator seed. Asserted as it is today: the tracking quality
-//! and the first 20 s of walking at D = 25 and 50. 100 steps are reached with some seeds and
-//! not others (the README's table gives every seed tried), so they are not asserted here.
+//! in-process, with the default estimator seed: 100 steps at D = 25 and 50 and the tracking
+//! quality. One seed is one deterministic run of a chaotic walk; the README's table gives the
+//! six seeds tried (11 of 12 runs walk 100 steps).
 
 use biped::{RunConfig, Runner};
 
@@ -39,44 +39,39 @@ fn check_tracking(d: f64, o: &biped::Outcome) {
     assert_eq!(u.periods, u.fresh + u.held + u.dropped, "{u:?}");
 }
 
-/// Walk 20 s with vision in the loop and with true ψ at the same rate: no fall, at least 80 %
-/// of the true-ψ walk's steps, and ψ within bounds.
-fn check_20_s(d: f64) {
-    let o = walk_with_vision(d, 20.0);
+/// Walk 100 steps with vision in the loop (the default seed), and with true ψ at the same
+/// rate for the side-by-side line: no fall, 100 steps, and ψ within bounds.
+fn check_100_steps(d: f64) {
+    let o = walk_with_vision(d, 120.0);
     check_tracking(d, &o);
-    assert!(
-        o.fall.is_none() && o.error.is_none(),
-        "{} steps: {:?} {:?}",
-        o.steps,
-        o.fall,
-        o.error
-    );
     let mut cfg = RunConfig::load("walk").expect("walk preset");
     cfg.controller.d = d;
-    cfg.run.max_time = 20.0;
     cfg.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
     let truth = Runner::new(&cfg)
         .expect("runner")
         .run(None, |_, _| {})
         .expect("run");
     println!(
-        "D = {d}: true ψ at the camera rate: {} steps in 20 s",
-        truth.steps
+        "D = {d}: true ψ at the camera rate: {} steps in {:.1} s; vision: {} steps in {:.1} s",
+        truth.steps, truth.sim_time, o.steps, o.sim_time
     );
     assert!(
-        f64::from(o.steps) >= 0.8 * f64::from(truth.steps),
-        "D = {d}: {} steps with vision, {} with true ψ",
+        o.fall.is_none() && o.error.is_none() && o.steps >= 100,
+        "D = {d}: {} steps with vision: {:?} {:?}",
         o.steps,
-        truth.steps
+        o.fall,
+        o.error
     );
+    let u = o.psi_use.expect("ψ statistics");
+    assert!(u.predicted > u.periods / 2, "ψ not carried forward: {u:?}");
 }
 
 #[test]
-fn with_vision_in_the_loop_at_d25_the_robot_walks_20_s_and_psi_stays_within_6_mm() {
-    check_20_s(25.0);
+fn with_vision_in_the_loop_at_d25_the_robot_walks_100_steps_and_psi_stays_within_6_mm() {
+    check_100_steps(25.0);
 }
 
 #[test]
-fn with_vision_in_the_loop_at_d50_the_robot_walks_20_s_and_psi_stays_within_6_mm() {
-    check_20_s(50.0);
+fn with_vision_in_the_loop_at_d50_the_robot_walks_100_steps_and_psi_stays_within_6_mm() {
+    check_100_steps(50.0);
 }
