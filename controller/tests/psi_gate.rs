@@ -1,24 +1,17 @@
-//! The ψ fallback: the last valid ψ is held up to `psi_max_age`, then τh = 0; every fallback
-//! period is counted.
+//! The ψ gate: the last valid ψ is held up to `psi_max_age`, then τh = 0 (every fallback
+//! period counted); a ψ is carried forward from its capture by the joint angles; blending
+//! averages the camera's noise without lagging the motion.
 
-use common::{ContactPhase, Scene, Side};
+use common::{ContactPhase, Scene};
 use controller::{ControlLaw, Observation, Psi, Vla, VlaConfig};
 use plant::{Humanoid, Plant, PlantConfig};
 
 fn obs(plant: &Plant, scene: &Scene, t: f64, psi: bool, dz: f64) -> Observation {
-    let (p, r) = plant.head_pose();
-    let mut p = p;
+    let (mut p, r) = plant.head_pose();
     p.z += dz; // the head moved from where ψd's origin was fixed
     Observation {
-        t,
-        t_switch: 0.0,
-        support: Side::Right,
-        switches: 0,
-        q: plant.state.joints(),
-        qd: [0.0; 17],
-        free_foot: ContactPhase::Swing,
         psi: psi.then(|| Psi::from_head_pose(&p, &r, scene)),
-        psi_captured: t,
+        ..observe(plant, scene, t, false)
     }
 }
 
