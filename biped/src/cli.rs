@@ -433,6 +433,12 @@ fn walk(w: &WalkArgs) -> Result<()> {
         if let Some(u) = &r.psi_use {
             println!("  ψ used: {}", u.line());
         }
+        if let Some(e) = &r.psi_used_errors {
+            println!(
+                "  ψ used by the controller against the truth: {}",
+                e.error_line()
+            );
+        }
         println!("  report   {}", dir.join("report.json").display());
         println!("  log      {}", dir.join("log.csv").display());
         println!("  pictures {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths,gait}}.svg, gait.html", dir.display());

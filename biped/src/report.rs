@@ -54,6 +54,9 @@ pub struct Report {
     pub psi_errors: Option<vision::PsiErrorStats>,
     /// How the controller used ψ: fresh, held and dropped (fallback) periods.
     pub psi_use: Option<controller::PsiStats>,
+    /// With the camera: error of the ψ the controller used (carried forward, blended, held)
+    /// against the truth, per control period.
+    pub psi_used_errors: Option<vision::PsiErrorStats>,
 }
 
 fn range(s: &Series, from: f64) -> Option<Range> {
@@ -119,6 +122,7 @@ impl Report {
             max_penetration_m: o.max_penetration,
             psi_errors: o.psi_errors.clone(),
             psi_use: o.psi_use,
+            psi_used_errors: o.psi_used_errors.clone(),
         }
     }
 }

@@ -104,6 +104,9 @@ pub struct Outcome {
     pub psi_errors: Option<vision::PsiErrorStats>,
     /// How the law used ψ: fresh, held and dropped (fallback) periods.
     pub psi_use: Option<controller::PsiStats>,
+    /// With the camera: error of the ψ the controller used (after its gate: carried forward,
+    /// blended, held) against the true ψ, over the periods it used one (`frames` = periods).
+    pub psi_used_errors: Option<vision::PsiErrorStats>,
     /// The true head pose in the world per control period (time s, pose), when
     /// [`Runner::record_head`] is set.
     pub head_track: Vec<(f64, nalgebra::Isometry3<f64>)>,
@@ -131,6 +134,7 @@ impl Outcome {
             head_min: f64::INFINITY,
             psi_errors: None,
             psi_use: None,
+            psi_used_errors: None,
             head_track: vec![],
         }
     }
@@ -243,6 +247,9 @@ impl Runner {
         let every = vision::frame_every(self.cfg.vision.rate_hz, dt);
         let mut newest: Option<common::msg::HeadPoseMsg> = None;
         let mut errors = vision::PsiErrorStats::default();
+        // The ψ the controller used (carried forward, blended) against the truth, per period.
+        let mut used_errors = vision::PsiErrorStats::default();
+        let target_inv = self.cfg.scene.target_pose().inverse();
         let frame_every = ((1.0 / run.frame_rate) / dt).round().max(1.0) as u64;
         let max_periods = (run.max_time / dt).ceil() as u64;
         let start = Instant::now();
@@ -267,6 +274,14 @@ impl Runner {
             let obs = controller::wire::observation(&state, valid.as_ref())
                 .unwrap_or_else(|_| unreachable_observation(&state));
             let tau = self.law.torque(&obs);
+            if let Some(used) = self.law.psi_used() {
+                let truth = target_inv * vision::truth::head_in_world(&state);
+                let head = used.inverse(); // R_T_H
+                used_errors.add_error(
+                    (head.translation.vector - truth.translation.vector).norm(),
+                    head.rotation.angle_to(&truth.rotation),
+                );
+            }
             if k % u64::from(run.log_every) == 0 {
                 if let Some(l) = &log {
                     l.send(LogRecord::capture(&self.plant, &tau, false));
@@ -327,6 +342,8 @@ impl Runner {
         if self.psi_source.is_camera() {
             errors.finish();
             out.psi_errors = Some(errors);
+            used_errors.finish();
+            out.psi_used_errors = Some(used_errors);
         }
         out.psi_use = self.law.psi_stats();
         out.wall_time = start.elapsed().as_secs_f64();

@@ -111,4 +111,10 @@ pub trait ControlLaw {
     fn psi_stats(&self) -> Option<PsiStats> {
         None
     }
+
+    /// ψ (H_T_R, m) the law used in the last period, after its gate (carried forward,
+    /// blended), or `None` (τh = 0 or no ψ).
+    fn psi_used(&self) -> Option<Isometry3<f64>> {
+        None
+    }
 }

@@ -105,6 +105,8 @@ pub struct PsiGate {
     /// (t, support, F_T_H) of the recent periods, oldest first, back to `max_age` + 20 ms.
     history: VecDeque<(f64, Side, Isometry3<f64>)>,
     last: Option<(f64, Isometry3<f64>)>,
+    /// The ψ returned by the last `select`.
+    used: Option<Isometry3<f64>>,
     stats: PsiStats,
     age_sum: f64,
     /// Whether a valid ψ has been seen at all (periods before it are not fallbacks: nothing
@@ -123,6 +125,7 @@ impl PsiGate {
             blend: if predict { blend.clamp(0.0, 1.0) } else { 1.0 },
             history: VecDeque::new(),
             last: None,
+            used: None,
             stats: PsiStats::default(),
             age_sum: 0.0,
             seen: false,
@@ -132,6 +135,16 @@ impl PsiGate {
     /// ψ (H_T_R) to use this period, or `None` for τh = 0. `head` is F_T_H at this
     /// period's joint angles: the head's pose in the ground frame of `obs.support` (m).
     pub fn select(&mut self, obs: &Observation, head: &Isometry3<f64>) -> Option<Isometry3<f64>> {
+        self.used = self.choose(obs, head);
+        self.used
+    }
+
+    /// The ψ returned by the last [`Self::select`] (H_T_R), `None` if τh was 0.
+    pub fn used(&self) -> Option<Isometry3<f64>> {
+        self.used
+    }
+
+    fn choose(&mut self, obs: &Observation, head: &Isometry3<f64>) -> Option<Isometry3<f64>> {
         self.stats.periods += 1;
         if self.predict {
             let keep = self.max_age + 0.02;

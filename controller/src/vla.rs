@@ -406,4 +406,8 @@ impl ControlLaw for Vla {
     fn psi_stats(&self) -> Option<PsiStats> {
         Some(self.psi.stats())
     }
+
+    fn psi_used(&self) -> Option<Isometry3<f64>> {
+        self.psi.used()
+    }
 }

@@ -436,6 +436,14 @@ impl PsiErrorStats {
         }
     }
 
+    /// Add one error sample of a valid ψ: position error (m) and rotation error (rad).
+    pub fn add_error(&mut self, position_m: f64, rotation_rad: f64) {
+        self.frames += 1;
+        self.valid += 1;
+        self.pos.push(position_m * 1e3);
+        self.rot.push(rotation_rad.to_degrees());
+    }
+
     /// Fill the summary fields from the samples added so far.
     pub fn finish(&mut self) {
         let mean = |v: &[f64]| {
@@ -461,13 +469,21 @@ impl PsiErrorStats {
     /// One line for a summary.
     pub fn line(&self) -> String {
         format!(
-            "{} frames, {} valid ({} not visible, {} occluded, {} not converged, {} implausible); position error mean {:.2} / p95 {:.2} / max {:.2} mm, rotation mean {:.3} / max {:.3}°",
+            "{} frames, {} valid ({} not visible, {} occluded, {} not converged, {} implausible); {}",
             self.frames,
             self.valid,
             self.invalid_not_visible,
             self.invalid_occluded,
             self.invalid_not_converged,
             self.invalid_implausible,
+            self.error_line()
+        )
+    }
+
+    /// The errors alone, for a summary.
+    pub fn error_line(&self) -> String {
+        format!(
+            "position error mean {:.2} / p95 {:.2} / max {:.2} mm, rotation mean {:.3} / max {:.3}°",
             self.position_mean_mm,
             self.position_p95_mm,
             self.position_max_mm,
