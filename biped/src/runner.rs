@@ -37,6 +37,7 @@ fn unreachable_observation(state: &common::msg::PlantState) -> Observation {
         q: state.q,
         qd: state.qd,
         free_foot: common::ContactPhase::Swing,
+        support_foot: common::ContactPhase::Flat,
         psi: None,
         psi_captured: f64::NAN,
     }
@@ -104,8 +105,9 @@ pub struct Outcome {
     pub psi_errors: Option<vision::PsiErrorStats>,
     /// How the law used ψ: fresh, held and dropped (fallback) periods.
     pub psi_use: Option<controller::PsiStats>,
-    /// With the camera: error of the ψ the controller used (after its gate: carried forward,
-    /// blended, held) against the true ψ, over the periods it used one (`frames` = periods).
+    /// With the camera, or true ψ at a frame rate (older than the period): error of the ψ the
+    /// controller used (after its gate: carried forward, blended, held) against the true ψ,
+    /// over the periods it used one (`frames` = periods).
     pub psi_used_errors: Option<vision::PsiErrorStats>,
     /// The true head pose in the world per control period (time s, pose), when
     /// [`Runner::record_head`] is set.
@@ -342,6 +344,8 @@ impl Runner {
         if self.psi_source.is_camera() {
             errors.finish();
             out.psi_errors = Some(errors);
+        }
+        if self.psi_source.is_camera() || every > 1 {
             used_errors.finish();
             out.psi_used_errors = Some(used_errors);
         }

@@ -16,9 +16,15 @@
 //!
 //! ψ(t) = H(t)_T_R = F_T_H(q(t))⁻¹ · F_T_H(q(t_c)) · H(t_c)_T_R.
 //!
-//! It assumes the support foot did not slide between t_c and t, and needs the same support
-//! foot at both times: across a support switch the ψ is used as captured (counted as
-//! `unpredicted`). The camera's image stays the only source of where the head is; the joint
+//! It assumes the support foot did not slide between t_c and t, and keeps the point that
+//! stays put in the foot's contact phase: its ground frame while it is flat, its heel or toe
+//! edge while it pivots on them (then the simulation's ground frame slides with the pivot).
+//! Across a support switch the two feet are chained: at the last period before the switch
+//! the joint angles give where the landing foot's point is relative to the old one (all
+//! frames keep the world's axes), so the head's poses of all recent periods are kept in one
+//! odometry frame.
+//! A ψ whose capture period is not in that history (older than `psi_max_age` + 20 ms) is
+//! used as captured (counted as `unpredicted`). The camera's image stays the only source of where the head is; the joint
 //! angles only say how far it moved in the last few ms. At 0.5 m/s a 5 ms old ψ is 2.5 mm
 //! behind, mostly along x_R, the axis the head-frame gains are most sensitive to through the
 //! head's yaw.
@@ -29,8 +35,8 @@
 //! whose prediction is the joint angles': the head's motion passes through unfiltered, the
 //! camera's frame-to-frame errors are averaged over about 1/k frames, and a slow drift of the
 //! kinematic prediction (a sliding foot) is corrected at the same rate. Where the prediction
-//! cannot bridge (a support switch since the last frame, or a gap longer than the history)
-//! the estimate restarts from the measurement.
+//! cannot bridge (a gap longer than the history) the estimate restarts from the
+//! measurement.
 //!
 //! Why not hold the last ψ for ever: the head moves about 0.5 m/s and bobs ±3 cm per step, so
 //! a stale ψ soon pulls the head towards a place it no longer is, with K_p = 10⁴ N/m on y and
@@ -42,7 +48,7 @@
 use std::collections::VecDeque;
 
 use common::Side;
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Translation3, Vector3};
 use serde::Serialize;
 
 use crate::Observation;
@@ -65,8 +71,8 @@ pub struct PsiStats {
     pub mean_age_s: f64,
     /// Periods whose ψ (older than this period) was carried forward by the joint angles.
     pub predicted: u64,
-    /// Periods whose ψ could not be carried forward (the support foot changed since its
-    /// capture, or its capture time is not in the recent history) and was used as captured.
+    /// Periods whose ψ could not be carried forward (its capture time is not in the recent
+    /// history) and was used as captured.
     pub unpredicted: u64,
     /// Largest head displacement applied by prediction, m.
     pub max_predicted_m: f64,
@@ -102,8 +108,15 @@ pub struct PsiGate {
     max_age: f64,
     predict: bool,
     blend: f64,
-    /// (t, support, F_T_H) of the recent periods, oldest first, back to `max_age` + 20 ms.
-    history: VecDeque<(f64, Side, Isometry3<f64>)>,
+    /// (t, O_T_H) of the recent periods, oldest first, back to `max_age` + 20 ms: the head's
+    /// pose in the odometry frame O (the first support foot's ground frame, moved on by each
+    /// switch; world axes).
+    history: VecDeque<(f64, Isometry3<f64>)>,
+    /// Where the current anchor (the point of the support foot that stays put, see
+    /// [`HeadOverFoot::anchors`]) is in O, m.
+    ground: Vector3<f64>,
+    /// The support, its anchor's index and the anchors, of the last period.
+    previous: Option<(Side, usize, Anchors)>,
     last: Option<(f64, Isometry3<f64>)>,
     /// The ψ returned by the last `select`.
     used: Option<Isometry3<f64>>,
@@ -124,6 +137,8 @@ impl PsiGate {
             predict,
             blend: if predict { blend.clamp(0.0, 1.0) } else { 1.0 },
             history: VecDeque::new(),
+            ground: Vector3::zeros(),
+            previous: None,
             last: None,
             used: None,
             stats: PsiStats::default(),
@@ -132,10 +147,10 @@ impl PsiGate {
         }
     }
 
-    /// ψ (H_T_R) to use this period, or `None` for τh = 0. `head` is F_T_H at this
-    /// period's joint angles: the head's pose in the ground frame of `obs.support` (m).
-    pub fn select(&mut self, obs: &Observation, head: &Isometry3<f64>) -> Option<Isometry3<f64>> {
-        self.used = self.choose(obs, head);
+    /// ψ (H_T_R) to use this period, or `None` for τh = 0. `feet` is what this period's
+    /// joint angles say about the head and the feet.
+    pub fn select(&mut self, obs: &Observation, feet: &HeadOverFoot) -> Option<Isometry3<f64>> {
+        self.used = self.choose(obs, feet);
         self.used
     }
 
@@ -144,14 +159,28 @@ impl PsiGate {
         self.used
     }
 
-    fn choose(&mut self, obs: &Observation, head: &Isometry3<f64>) -> Option<Isometry3<f64>> {
+    fn choose(&mut self, obs: &Observation, feet: &HeadOverFoot) -> Option<Isometry3<f64>> {
         self.stats.periods += 1;
         if self.predict {
+            let k = anchor_index(obs.support_foot);
+            if let Some((side, was, before)) = self.previous {
+                if side != obs.support {
+                    // The other foot became the support: its anchor, where the joint angles
+                    // put it (relative to the old anchor) at the last period before the switch.
+                    self.ground += before[1][k] - before[0][was];
+                } else if k != was {
+                    // The foot rolled onto its heel, toe or sole: hand over between two points
+                    // of the same foot, both seen at this period.
+                    self.ground += feet.anchors[0][k] - feet.anchors[0][was];
+                }
+            }
+            self.previous = Some((obs.support, k, feet.anchors));
             let keep = self.max_age + 0.02;
             while self.history.front().is_some_and(|h| h.0 < obs.t - keep) {
                 self.history.pop_front();
             }
-            self.history.push_back((obs.t, obs.support, *head));
+            let o_t_f = Translation3::from(self.ground - feet.anchors[0][k]);
+            self.history.push_back((obs.t, o_t_f * feet.head));
         }
         if let Some(p) = obs.psi {
             let (tc, measured) = (obs.psi_captured, p.to_isometry());
@@ -204,17 +233,14 @@ impl PsiGate {
         }
     }
 
-    /// How the head moved from time `from` to time `to` (both periods in the history, on the
-    /// same support foot throughout), H(to)_T_H(from) = F_T_H(to)⁻¹ · F_T_H(from), so that
-    /// a ψ of `from` carried to `to` is H(to)_T_R = H(to)_T_H(from) · H(from)_T_R.
+    /// How the head moved from time `from` to time `to` (both periods in the history),
+    /// H(to)_T_H(from) = O_T_H(to)⁻¹ · O_T_H(from), so that a ψ of `from` carried to `to` is
+    /// H(to)_T_R = H(to)_T_H(from) · H(from)_T_R.
     fn moved(&self, from: f64, to: f64) -> Option<Isometry3<f64>> {
-        let (mut then, mut now, mut support) = (None, None, None);
-        for &(ht, side, pose) in self.history.iter().rev() {
+        let (mut then, mut now) = (None, None);
+        for &(ht, pose) in self.history.iter().rev() {
             if ht > to + 5e-4 {
                 continue;
-            }
-            if *support.get_or_insert(side) != side {
-                return None;
             }
             if now.is_none() && (ht - to).abs() <= 5e-4 {
                 now = Some(pose);
@@ -233,6 +259,32 @@ impl PsiGate {
     /// The counts so far.
     pub fn stats(&self) -> PsiStats {
         self.stats
+    }
+}
+
+/// What one period's joint angles say, in the support foot's ground frame F (the root of
+/// [`plant::Humanoid::fixed`], world axes), m.
+#[derive(Debug, Clone, Copy)]
+pub struct HeadOverFoot {
+    /// The head's pose, F_T_H.
+    pub head: Isometry3<f64>,
+    /// The points of each foot that stay put on the floor, in F
+    /// ([`plant::Humanoid::foot_anchors`]): `[support, other]` × `[ground-frame origin (flat),
+    /// heel edge, toe edge]`. A foot pivoting on its heel moves its ground frame (the
+    /// simulation's base slides with the pivot) but not its heel.
+    pub anchors: Anchors,
+}
+
+/// `[support foot, other foot]` × `[ground-frame origin, heel edge, toe edge]`, m.
+pub type Anchors = [[Vector3<f64>; 3]; 2];
+
+/// Which of [`HeadOverFoot::anchors`] stays put in a contact phase (sliding: none does; the
+/// ground-frame origin is taken and the drift is the camera's to correct).
+fn anchor_index(phase: common::ContactPhase) -> usize {
+    match phase {
+        common::ContactPhase::Heel => 1,
+        common::ContactPhase::Toe => 2,
+        _ => 0,
     }
 }
 
