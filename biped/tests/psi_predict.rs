@@ -1,7 +1,7 @@
 //! ψ carried forward by the joint angles across support switches and heel/toe pivots: with
 //! true ψ at 20 Hz (up to 50 ms old, the head moving ~0.5 m/s), the ψ the controller uses
-//! stays within a millimetre or so of the true one through every switch; used as captured it
-//! lags by centimetres.
+//! stays within a millimetre of the true one through every switch (95 % of the periods);
+//! used as captured it lags by centimetres.
 
 use biped::{RunConfig, Runner};
 
@@ -40,15 +40,17 @@ fn true_psi_at_20_hz_carried_forward_stays_on_the_truth_through_support_switches
         l.error_line()
     );
     assert!(o.switches >= 8, "only {} switches: no test", o.switches);
-    assert_eq!(u.unpredicted, 0, "{u:?}");
+    // Not bridged: the few periods after both feet were off the floor or sliding (the
+    // joint angles do not say where the head went), until the next frame.
+    assert!(u.unpredicted < u.periods / 20, "{u:?}");
     assert!(u.predicted > u.periods * 9 / 10, "{u:?}");
     assert!(
-        e.position_max_mm < 1.5,
+        e.position_mean_mm < 1.0 && e.position_p95_mm < 1.0,
         "carried forward: {}",
         e.error_line()
     );
     assert!(
-        l.position_mean_mm > 5.0 * e.position_mean_mm.max(0.1),
+        l.position_mean_mm > 20.0 * e.position_mean_mm.max(0.1),
         "as captured should lag: {} vs {}",
         l.error_line(),
         e.error_line()

@@ -18,13 +18,17 @@
 //!
 //! It assumes the support foot did not slide between t_c and t, and keeps the point that
 //! stays put in the foot's contact phase: its ground frame while it is flat, its heel or toe
-//! edge while it pivots on them (then the simulation's ground frame slides with the pivot).
+//! edge while it pivots on them (then the simulation's ground frame slides with the pivot);
+//! while the support foot is off the floor (a moment before a switch) the free foot's point
+//! if that one is down.
 //! Across a support switch the two feet are chained: at the last period before the switch
 //! the joint angles give where the landing foot's point is relative to the old one (all
 //! frames keep the world's axes), so the head's poses of all recent periods are kept in one
 //! odometry frame.
-//! A ψ whose capture period is not in that history (older than `psi_max_age` + 20 ms) is
-//! used as captured (counted as `unpredicted`). The camera's image stays the only source of where the head is; the joint
+//! While neither foot holds a point still (both in the air, or sliding) the joint angles do
+//! not say where the head went: a ψ captured before such a period, or whose capture
+//! period is no longer in the history (older than `psi_max_age` + 20 ms), is used as
+//! captured (counted as `unpredicted`). The camera's image stays the only source of where the head is; the joint
 //! angles only say how far it moved in the last few ms. At 0.5 m/s a 5 ms old ψ is 2.5 mm
 //! behind, mostly along x_R, the axis the head-frame gains are most sensitive to through the
 //! head's yaw.
@@ -35,8 +39,8 @@
 //! whose prediction is the joint angles': the head's motion passes through unfiltered, the
 //! camera's frame-to-frame errors are averaged over about 1/k frames, and a slow drift of the
 //! kinematic prediction (a sliding foot) is corrected at the same rate. Where the prediction
-//! cannot bridge (a gap longer than the history) the estimate restarts from the
-//! measurement.
+//! cannot bridge (the foot in the air or sliding, or a gap longer than the history) the
+//! estimate restarts from the measurement.
 //!
 //! Why not hold the last ψ for ever: the head moves about 0.5 m/s and bobs ±3 cm per step, so
 //! a stale ψ soon pulls the head towards a place it no longer is, with K_p = 10⁴ N/m on y and
@@ -47,7 +51,7 @@
 
 use std::collections::VecDeque;
 
-use common::Side;
+use common::{ContactPhase, Side};
 use nalgebra::{Isometry3, Translation3, Vector3};
 use serde::Serialize;
 
@@ -72,7 +76,7 @@ pub struct PsiStats {
     /// Periods whose ψ (older than this period) was carried forward by the joint angles.
     pub predicted: u64,
     /// Periods whose ψ could not be carried forward (its capture time is not in the recent
-    /// history) and was used as captured.
+    /// history, or the support foot was in the air or sliding since) and was used as captured.
     pub unpredicted: u64,
     /// Largest head displacement applied by prediction, m.
     pub max_predicted_m: f64,
@@ -108,15 +112,17 @@ pub struct PsiGate {
     max_age: f64,
     predict: bool,
     blend: f64,
-    /// (t, O_T_H) of the recent periods, oldest first, back to `max_age` + 20 ms: the head's
-    /// pose in the odometry frame O (the first support foot's ground frame, moved on by each
-    /// switch; world axes).
-    history: VecDeque<(f64, Isometry3<f64>)>,
+    /// (t, O_T_H, anchored) of the recent periods, oldest first, back to `max_age` + 20 ms:
+    /// the head's pose in the odometry frame O (the first support foot's ground frame, moved
+    /// on by each switch; world axes), and whether the support foot held a point still
+    /// (flat, on its heel or toe; not in the air or sliding).
+    history: VecDeque<(f64, Isometry3<f64>, bool)>,
     /// Where the current anchor (the point of the support foot that stays put, see
     /// [`HeadOverFoot::anchors`]) is in O, m.
     ground: Vector3<f64>,
-    /// The support, its anchor's index and the anchors, of the last period.
-    previous: Option<(Side, usize, Anchors)>,
+    /// The support, the anchor (foot 0 support / 1 other, point index) if any, and the
+    /// anchors, of the last period.
+    previous: Option<(Side, Option<(usize, usize)>, Anchors)>,
     last: Option<(f64, Isometry3<f64>)>,
     /// The ψ returned by the last `select`.
     used: Option<Isometry3<f64>>,
@@ -162,25 +168,32 @@ impl PsiGate {
     fn choose(&mut self, obs: &Observation, feet: &HeadOverFoot) -> Option<Isometry3<f64>> {
         self.stats.periods += 1;
         if self.predict {
-            let k = anchor_index(obs.support_foot);
-            if let Some((side, was, before)) = self.previous {
+            // The point that stays put: on the support foot, else on the free foot (the
+            // support foot lifts a moment before the switch), else none.
+            let anchor = anchor_of(obs.support_foot)
+                .map(|k| (0, k))
+                .or_else(|| anchor_of(obs.free_foot).map(|k| (1, k)));
+            if let (Some((side, Some(was), before)), Some(now)) = (self.previous, anchor) {
                 if side != obs.support {
-                    // The other foot became the support: its anchor, where the joint angles
-                    // put it (relative to the old anchor) at the last period before the switch.
-                    self.ground += before[1][k] - before[0][was];
-                } else if k != was {
-                    // The foot rolled onto its heel, toe or sole: hand over between two points
-                    // of the same foot, both seen at this period.
-                    self.ground += feet.anchors[0][k] - feet.anchors[0][was];
+                    // The other foot became the support: where the joint angles put its point
+                    // relative to the old one at the last period before the switch (the new
+                    // tree's support foot is the old tree's other foot, and vice versa).
+                    self.ground += before[1 - now.0][now.1] - before[was.0][was.1];
+                } else if now != was {
+                    // Rolled onto the heel, toe or sole, or onto the other foot: hand over
+                    // between two points, both seen at this period.
+                    self.ground += feet.anchors[now.0][now.1] - feet.anchors[was.0][was.1];
                 }
             }
-            self.previous = Some((obs.support, k, feet.anchors));
+            self.previous = Some((obs.support, anchor, feet.anchors));
             let keep = self.max_age + 0.02;
             while self.history.front().is_some_and(|h| h.0 < obs.t - keep) {
                 self.history.pop_front();
             }
-            let o_t_f = Translation3::from(self.ground - feet.anchors[0][k]);
-            self.history.push_back((obs.t, o_t_f * feet.head));
+            let (f, k) = anchor.unwrap_or((0, 0));
+            let o_t_f = Translation3::from(self.ground - feet.anchors[f][k]);
+            self.history
+                .push_back((obs.t, o_t_f * feet.head, anchor.is_some()));
         }
         if let Some(p) = obs.psi {
             let (tc, measured) = (obs.psi_captured, p.to_isometry());
@@ -233,14 +246,20 @@ impl PsiGate {
         }
     }
 
-    /// How the head moved from time `from` to time `to` (both periods in the history),
+    /// How the head moved from time `from` to time `to` (both periods in the history, a foot
+    /// holding a point still in every period from `from` to `to`),
     /// H(to)_T_H(from) = O_T_H(to)⁻¹ · O_T_H(from), so that a ψ of `from` carried to `to` is
-    /// H(to)_T_R = H(to)_T_H(from) · H(from)_T_R.
+    /// H(to)_T_R = H(to)_T_H(from) · H(from)_T_R. `None` if the foot was in the air or
+    /// sliding in between: the joint angles then do not say where the head went.
     fn moved(&self, from: f64, to: f64) -> Option<Isometry3<f64>> {
         let (mut then, mut now) = (None, None);
-        for &(ht, pose) in self.history.iter().rev() {
+        for &(ht, pose, anchored) in self.history.iter().rev() {
             if ht > to + 5e-4 {
                 continue;
+            }
+            if !anchored && ht >= from - 5e-4 {
+                // No point held still at this period: its pose is not on the chain.
+                return None;
             }
             if now.is_none() && (ht - to).abs() <= 5e-4 {
                 now = Some(pose);
@@ -278,13 +297,14 @@ pub struct HeadOverFoot {
 /// `[support foot, other foot]` × `[ground-frame origin, heel edge, toe edge]`, m.
 pub type Anchors = [[Vector3<f64>; 3]; 2];
 
-/// Which of [`HeadOverFoot::anchors`] stays put in a contact phase (sliding: none does; the
-/// ground-frame origin is taken and the drift is the camera's to correct).
-fn anchor_index(phase: common::ContactPhase) -> usize {
+/// Which point of a foot (index into [`HeadOverFoot::anchors`]) stays put in a contact
+/// phase: none in the air or sliding.
+fn anchor_of(phase: ContactPhase) -> Option<usize> {
     match phase {
-        common::ContactPhase::Heel => 1,
-        common::ContactPhase::Toe => 2,
-        _ => 0,
+        ContactPhase::Flat => Some(0),
+        ContactPhase::Heel => Some(1),
+        ContactPhase::Toe => Some(2),
+        ContactPhase::Swing | ContactPhase::Slipping => None,
     }
 }
 
