@@ -64,6 +64,15 @@ fn check_100_steps(d: f64) {
     );
     let u = o.psi_use.expect("ψ statistics");
     assert!(u.predicted > u.periods / 2, "ψ not carried forward: {u:?}");
+    // Carried forward over at most psi_max_age = 0.1 s at walking speed: centimetres.
+    assert!(u.max_predicted_m < 0.1, "implausible prediction: {u:?}");
+    let used = o.psi_used_errors.as_ref().expect("used-ψ errors");
+    println!("D = {d}: ψ the controller used: {}", used.error_line());
+    assert!(
+        used.position_mean_mm <= 6.0 && used.position_p95_mm <= 15.0,
+        "D = {d}: ψ used: {}",
+        used.error_line()
+    );
 }
 
 #[test]

@@ -120,9 +120,8 @@ pub struct PsiGate {
     /// Where the current anchor (the point of the support foot that stays put, see
     /// [`HeadOverFoot::anchors`]) is in O, m.
     ground: Vector3<f64>,
-    /// The support, the anchor (foot 0 support / 1 other, point index) if any, and the
-    /// anchors, of the last period.
-    previous: Option<(Side, Option<(usize, usize)>, Anchors)>,
+    /// The last period's support, anchor and anchors.
+    previous: Option<Previous>,
     last: Option<(f64, Isometry3<f64>)>,
     /// The ψ returned by the last `select`.
     used: Option<Isometry3<f64>>,
@@ -173,8 +172,16 @@ impl PsiGate {
             let anchor = anchor_of(obs.support_foot)
                 .map(|k| (0, k))
                 .or_else(|| anchor_of(obs.free_foot).map(|k| (1, k)));
-            if let (Some((side, Some(was), before)), Some(now)) = (self.previous, anchor) {
-                if side != obs.support {
+            if let (
+                Some(Previous {
+                    support,
+                    anchor: Some(was),
+                    anchors: before,
+                }),
+                Some(now),
+            ) = (self.previous, anchor)
+            {
+                if support != obs.support {
                     // The other foot became the support: where the joint angles put its point
                     // relative to the old one at the last period before the switch (the new
                     // tree's support foot is the old tree's other foot, and vice versa).
@@ -185,7 +192,11 @@ impl PsiGate {
                     self.ground += feet.anchors[now.0][now.1] - feet.anchors[was.0][was.1];
                 }
             }
-            self.previous = Some((obs.support, anchor, feet.anchors));
+            self.previous = Some(Previous {
+                support: obs.support,
+                anchor,
+                anchors: feet.anchors,
+            });
             let keep = self.max_age + 0.02;
             while self.history.front().is_some_and(|h| h.0 < obs.t - keep) {
                 self.history.pop_front();
@@ -296,6 +307,15 @@ pub struct HeadOverFoot {
 
 /// `[support foot, other foot]` × `[ground-frame origin, heel edge, toe edge]`, m.
 pub type Anchors = [[Vector3<f64>; 3]; 2];
+
+/// One period's support foot, the point held still (foot: 0 support / 1 other, index into
+/// [`Anchors`]) if any, and the anchors.
+#[derive(Debug, Clone, Copy)]
+struct Previous {
+    support: Side,
+    anchor: Option<(usize, usize)>,
+    anchors: Anchors,
+}
 
 /// Which point of a foot (index into [`HeadOverFoot::anchors`]) stays put in a contact
 /// phase: none in the air or sliding.
