@@ -16,19 +16,19 @@
 //!
 //! ψ(t) = H(t)_T_R = F_T_H(q(t))⁻¹ · F_T_H(q(t_c)) · H(t_c)_T_R.
 //!
-//! It assumes the support foot did not slide between t_c and t, and keeps the point that
-//! stays put in the foot's contact phase: its ground frame while it is flat, its heel or toe
-//! edge while it pivots on them (then the simulation's ground frame slides with the pivot);
-//! while the support foot is off the floor (a moment before a switch) the free foot's point
-//! if that one is down.
-//! Across a support switch the two feet are chained: at the last period before the switch
-//! the joint angles give where the landing foot's point is relative to the old one (all
-//! frames keep the world's axes), so the head's poses of all recent periods are kept in one
-//! odometry frame.
-//! While neither foot holds a point still (both in the air, or sliding) the joint angles do
-//! not say where the head went: a ψ captured before such a period, or whose capture
-//! period is no longer in the history (older than `psi_max_age` + 20 ms), is used as
-//! captured (counted as `unpredicted`). The camera's image stays the only source of where the head is; the joint
+//! It assumes the support foot did not slide between t_c and t, and needs the same support
+//! foot at both times: across a support switch the ψ is used as captured (counted as
+//! `unpredicted`), and a blended estimate restarts from the measurement. A carried motion
+//! faster than [`MAX_HEAD_SPEED`] is refused the same way (counted `implausible`): the
+//! "support" foot is then off the floor, the robot standing on the other one just before
+//! the switch, and the joint angles measure the legs' scissoring, not the head's motion (an
+//! unchecked one moved ψ by 0.5 m during a 0.1 s hold). (Chaining the two
+//! feet's frames across the switch and anchoring on the heel or toe edge while the foot
+//! pivots makes the prediction itself more exact — true ψ at 20 Hz carried within 0.6 mm
+//! instead of 10 mm — but with the camera in the loop it walked worse, 8 of 12 seeded runs
+//! against 11 of 12, and not bridging the moments when no foot is down made the default
+//! seed fall at D = 50: the estimate then carries the prediction's errors, or restarts from
+//! a raw frame, more often than once per step; see README.) The camera's image stays the only source of where the head is; the joint
 //! angles only say how far it moved in the last few ms. At 0.5 m/s a 5 ms old ψ is 2.5 mm
 //! behind, mostly along x_R, the axis the head-frame gains are most sensitive to through the
 //! head's yaw.
@@ -39,8 +39,8 @@
 //! whose prediction is the joint angles': the head's motion passes through unfiltered, the
 //! camera's frame-to-frame errors are averaged over about 1/k frames, and a slow drift of the
 //! kinematic prediction (a sliding foot) is corrected at the same rate. Where the prediction
-//! cannot bridge (the foot in the air or sliding, or a gap longer than the history) the
-//! estimate restarts from the measurement.
+//! cannot bridge (a support switch since the last frame, or a gap longer than the history)
+//! the estimate restarts from the measurement.
 //!
 //! Why not hold the last ψ for ever: the head moves about 0.5 m/s and bobs ±3 cm per step, so
 //! a stale ψ soon pulls the head towards a place it no longer is, with K_p = 10⁴ N/m on y and
@@ -51,8 +51,8 @@
 
 use std::collections::VecDeque;
 
-use common::{ContactPhase, Side};
-use nalgebra::{Isometry3, Translation3, Vector3};
+use common::Side;
+use nalgebra::Isometry3;
 use serde::Serialize;
 
 use crate::Observation;
@@ -75,18 +75,25 @@ pub struct PsiStats {
     pub mean_age_s: f64,
     /// Periods whose ψ (older than this period) was carried forward by the joint angles.
     pub predicted: u64,
-    /// Periods whose ψ could not be carried forward (its capture time is not in the recent
-    /// history, or the support foot was in the air or sliding since) and was used as captured.
+    /// Periods whose ψ could not be carried forward (the support foot changed since its
+    /// capture, or its capture time is not in the recent history) and was used as captured.
     pub unpredicted: u64,
     /// Largest head displacement applied by prediction, m.
     pub max_predicted_m: f64,
+    /// Predictions refused as faster than [`MAX_HEAD_SPEED`] (the ψ then used as captured,
+    /// counted in `unpredicted` too).
+    pub implausible: u64,
 }
+
+/// Fastest head motion a prediction may report, m/s (the `walk` gait's head moves at about
+/// 0.5 m/s; the same bound as `vision.max_head_speed`'s default).
+pub const MAX_HEAD_SPEED: f64 = 2.0;
 
 impl PsiStats {
     /// One line for logs: periods, fresh, fallbacks (held, τh = 0), ψ age max and mean.
     pub fn line(&self) -> String {
         format!(
-            "{} periods, {} fresh, {} fallback ({} held, {} with τh = 0), age max {:.1} ms mean {:.2} ms, {} predicted (max {:.1} mm), {} not",
+            "{} periods, {} fresh, {} fallback ({} held, {} with τh = 0), age max {:.1} ms mean {:.2} ms, {} predicted (max {:.1} mm), {} not ({} implausible)",
             self.periods,
             self.fresh,
             self.fallback(),
@@ -97,6 +104,7 @@ impl PsiStats {
             self.predicted,
             self.max_predicted_m * 1e3,
             self.unpredicted,
+            self.implausible,
         )
     }
 
@@ -112,16 +120,8 @@ pub struct PsiGate {
     max_age: f64,
     predict: bool,
     blend: f64,
-    /// (t, O_T_H, anchored) of the recent periods, oldest first, back to `max_age` + 20 ms:
-    /// the head's pose in the odometry frame O (the first support foot's ground frame, moved
-    /// on by each switch; world axes), and whether the support foot held a point still
-    /// (flat, on its heel or toe; not in the air or sliding).
-    history: VecDeque<(f64, Isometry3<f64>, bool)>,
-    /// Where the current anchor (the point of the support foot that stays put, see
-    /// [`HeadOverFoot::anchors`]) is in O, m.
-    ground: Vector3<f64>,
-    /// The last period's support, anchor and anchors.
-    previous: Option<Previous>,
+    /// (t, support, F_T_H) of the recent periods, oldest first, back to `max_age` + 20 ms.
+    history: VecDeque<(f64, Side, Isometry3<f64>)>,
     last: Option<(f64, Isometry3<f64>)>,
     /// The ψ returned by the last `select`.
     used: Option<Isometry3<f64>>,
@@ -142,8 +142,6 @@ impl PsiGate {
             predict,
             blend: if predict { blend.clamp(0.0, 1.0) } else { 1.0 },
             history: VecDeque::new(),
-            ground: Vector3::zeros(),
-            previous: None,
             last: None,
             used: None,
             stats: PsiStats::default(),
@@ -152,10 +150,10 @@ impl PsiGate {
         }
     }
 
-    /// ψ (H_T_R) to use this period, or `None` for τh = 0. `feet` is what this period's
-    /// joint angles say about the head and the feet.
-    pub fn select(&mut self, obs: &Observation, feet: &HeadOverFoot) -> Option<Isometry3<f64>> {
-        self.used = self.choose(obs, feet);
+    /// ψ (H_T_R) to use this period, or `None` for τh = 0. `head` is F_T_H at this
+    /// period's joint angles: the head's pose in the ground frame of `obs.support` (m).
+    pub fn select(&mut self, obs: &Observation, head: &Isometry3<f64>) -> Option<Isometry3<f64>> {
+        self.used = self.choose(obs, head);
         self.used
     }
 
@@ -164,47 +162,14 @@ impl PsiGate {
         self.used
     }
 
-    fn choose(&mut self, obs: &Observation, feet: &HeadOverFoot) -> Option<Isometry3<f64>> {
+    fn choose(&mut self, obs: &Observation, head: &Isometry3<f64>) -> Option<Isometry3<f64>> {
         self.stats.periods += 1;
         if self.predict {
-            // The point that stays put: on the support foot, else on the free foot (the
-            // support foot lifts a moment before the switch), else none.
-            let anchor = anchor_of(obs.support_foot)
-                .map(|k| (0, k))
-                .or_else(|| anchor_of(obs.free_foot).map(|k| (1, k)));
-            if let (
-                Some(Previous {
-                    support,
-                    anchor: Some(was),
-                    anchors: before,
-                }),
-                Some(now),
-            ) = (self.previous, anchor)
-            {
-                if support != obs.support {
-                    // The other foot became the support: where the joint angles put its point
-                    // relative to the old one at the last period before the switch (the new
-                    // tree's support foot is the old tree's other foot, and vice versa).
-                    self.ground += before[1 - now.0][now.1] - before[was.0][was.1];
-                } else if now != was {
-                    // Rolled onto the heel, toe or sole, or onto the other foot: hand over
-                    // between two points, both seen at this period.
-                    self.ground += feet.anchors[now.0][now.1] - feet.anchors[was.0][was.1];
-                }
-            }
-            self.previous = Some(Previous {
-                support: obs.support,
-                anchor,
-                anchors: feet.anchors,
-            });
             let keep = self.max_age + 0.02;
             while self.history.front().is_some_and(|h| h.0 < obs.t - keep) {
                 self.history.pop_front();
             }
-            let (f, k) = anchor.unwrap_or((0, 0));
-            let o_t_f = Translation3::from(self.ground - feet.anchors[f][k]);
-            self.history
-                .push_back((obs.t, o_t_f * feet.head, anchor.is_some()));
+            self.history.push_back((obs.t, obs.support, *head));
         }
         if let Some(p) = obs.psi {
             let (tc, measured) = (obs.psi_captured, p.to_isometry());
@@ -257,19 +222,28 @@ impl PsiGate {
         }
     }
 
-    /// How the head moved from time `from` to time `to` (both periods in the history, a foot
-    /// holding a point still in every period from `from` to `to`),
-    /// H(to)_T_H(from) = O_T_H(to)⁻¹ · O_T_H(from), so that a ψ of `from` carried to `to` is
-    /// H(to)_T_R = H(to)_T_H(from) · H(from)_T_R. `None` if the foot was in the air or
-    /// sliding in between: the joint angles then do not say where the head went.
-    fn moved(&self, from: f64, to: f64) -> Option<Isometry3<f64>> {
-        let (mut then, mut now) = (None, None);
-        for &(ht, pose, anchored) in self.history.iter().rev() {
+    /// How the head moved from time `from` to time `to` (both periods in the history, on the
+    /// same support foot throughout), H(to)_T_H(from) = F_T_H(to)⁻¹ · F_T_H(from), so that
+    /// a ψ of `from` carried to `to` is H(to)_T_R = H(to)_T_H(from) · H(from)_T_R. `None`
+    /// also when the motion is implausible (faster than [`MAX_HEAD_SPEED`], plus 2 cm): the
+    /// "support" foot was then not on the floor (the robot stood on the other one before the
+    /// switch), and the joint angles do not say where the head went.
+    fn moved(&mut self, from: f64, to: f64) -> Option<Isometry3<f64>> {
+        let m = self.relative(from, to)?;
+        if m.translation.vector.norm() > 0.02 + MAX_HEAD_SPEED * (to - from).abs() {
+            self.stats.implausible += 1;
+            return None;
+        }
+        Some(m)
+    }
+
+    fn relative(&self, from: f64, to: f64) -> Option<Isometry3<f64>> {
+        let (mut then, mut now, mut support) = (None, None, None);
+        for &(ht, side, pose) in self.history.iter().rev() {
             if ht > to + 5e-4 {
                 continue;
             }
-            if !anchored && ht >= from - 5e-4 {
-                // No point held still at this period: its pose is not on the chain.
+            if *support.get_or_insert(side) != side {
                 return None;
             }
             if now.is_none() && (ht - to).abs() <= 5e-4 {
@@ -289,42 +263,6 @@ impl PsiGate {
     /// The counts so far.
     pub fn stats(&self) -> PsiStats {
         self.stats
-    }
-}
-
-/// What one period's joint angles say, in the support foot's ground frame F (the root of
-/// [`plant::Humanoid::fixed`], world axes), m.
-#[derive(Debug, Clone, Copy)]
-pub struct HeadOverFoot {
-    /// The head's pose, F_T_H.
-    pub head: Isometry3<f64>,
-    /// The points of each foot that stay put on the floor, in F
-    /// ([`plant::Humanoid::foot_anchors`]): `[support, other]` × `[ground-frame origin (flat),
-    /// heel edge, toe edge]`. A foot pivoting on its heel moves its ground frame (the
-    /// simulation's base slides with the pivot) but not its heel.
-    pub anchors: Anchors,
-}
-
-/// `[support foot, other foot]` × `[ground-frame origin, heel edge, toe edge]`, m.
-pub type Anchors = [[Vector3<f64>; 3]; 2];
-
-/// One period's support foot, the point held still (foot: 0 support / 1 other, index into
-/// [`Anchors`]) if any, and the anchors.
-#[derive(Debug, Clone, Copy)]
-struct Previous {
-    support: Side,
-    anchor: Option<(usize, usize)>,
-    anchors: Anchors,
-}
-
-/// Which point of a foot (index into [`HeadOverFoot::anchors`]) stays put in a contact
-/// phase: none in the air or sliding.
-fn anchor_of(phase: ContactPhase) -> Option<usize> {
-    match phase {
-        ContactPhase::Flat => Some(0),
-        ContactPhase::Heel => Some(1),
-        ContactPhase::Toe => Some(2),
-        ContactPhase::Swing | ContactPhase::Slipping => None,
     }
 }
 

@@ -267,16 +267,13 @@ impl Vla {
         }
         let ph = plant::point_position(data, link, &p);
         // The head's pose over the support foot (F_T_H), for carrying ψ forward to now.
-        let feet = crate::psi_gate::HeadOverFoot {
-            head: Isometry3::from_parts(
-                Translation3::from(ph),
-                UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-                    data.world_rot[link],
-                )),
-            ),
-            anchors: self.humanoid.foot_anchors(obs.support, data),
-        };
-        let Some(psi) = self.psi.select(obs, &feet) else {
+        let f_t_h = Isometry3::from_parts(
+            Translation3::from(ph),
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                data.world_rot[link],
+            )),
+        );
+        let Some(psi) = self.psi.select(obs, &f_t_h) else {
             return; // τh = 0: no valid ψ within the age limit
         };
         // Head pose in the world from ψ: W_T_H = W_T_R · (H_T_R)⁻¹.

@@ -261,18 +261,6 @@ impl Humanoid {
         &self.floating[idx(support)]
     }
 
-    /// Where the other foot's ground frame (the root of [`Self::fixed`]`(support.other())`)
-    /// would be if that foot became the support now, in the `support` foot's ground frame, m
-    /// (both keep the world's axes, so it is a translation; y is 0 as in
-    /// [`Self::reroot_state`], whose planar base has only x and z). `data` holds the forward
-    /// kinematics of [`Self::fixed`]`(support)`.
-    pub fn other_ground(&self, support: Side, data: &Data) -> Vector3<f64> {
-        let f = &self.fixed(support).frames[self.next_pivot[idx(support)]];
-        let p = data.world_pos[f.link] + data.world_rot[f.link] * f.pos;
-        let place = self.fixed(support.other()).joints[0].placement_pos;
-        Vector3::new(p.x - place.x, 0.0, p.z - place.z)
-    }
-
     /// The sole's heel and toe edges (midpoints of the bottom edges of the foot's collision
     /// box) in the foot link's frame, m: `[support foot, free foot]` × `[heel, toe]` of the
     /// model rooted at `support` (fixed links 0 and 6).
@@ -287,23 +275,6 @@ impl Humanoid {
                 Vector3::new(b.pos.x + half.x.abs(), 0.0, bottom),
             ]
         })
-    }
-
-    /// Points of each foot that stay put on the floor in each contact phase, in the
-    /// `support` foot's ground frame (world axes), m: `[support foot, other foot]` ×
-    /// `[ground-frame origin (foot flat), heel edge (on its heel), toe edge (on its toe)]`.
-    /// `data` holds the forward kinematics of [`Self::fixed`]`(support)`.
-    pub fn foot_anchors(&self, support: Side, data: &Data) -> [[Vector3<f64>; 3]; 2] {
-        let edges = self.sole_edges(support);
-        let at = |l: usize, p: &Vector3<f64>| data.world_pos[l] + data.world_rot[l] * p;
-        [
-            [Vector3::zeros(), at(0, &edges[0][0]), at(0, &edges[0][1])],
-            [
-                self.other_ground(support, data),
-                at(6, &edges[1][0]),
-                at(6, &edges[1][1]),
-            ],
-        ]
     }
 
     /// Head reference point of the fixed model: (link index, position in that link's frame, m).
