@@ -22,16 +22,18 @@
 //! faster than [`MAX_HEAD_SPEED`] is refused the same way (counted `implausible`): the
 //! "support" foot is then off the floor, the robot standing on the other one just before
 //! the switch, and the joint angles measure the legs' scissoring, not the head's motion (an
-//! unchecked one moved ψ by 0.5 m during a 0.1 s hold). (Chaining the two
-//! feet's frames across the switch and anchoring on the heel or toe edge while the foot
-//! pivots makes the prediction itself more exact — true ψ at 20 Hz carried within 0.6 mm
-//! instead of 10 mm — but with the camera in the loop it walked worse, 8 of 12 seeded runs
-//! against 11 of 12, and not bridging the moments when no foot is down made the default
-//! seed fall at D = 50: the estimate then carries the prediction's errors, or restarts from
-//! a raw frame, more often than once per step; see README.) The camera's image stays the only source of where the head is; the joint
-//! angles only say how far it moved in the last few ms. At 0.5 m/s a 5 ms old ψ is 2.5 mm
-//! behind, mostly along x_R, the axis the head-frame gains are most sensitive to through the
-//! head's yaw.
+//! unchecked one moved ψ by 0.5 m during a 0.1 s hold). The camera's image stays the only
+//! source of where the head is; the joint angles only say how far it moved in the last few
+//! ms. At 0.5 m/s a 5 ms old ψ is 2.5 mm behind, mostly along x_R, the axis the head-frame
+//! gains are most sensitive to through the head's yaw.
+//!
+//! Tried and dropped: chaining the two feet's frames across the switch and anchoring on the
+//! heel or toe edge while the foot pivots makes the prediction itself more exact (true ψ at
+//! 20 Hz carried within 0.6 mm instead of 10 mm), but with the camera in the loop it walked
+//! worse, 8 of 12 seeded runs against 11 of 12, and not bridging the moments when no foot is
+//! down made the default seed fall at D = 50: the estimate then carries the prediction's
+//! errors across steps, or restarts from a raw frame more often than once per step (README,
+//! "Vision in the loop").
 //!
 //! **Blending** (`controller.psi_blend` = k < 1, with prediction): each new camera frame
 //! moves the estimate carried forward from the earlier frames only the fraction k of the way
@@ -80,8 +82,9 @@ pub struct PsiStats {
     pub unpredicted: u64,
     /// Largest head displacement applied by prediction, m.
     pub max_predicted_m: f64,
-    /// Predictions refused as faster than [`MAX_HEAD_SPEED`] (the ψ then used as captured,
-    /// counted in `unpredicted` too).
+    /// Carried motions refused as faster than [`MAX_HEAD_SPEED`] (for a period's ψ: used as
+    /// captured, counted in `unpredicted` too; for blending: the estimate restarts from the
+    /// frame).
     pub implausible: u64,
 }
 
