@@ -90,8 +90,6 @@ pub struct Observation {
     pub qd: [f64; N_JOINTS],
     /// Contact phase of the free foot (link 7).
     pub free_foot: ContactPhase,
-    /// Contact phase of the supporting foot (link 1): flat, or pivoting on its heel or toe.
-    pub support_foot: ContactPhase,
     /// ψ(t) from the newest ψ message if that is valid; `None` when the newest is invalid
     /// or none has arrived (the law then falls back, see [`psi_gate`]).
     pub psi: Option<Psi>,

@@ -30,9 +30,9 @@ pub fn observation(
 ) -> Result<Observation, InvalidCode> {
     let support = state.support_side()?;
     let phases = state.contact_phases()?;
-    let (supporting, free) = match support {
-        common::Side::Right => (phases[0], phases[1]),
-        common::Side::Left => (phases[1], phases[0]),
+    let free = match support {
+        common::Side::Right => phases[1],
+        common::Side::Left => phases[0],
     };
     Ok(Observation {
         t: state.t_sim,
@@ -42,7 +42,6 @@ pub fn observation(
         q: state.q,
         qd: state.qd,
         free_foot: free,
-        support_foot: supporting,
         psi: psi.and_then(psi_of),
         psi_captured: psi.map_or(f64::NAN, |p| p.t_sim_capture),
     })

@@ -261,22 +261,6 @@ impl Humanoid {
         &self.floating[idx(support)]
     }
 
-    /// The sole's heel and toe edges (midpoints of the bottom edges of the foot's collision
-    /// box) in the foot link's frame, m: `[support foot, free foot]` × `[heel, toe]` of the
-    /// model rooted at `support` (fixed links 0 and 6).
-    pub fn sole_edges(&self, support: Side) -> [[Vector3<f64>; 2]; 2] {
-        let m = self.fixed(support);
-        [0, 6].map(|l| {
-            let b = &m.links[l].collision[0];
-            let half = b.rot * b.size * 0.5;
-            let bottom = b.pos.z - half.z.abs();
-            [
-                Vector3::new(b.pos.x - half.x.abs(), 0.0, bottom),
-                Vector3::new(b.pos.x + half.x.abs(), 0.0, bottom),
-            ]
-        })
-    }
-
     /// Head reference point of the fixed model: (link index, position in that link's frame, m).
     /// Add 2 to the link index for the floating model.
     pub fn head_point(&self, support: Side) -> (usize, Vector3<f64>) {

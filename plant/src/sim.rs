@@ -399,7 +399,18 @@ impl Plant {
         let n = NQ_BASE;
         let sides = [Side::Right, Side::Left];
         let data = sides.map(|s| Data::new(humanoid.floating(s)));
-        let soles = sides.map(|s| humanoid.sole_edges(s));
+        let soles = sides.map(|s| {
+            let m = humanoid.floating(s);
+            [SUPPORT_FOOT, FREE_FOOT].map(|l| {
+                let b = &m.links[l].collision[0];
+                let half = b.rot * b.size * 0.5;
+                let bottom = b.pos.z - half.z.abs();
+                [
+                    Vector3::new(b.pos.x - half.x.abs(), 0.0, bottom),
+                    Vector3::new(b.pos.x + half.x.abs(), 0.0, bottom),
+                ]
+            })
+        });
         let no_touch = sides.map(|s| {
             let m = humanoid.floating(s);
             let mut v = Vec::new();
