@@ -54,8 +54,8 @@ pub struct Report {
     pub psi_errors: Option<vision::PsiErrorStats>,
     /// How the controller used ψ: fresh, held and dropped (fallback) periods.
     pub psi_use: Option<controller::PsiStats>,
-    /// With the camera: error of the ψ the controller used (carried forward, blended, held)
-    /// against the truth, per control period.
+    /// With the camera, or true ψ at a frame rate: error of the ψ the controller used
+    /// (carried forward, blended, held) against the truth, per control period.
     pub psi_used_errors: Option<vision::PsiErrorStats>,
 }
 

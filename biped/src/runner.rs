@@ -37,7 +37,6 @@ fn unreachable_observation(state: &common::msg::PlantState) -> Observation {
         q: state.q,
         qd: state.qd,
         free_foot: common::ContactPhase::Swing,
-        support_foot: common::ContactPhase::Flat,
         psi: None,
         psi_captured: f64::NAN,
     }
@@ -249,7 +248,9 @@ impl Runner {
         let every = vision::frame_every(self.cfg.vision.rate_hz, dt);
         let mut newest: Option<common::msg::HeadPoseMsg> = None;
         let mut errors = vision::PsiErrorStats::default();
-        // The ψ the controller used (carried forward, blended) against the truth, per period.
+        // The ψ the controller used (carried forward, blended) against the truth, per period,
+        // when ψ can be older than the period (the camera, or true ψ at a frame rate).
+        let track_used = self.psi_source.is_camera() || every > 1;
         let mut used_errors = vision::PsiErrorStats::default();
         let target_inv = self.cfg.scene.target_pose().inverse();
         let frame_every = ((1.0 / run.frame_rate) / dt).round().max(1.0) as u64;
@@ -276,12 +277,12 @@ impl Runner {
             let obs = controller::wire::observation(&state, valid.as_ref())
                 .unwrap_or_else(|_| unreachable_observation(&state));
             let tau = self.law.torque(&obs);
-            if let Some(used) = self.law.psi_used() {
+            if let Some(used) = self.law.psi_used().filter(|_| track_used) {
                 let truth = target_inv * vision::truth::head_in_world(&state);
                 let head = used.inverse(); // R_T_H
                 used_errors.add_error(
-                    (head.translation.vector - truth.translation.vector).norm(),
-                    head.rotation.angle_to(&truth.rotation),
+                    vision::estimate::position_error(&head, &truth),
+                    vision::estimate::rotation_error(&head.rotation, &truth.rotation),
                 );
             }
             if k % u64::from(run.log_every) == 0 {
@@ -345,7 +346,7 @@ impl Runner {
             errors.finish();
             out.psi_errors = Some(errors);
         }
-        if self.psi_source.is_camera() || every > 1 {
+        if track_used {
             used_errors.finish();
             out.psi_used_errors = Some(used_errors);
         }
