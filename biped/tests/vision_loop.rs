@@ -5,12 +5,14 @@
 
 use biped::{RunConfig, Runner};
 
-fn walk_with_vision(d: f64, max_time: f64) -> biped::Outcome {
+/// The `walk` preset for 100 steps (at most 120 s) at D = `d`, ψ from `source` at the
+/// camera rate.
+fn walk(d: f64, source: vision::Source) -> biped::Outcome {
     let mut cfg = RunConfig::load("walk").expect("walk preset");
     cfg.controller.d = d;
-    cfg.run.max_time = max_time;
+    cfg.run.max_time = 120.0;
     cfg.run.steps = 100;
-    cfg.vision.source = vision::Source::Vision;
+    cfg.vision.source = source;
     cfg.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
     Runner::new(&cfg)
         .expect("runner")
@@ -42,15 +44,9 @@ fn check_tracking(d: f64, o: &biped::Outcome) {
 /// Walk 100 steps with vision in the loop (the default seed), and with true ψ at the same
 /// rate for the side-by-side line: no fall, 100 steps, and ψ within bounds.
 fn check_100_steps(d: f64) {
-    let o = walk_with_vision(d, 120.0);
+    let o = walk(d, vision::Source::Vision);
     check_tracking(d, &o);
-    let mut cfg = RunConfig::load("walk").expect("walk preset");
-    cfg.controller.d = d;
-    cfg.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
-    let truth = Runner::new(&cfg)
-        .expect("runner")
-        .run(None, |_, _| {})
-        .expect("run");
+    let truth = walk(d, vision::Source::Truth);
     println!(
         "D = {d}: true ψ at the camera rate: {} steps in {:.1} s; vision: {} steps in {:.1} s",
         truth.steps, truth.sim_time, o.steps, o.sim_time

@@ -7,13 +7,71 @@ use std::time::Duration;
 
 use biped_tests::{bin, domain, leftovers, test_dir, Proc};
 
-/// The walking config with a shorter run.
-fn config(dir: &Path, max_time: f64) -> String {
+/// The walking config with a shorter run, edited by `edit`, written to `dir/config.toml`;
+/// returns its path.
+fn config_with(dir: &Path, max_time: f64, edit: impl FnOnce(&mut biped::RunConfig)) -> String {
     let mut cfg = biped::RunConfig::load("walk").expect("preset");
     cfg.run.max_time = max_time;
+    edit(&mut cfg);
     let path = dir.join("config.toml");
     std::fs::write(&path, cfg.to_toml().expect("toml")).expect("write config");
     path.to_string_lossy().into_owned()
+}
+
+/// The walking config with a shorter run.
+fn config(dir: &Path, max_time: f64) -> String {
+    config_with(dir, max_time, |_| {})
+}
+
+/// Start the three processes in `order` (`pause` between starts) on `dom`, wait up to
+/// `timeout` for the plant to end its run, then stop the others: every exit must be clean.
+/// Returns the processes (their stderr kept).
+fn run_three(
+    tag: &str,
+    order: [&str; 3],
+    cfg: &str,
+    dom: &str,
+    dir: &Path,
+    pause: Duration,
+    timeout: Duration,
+) -> Vec<Proc> {
+    let mut procs: Vec<Proc> = vec![];
+    for (k, p) in order.iter().enumerate() {
+        procs.push(start(p, cfg, dom, dir, &[]));
+        if k < 2 {
+            std::thread::sleep(pause);
+        }
+    }
+    let plant = procs.iter_mut().find(|p| p.name == "plant").expect("plant");
+    let status = plant
+        .wait_timeout(timeout)
+        .expect("the plant should finish");
+    assert!(status.success(), "{tag}: plant failed: {}", plant.stderr());
+    for p in procs.iter_mut() {
+        let st = p.stop().expect("stopped");
+        assert!(
+            st.success(),
+            "{tag}: {} exited with {st}: {}",
+            p.name,
+            p.stderr()
+        );
+    }
+    procs
+}
+
+/// The lockstep log in `dir` is `reference` byte for byte, and `dom` left nothing in shared
+/// memory.
+fn assert_same_log_and_nothing_left(tag: &str, dir: &Path, reference: &[u8], dom: &str) {
+    let log = std::fs::read(dir.join("log.csv")).expect("log");
+    assert!(
+        log == reference,
+        "{tag}: the lockstep log differs from the in-process runner's"
+    );
+    let left = leftovers(dom);
+    assert!(
+        left.is_empty(),
+        "{tag}: shared memory left behind: {left:?}"
+    );
 }
 
 fn start(which: &str, cfg: &str, dom: &str, dir: &Path, extra: &[&str]) -> Proc {
@@ -60,76 +118,45 @@ fn any_start_order_gives_the_in_process_log_and_leaves_nothing_behind() {
         let dir = base.join(&tag);
         std::fs::create_dir_all(&dir).expect("dir");
         let dom = domain(&tag[..8]);
-        let mut procs: Vec<Proc> = vec![];
-        for (k, p) in order.iter().enumerate() {
-            procs.push(start(p, &cfg, &dom, &dir, &[]));
-            if k < 2 {
-                std::thread::sleep(Duration::from_millis(300));
-            }
-        }
-        let plant = procs.iter_mut().find(|p| p.name == "plant").expect("plant");
-        let status = plant
-            .wait_timeout(Duration::from_secs(60))
-            .expect("the plant should finish");
-        assert!(status.success(), "{tag}: plant failed: {}", plant.stderr());
-        for p in procs.iter_mut() {
-            let st = p.stop().expect("stopped");
-            assert!(
-                st.success(),
-                "{tag}: {} exited with {st}: {}",
-                p.name,
-                p.stderr()
-            );
-        }
-        let log = std::fs::read(dir.join("log.csv")).expect("log");
-        assert!(
-            log == reference,
-            "{tag}: the lockstep log differs from the in-process runner's"
+        run_three(
+            &tag,
+            order,
+            &cfg,
+            &dom,
+            &dir,
+            Duration::from_millis(300),
+            Duration::from_secs(60),
         );
-        let left = leftovers(&dom);
-        assert!(
-            left.is_empty(),
-            "{tag}: shared memory left behind: {left:?}"
-        );
+        assert_same_log_and_nothing_left(&tag, &dir, &reference, &dom);
     }
 }
 
 #[test]
 fn with_psi_from_the_camera_the_three_processes_give_the_in_process_log() {
     let dir = test_dir("vision-source");
-    let mut cfg = biped::RunConfig::load("walk").expect("preset");
-    cfg.run.max_time = 1.5;
-    cfg.vision.source = vision::Source::Vision;
-    cfg.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
-    let path = dir.join("config.toml");
-    std::fs::write(&path, cfg.to_toml().expect("toml")).expect("write config");
-    let cfg = path.to_string_lossy().into_owned();
+    let cfg = config_with(&dir, 1.5, |c| {
+        c.vision.source = vision::Source::Vision;
+        c.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
+    });
     let reference = in_process_log(&cfg, &dir);
     let dom = domain("visn");
-    let mut vision = start("vision", &cfg, &dom, &dir, &[]);
-    let mut controller = start("controller", &cfg, &dom, &dir, &[]);
-    let mut plant = start("plant", &cfg, &dom, &dir, &[]);
-    let status = plant
-        .wait_timeout(Duration::from_secs(120))
-        .expect("the plant should finish");
-    assert!(status.success(), "plant failed: {}", plant.stderr());
-    for p in [&mut vision, &mut controller] {
-        let st = p.stop().expect("stopped");
-        assert!(st.success(), "{} exited with {st}: {}", p.name, p.stderr());
-    }
+    let procs = run_three(
+        "vision",
+        ["vision", "controller", "plant"],
+        &cfg,
+        &dom,
+        &dir,
+        Duration::ZERO,
+        Duration::from_secs(120),
+    );
     // The vision process rendered and estimated every 5th state (200 Hz), as the runner did.
+    let vision = &procs[0];
     assert!(
         vision.stderr().contains("ψ from the camera: 300 frames"),
         "{}",
         vision.stderr()
     );
-    let log = std::fs::read(dir.join("log.csv")).expect("log");
-    assert!(
-        log == reference,
-        "the lockstep log with vision in the loop differs from the in-process runner's"
-    );
-    let left = leftovers(&dom);
-    assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    assert_same_log_and_nothing_left("vision", &dir, &reference, &dom);
 }
 
 #[test]
