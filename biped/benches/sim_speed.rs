@@ -1,4 +1,4 @@
-//! In-process simulation speed as a multiple of real time (issue target: ≥ 50×), median of
+//! In-process simulation speed as a multiple of real time (goal: ≥ 50×), median of
 //! several runs, with the cost of one bare forward-dynamics call measured in the same run as
 //! the baseline (so the ratio means something on a noisy shared machine).
 //!
@@ -18,12 +18,15 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn main() -> anyhow::Result<()> {
     let paper = RunConfig::load("paper")?;
-    let mut walk = paper.clone();
+    let mut walk = RunConfig::load("walk")?;
     walk.run.max_time = 10.0;
+    walk.run.steps = u32::MAX;
+    let mut printed = paper.clone();
+    printed.run.max_time = 10.0;
     let stand = stand_config(&paper, 10000.0, 10.0);
-    let h = plant::Humanoid::default_model()?;
+    let h = model::Humanoid::default_model()?;
     let model = h.floating(Side::Right);
-    let mut data = plant::Data::new(model);
+    let mut data = model::Data::new(model);
     let (q, qd, tau) = (
         vec![0.1; model.nq()],
         vec![0.2; model.nq()],
@@ -36,23 +39,26 @@ fn main() -> anyhow::Result<()> {
     );
     let mut fd_us = vec![];
     for (name, cfg) in [
-        ("paper law, D = 25 (walk)", &walk),
+        ("walk, D = 25 (10 s walking)", &walk),
+        ("paper law (falls at ~5 s)", &printed),
         ("standing, τh only", &stand),
     ] {
         let mut speeds = vec![];
         let mut per = vec![];
         let mut sim = 0.0;
+        let mut fell = false;
         for _ in 0..5 {
             let mut r = Runner::new(cfg)?;
             let o = r.run(None, |_, _| {})?;
             sim = o.sim_time;
+            fell = o.fall.is_some();
             speeds.push(o.sim_time / o.wall_time);
             per.push(o.wall_time / (o.sim_time / cfg.plant.dt) * 1e6);
             // Baseline in the same run: one forward-dynamics call of the 19-DOF model.
             let n = 20_000;
             let t0 = Instant::now();
             for _ in 0..n {
-                plant::forward_dynamics(
+                model::forward_dynamics(
                     model,
                     &mut data,
                     black_box(&q),
@@ -65,8 +71,9 @@ fn main() -> anyhow::Result<()> {
         }
         let (s, p) = (median(speeds), median(per));
         println!(
-            "{name:<28} {sim:>12.2} {:>12.3} {s:>14.1} {p:>16.2}",
-            sim / s
+            "{name:<28} {sim:>12.2} {:>12.3} {s:>14.1} {p:>16.2}{}",
+            sim / s,
+            if fell { "  (fell)" } else { "" }
         );
     }
     let fd = median(fd_us);

@@ -1,5 +1,5 @@
 //! Diagnose the camera source on a recorded walk: run the walk (true ψ; with `LOOP=1` vision
-//! in the loop, replayed bit for bit), then feed its head poses to a fresh camera source and
+//! in the loop, replayed bit for bit), then feed its head poses to a fresh camera (renderer and tracker) and
 //! print the error per frame (every `print_every`-th line) and save frames as PNG under
 //! target/vision_track/ (every 50th, every 5th invalid one, and `SAVE=a-b`).
 //!
@@ -10,9 +10,8 @@
 
 use anyhow::Result;
 use biped::{RunConfig, Runner};
-use common::msg::PlantState;
 use vision::pipeline::psi_error;
-use vision::CameraSource;
+use vision::InProcessCamera;
 
 fn main() -> Result<()> {
     let secs: f64 = std::env::args()
@@ -39,7 +38,7 @@ fn main() -> Result<()> {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(100.0);
-    let stride = vision::frame_every(vcfg.rate_hz, cfg.plant.dt) as usize;
+    let stride = common::config::frame_every(vcfg.rate_hz, cfg.plant.dt) as usize;
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     if let Some(v) = env("HFOV") {
         vcfg.camera.hfov_deg = v;
@@ -78,27 +77,21 @@ fn main() -> Result<()> {
     }
     let mut stats = vision::PsiErrorStats::default();
     let t0 = std::time::Instant::now();
-    let mut cam = CameraSource::new(&vcfg, &cfg.scene).map_err(anyhow::Error::msg)?;
+    let mut cam = InProcessCamera::new(&vcfg, &cfg.scene).map_err(anyhow::Error::msg)?;
+    let target_inv = cfg.scene.target_pose().inverse();
     let dir = std::path::Path::new("target/vision_track");
     std::fs::create_dir_all(dir)?;
     for (n, (k, (t, head))) in o.head_track.iter().enumerate().step_by(stride).enumerate() {
-        let q = head.rotation.quaternion();
-        let state = PlantState {
-            seq: k as u64,
-            t_sim: *t,
-            head_position: head.translation.vector.into(),
-            head_orientation: [q.w, q.i, q.j, q.k],
-            ..PlantState::default()
-        };
-        let m = cam.capture(&state);
-        let (pe, re) = psi_error(&m);
-        stats.add(&m);
+        let m = cam.capture(head, k as u64, *t);
+        let truth = target_inv * head;
+        let (pe, re) = psi_error(&m, &truth);
+        stats.add(&m, &truth);
         if n % every == 0 {
             let (r, p, y) = head.rotation.euler_angles();
             println!(
                 "t {t:6.2} act {:2} inv {:2} valid {} reason {} q {:.3} err {:7.2} mm {:6.3}° head x {:6.3} y {:6.3} z {:6.3} rpy {:5.1} {:5.1} {:5.1}",
-                cam.last_estimate().map_or(0, |e| e.active),
-                cam.last_estimate().map_or(0, |e| e.in_view),
+                cam.tracker.last_estimate().map_or(0, |e| e.active),
+                cam.tracker.last_estimate().map_or(0, |e| e.in_view),
                 m.valid,
                 m.invalid_reason,
                 m.quality,
@@ -120,7 +113,9 @@ fn main() -> Result<()> {
             || (m.valid == 0 && n % 5 == 0)
             || save.is_some_and(|(a, b)| (a..=b).contains(&n))
         {
-            cam.image().save_png(dir.join(format!("f{n:05}.png")))?;
+            cam.head
+                .image()
+                .save_png(dir.join(format!("f{n:05}.png")))?;
         }
     }
     stats.finish();

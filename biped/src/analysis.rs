@@ -1,42 +1,41 @@
-//! A run's outcome read back from the plant's `log.csv`: what the launcher reports for the
-//! three-process runs (the in-process runner records the same things while it runs).
+//! A run's outcome read back from its `run.mcap` (the plant's `/plant/log` records): what the
+//! launcher reports for the three-process runs (the in-process runner records the same things
+//! while it runs); and the CSV export of the logs (`biped export`).
 
-use std::collections::HashMap;
 use std::path::Path;
 
-use anyhow::{bail, Context, Result};
-use common::{Side, N_JOINTS};
-use plant::{forward_kinematics, Data, Humanoid};
+use anyhow::{Context, Result};
+use common::csvlog::write_csv;
+use common::Side;
+use logbook::Recording;
+use model::{forward_kinematics, Data, Humanoid};
+use plant::record::topic;
+use plant::wire::LogRecord;
 
-use crate::runner::{link_orders, segments, Frame, Outcome};
+use crate::runner::{box_poses, link_orders, segments, Frame, Outcome};
 
-/// Parse `log.csv` into an [`Outcome`] (steps, switches, step lengths, the waist and shoulder
-/// series, stick-figure frames at `frame_rate` per second). Wall time, fall and error are not
-/// in the log: the caller fills them from the plant's `summary.json`.
+/// The plant's per-period records in `run.mcap`, in order.
+pub fn log_records(path: &Path) -> Result<Vec<LogRecord>> {
+    let rec = Recording::read(path)?;
+    Ok(rec
+        .messages::<LogRecord>(topic::NAMES[topic::LOG])
+        .collect())
+}
+
+/// An [`Outcome`] from the plant's records of `run.mcap` (steps, switches, step lengths, the
+/// waist and shoulder series, stick-figure frames at `frame_rate` per second). Wall time, fall
+/// and error are not in the records: the caller fills them from the plant's `summary.json`.
 pub fn outcome_from_log(path: &Path, humanoid: &Humanoid, frame_rate: f64) -> Result<Outcome> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().context("empty log")?.split(',').collect();
-    let col: HashMap<&str, usize> = header.iter().enumerate().map(|(i, h)| (*h, i)).collect();
-    let need = |name: &str| {
-        col.get(name)
-            .copied()
-            .with_context(|| format!("{} has no column `{name}`", path.display()))
-    };
-    let (ct, cs, cw, cx, cz) = (
-        need("t")?,
-        need("support")?,
-        need("switches")?,
-        need("base_x")?,
-        need("base_z")?,
-    );
-    let cq: Vec<usize> = (1..=N_JOINTS)
-        .map(|i| need(&format!("q{i}")))
-        .collect::<Result<_>>()?;
-    let cqd: Vec<usize> = (1..=N_JOINTS)
-        .map(|i| need(&format!("qd{i}")))
-        .collect::<Result<_>>()?;
+    let records = log_records(path).with_context(|| format!("cannot read {}", path.display()))?;
+    outcome_from_records(&records, humanoid, frame_rate)
+}
+
+/// An [`Outcome`] from the plant's per-period records.
+pub fn outcome_from_records(
+    records: &[LogRecord],
+    humanoid: &Humanoid,
+    frame_rate: f64,
+) -> Result<Outcome> {
     let orders = link_orders(humanoid);
     let mut data = [
         Data::new(humanoid.floating(Side::Right)),
@@ -44,35 +43,8 @@ pub fn outcome_from_log(path: &Path, humanoid: &Humanoid, frame_rate: f64) -> Re
     ];
     let mut o = Outcome::empty();
     let (mut last_sw, mut last_x, mut next_frame) = (0u32, f64::NAN, 0.0);
-    let clow = [
-        col.get("right_lowest").copied(),
-        col.get("left_lowest").copied(),
-    ];
-    let chead = col.get("head_z").copied();
-    for (n, line) in lines.enumerate() {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != header.len() {
-            bail!(
-                "{} line {}: {} fields, the header has {}",
-                path.display(),
-                n + 2,
-                f.len(),
-                header.len()
-            );
-        }
-        let num = |i: usize| {
-            f[i].parse::<f64>().with_context(|| {
-                format!(
-                    "{} line {}: `{}` is not a number",
-                    path.display(),
-                    n + 2,
-                    f[i]
-                )
-            })
-        };
-        let t = num(ct)?;
-        let sw = num(cw)? as u32;
-        let x = num(cx)?;
+    for (n, r) in records.iter().enumerate() {
+        let (t, sw, x) = (r.t, r.switches, r.base[0]);
         if sw > last_sw && last_x.is_finite() {
             // The switch happened during the previous period: the pivot moved to the new foot.
             let len = x - last_x;
@@ -85,46 +57,75 @@ pub fn outcome_from_log(path: &Path, humanoid: &Humanoid, frame_rate: f64) -> Re
         }
         last_sw = sw;
         last_x = x;
-        let q: Vec<f64> = cq.iter().map(|&i| num(i)).collect::<Result<_>>()?;
-        let qd: Vec<f64> = cqd.iter().map(|&i| num(i)).collect::<Result<_>>()?;
         for (s, j) in [
             (&mut o.waist, 7usize),
             (&mut o.shoulder_right, 10),
             (&mut o.shoulder_left, 13),
         ] {
             s.t.push(t);
-            s.q.push(q[j]);
-            s.qd.push(qd[j]);
+            s.q.push(r.q[j]);
+            s.qd.push(r.qd[j]);
         }
-        if let Some(c) = chead {
-            let z = num(c)?;
-            if n == 0 {
-                o.head_start = z;
-            }
-            o.head_min = o.head_min.min(z);
+        if n == 0 {
+            o.head_start = r.head[2];
         }
-        for c in clow.iter().flatten() {
-            o.max_penetration = o.max_penetration.max(-num(*c)?);
+        o.head_min = o.head_min.min(r.head[2]);
+        for low in r.lowest {
+            o.max_penetration = o.max_penetration.max(-low);
         }
         if t >= next_frame {
             next_frame += 1.0 / frame_rate;
-            let side = if f[cs] == "left" {
-                Side::Left
-            } else {
-                Side::Right
-            };
+            let side = Side::from_index(usize::from(r.support)).unwrap_or(Side::Right);
             let m = humanoid.floating(side);
-            let mut full = vec![x, num(cz)?];
-            full.extend_from_slice(&q);
-            let k = plant::sim::side_index(side);
+            let mut full = vec![x, r.base[1]];
+            full.extend_from_slice(&r.q);
+            let k = side.index();
             forward_kinematics(m, &mut data[k], &full)?;
             o.frames.push(Frame {
                 t,
                 segments: segments(m, &data[k], &orders[k]),
+                boxes: box_poses(m, &data[k], &orders[k]),
                 support: side,
             });
         }
         o.sim_time = t;
     }
     Ok(o)
+}
+
+/// Writes the CSV export of the log `mcap` into `dir`: from a `run.mcap`, `log.csv` (one row
+/// per `/plant/log` record, the format of [`LogRecord`]'s CSV) and `psi.csv` (one row per ψ);
+/// from a `controller.mcap`, `controller.csv`. Returns the files written.
+pub fn export_csv(mcap: &Path, dir: &Path) -> Result<Vec<std::path::PathBuf>> {
+    let rec = Recording::read(mcap)?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut written = vec![];
+    let mut out = |name: &str, rows: usize, res: std::io::Result<()>| -> Result<()> {
+        let path = dir.join(name);
+        res.with_context(|| format!("cannot write {}", path.display()))?;
+        if rows > 0 {
+            written.push(path);
+        }
+        Ok(())
+    };
+    let log: Vec<LogRecord> = rec.messages(topic::NAMES[topic::LOG]).collect();
+    if !log.is_empty() {
+        out("log.csv", log.len(), write_csv(&dir.join("log.csv"), &log))?;
+    }
+    let psi: Vec<vision::PsiRecord> = rec
+        .messages::<common::msg::HeadPose>(topic::NAMES[topic::PSI])
+        .map(vision::PsiRecord)
+        .collect();
+    if !psi.is_empty() {
+        out("psi.csv", psi.len(), write_csv(&dir.join("psi.csv"), &psi))?;
+    }
+    let terms: Vec<laws::wire::TermsRecord> = rec.messages(controller::log::TERMS).collect();
+    if !terms.is_empty() {
+        out(
+            "controller.csv",
+            terms.len(),
+            write_csv(&dir.join("controller.csv"), &terms),
+        )?;
+    }
+    Ok(written)
 }

@@ -34,6 +34,596 @@ pub enum Command {
     VisionVsTruth(VisionVsTruthArgs),
     /// The gait's tables: each added term switched off in turn, and the robustness variations.
     GaitTable(GaitTableArgs),
+    /// Controller gaps: the walk goes silent at instants across the gait, the balance fallback
+    /// holds the robot, a new walk takes over (in-process).
+    FallbackTable(FallbackTableArgs),
+    /// The stand laws from t = 0: the balance law and the posture hold it replaces.
+    StandLaws(StandLawsArgs),
+    /// How much the fallback depends on its gains: each changed in turn, 10 s gaps from the
+    /// named instants of two steps, a new walk after.
+    FallbackSensitivity(FallbackSensitivityArgs),
+    /// The wire contract (message layouts, topics, settings, constants) as JSON or a C header.
+    Contract(ContractArgs),
+    /// A run's MCAP logs as CSV: `log.csv` and `psi.csv` from `run.mcap`, `controller.csv`
+    /// from `controller.mcap`.
+    Export(ExportArgs),
+    /// The surveyed course map an estimator needs, as JSON: every marker sphere in Σ_R, Σ_R in
+    /// the world, the camera model and the starting place.
+    CourseMap(CourseMapArgs),
+    /// A config with every key at its value (defaults filled in), as TOML: the reference of the
+    /// keys, and a starting point for your own file.
+    Config(CourseMapArgs),
+    /// The paper's Section 5 beside ours: δq, δq̇ of Figs. 4–6 at D = 25 and 50, the step
+    /// period and the step lengths of Fig. 7 over several runs, the pictures side by side.
+    Section5(Section5Args),
+    /// Identify the body parameters the paper does not give: sweep each over its plausible
+    /// range (sensitivities of the Section 5 values) and fit them to the paper's numbers.
+    Identify(IdentifyArgs),
+    /// The walk over many estimator seeds at each D (and harder seeing conditions): a table
+    /// of the steps reached and, where a run fell, what ψ was doing.
+    Sweep(crate::sweep::SweepArgs),
+    /// Play a recorded run (`run.mcap`) onto a domain in place of the plant: the recorded
+    /// states, and the camera frames (or motion-capture ψ) made again from the recorded truth;
+    /// every torque and ψ sent back is compared with the recorded one, bit for bit.
+    Replay(plant::node::replay::ReplayArgs),
+    /// Serve a live run over the Foxglove WebSocket protocol on 127.0.0.1: link transforms and
+    /// the URDF (Foxglove's 3-D panel), joint angles, ψ, hop timings.
+    View(crate::view::ViewArgs),
+    /// The files of a domain left in /dev/shm and iceoryx2's directories, one a line; exits
+    /// with status 1 if there are any (the scripts' check that nothing leaked).
+    Leftovers(LeftoversArgs),
+}
+
+/// `biped leftovers`.
+#[derive(Debug, clap::Args)]
+pub struct LeftoversArgs {
+    /// The domain (as given to the processes' `--domain`; `biped run` uses `run-<its pid>`).
+    #[arg(long)]
+    pub domain: String,
+}
+
+fn leftovers(a: &LeftoversArgs) -> Result<()> {
+    let domain = common::service::Domain::new(&a.domain)
+        .with_context(|| format!("--domain {}", a.domain))?;
+    let left = common::ipc::domain_files(&domain);
+    for f in &left {
+        println!("{}", f.display());
+    }
+    if !left.is_empty() {
+        anyhow::bail!(
+            "{} file(s) of domain `{}` left behind",
+            left.len(),
+            a.domain
+        );
+    }
+    Ok(())
+}
+
+/// `biped export`.
+#[derive(Debug, clap::Args)]
+pub struct ExportArgs {
+    /// The MCAP files (`run.mcap`, `controller.mcap`).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Write CSV (the one export there is; the flag says what is asked for).
+    #[arg(long)]
+    pub csv: bool,
+    /// Where the CSV files go (default: next to each MCAP file).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+fn export(a: &ExportArgs) -> Result<()> {
+    if !a.csv {
+        anyhow::bail!("say what to export: --csv");
+    }
+    for f in &a.files {
+        let dir = a.out.clone().unwrap_or_else(|| {
+            f.parent()
+                .map(Path::to_path_buf)
+                .unwrap_or_else(|| PathBuf::from("."))
+        });
+        for w in crate::analysis::export_csv(f, &dir)? {
+            println!("{}", w.display());
+        }
+    }
+    Ok(())
+}
+
+/// `biped course-map`.
+#[derive(Debug, clap::Args)]
+pub struct CourseMapArgs {
+    /// A preset name or a TOML config.
+    #[arg(long, default_value = "walk")]
+    pub config: String,
+}
+
+/// The course map of `cfg` as JSON: what an estimator of another language needs (spheres in
+/// Σ_R, m; colours linear RGB; Σ_R in the world; the camera's size and field of view; the
+/// prior head position of the first frame, world, m).
+pub fn course_map(cfg: &RunConfig) -> serde_json::Value {
+    let course = vision::Course::new(&cfg.vision.course);
+    let spheres: Vec<serde_json::Value> = course
+        .markers
+        .iter()
+        .zip(&course.targets)
+        .enumerate()
+        .flat_map(|(k, (m, t))| {
+            t.spheres.iter().map(move |s| {
+                let c = m * s.centre;
+                serde_json::json!({"marker": k, "centre": [c.x, c.y, c.z], "radius": s.radius, "colour": s.colour})
+            })
+        })
+        .collect();
+    let c = &cfg.vision.camera;
+    serde_json::json!({
+        "reference_in_world": {"position": cfg.scene.target_position, "yaw": cfg.scene.target_yaw},
+        "camera": {"width": c.width, "height": c.height, "hfov_deg": c.hfov_deg},
+        "start_head": cfg.vision.start_head,
+        "max_head_speed": cfg.vision.max_head_speed,
+        "spheres": spheres,
+    })
+}
+
+/// `biped contract`.
+#[derive(Debug, clap::Args)]
+pub struct ContractArgs {
+    /// Print the C header instead of the JSON.
+    #[arg(long)]
+    pub c_header: bool,
+    /// Write the JSON to this file instead of printing it (e.g. examples/python/wire.json).
+    #[arg(long)]
+    pub json_out: Option<PathBuf>,
+    /// Write the C header to this file (e.g. examples/c/biped_wire.h).
+    #[arg(long)]
+    pub header_out: Option<PathBuf>,
+}
+
+/// The whole wire contract, with the plant's evaluation message.
+pub fn contract() -> common::contract::Contract {
+    common::msg::contract(common::contract::spec::<plant::eval::Truth>())
+}
+
+/// The contract as the JSON the Python mirror loads (pretty, one trailing newline).
+pub fn contract_json() -> Result<String> {
+    Ok(serde_json::to_string_pretty(&contract())? + "\n")
+}
+
+fn contract_cmd(a: &ContractArgs) -> Result<()> {
+    let c = contract();
+    let json = contract_json()?;
+    let header = common::contract::c_header(&c);
+    let mut printed = false;
+    if let Some(p) = &a.json_out {
+        std::fs::write(p, &json).with_context(|| format!("cannot write {}", p.display()))?;
+        eprintln!("wrote {}", p.display());
+        printed = true;
+    }
+    if let Some(p) = &a.header_out {
+        std::fs::write(p, &header).with_context(|| format!("cannot write {}", p.display()))?;
+        eprintln!("wrote {}", p.display());
+        printed = true;
+    }
+    if a.c_header {
+        print_out(&header)?;
+    } else if !printed {
+        print_out(&json)?;
+    }
+    Ok(())
+}
+
+/// Writes `text` to stdout; a closed pipe (`| head`) is an error, not a panic.
+fn print_out(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .context("cannot write to stdout")
+}
+
+/// `biped identify`.
+#[derive(Debug, clap::Args)]
+pub struct IdentifyArgs {
+    /// A preset name or a TOML config.
+    #[arg(long, default_value = "walk")]
+    pub config: String,
+    /// Set a config key, `section.key=value`; repeatable.
+    #[arg(long = "set")]
+    pub set: Vec<String>,
+    /// The parameters (comma-separated): trunk_yaw, trunk_transverse, arms, legs, head,
+    /// foot_length, heel.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "trunk_yaw,trunk_transverse,arms,legs,head,foot_length,heel"
+    )]
+    pub params: Vec<String>,
+    /// Values per parameter, evenly over its plausible range.
+    #[arg(long, default_value_t = 5)]
+    pub points: usize,
+    /// Runs per D and value (initial speeds 0, ±0.02 m/s, … off the config's).
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Fit: coordinate descent over the parameters this many passes (0: sweep each about the
+    /// shipped body only).
+    #[arg(long, default_value_t = 0)]
+    pub passes: usize,
+    /// Threads.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Output directory (`identify.md`, `identify.json`).
+    #[arg(long, default_value = "out/identify")]
+    pub out: PathBuf,
+}
+
+fn identify(a: &IdentifyArgs) -> Result<()> {
+    use crate::identify::{fit, markdown, sweep};
+    let mut cfg = RunConfig::load(&a.config)?;
+    for kv in &a.set {
+        cfg.set(kv)?;
+    }
+    cfg.validate()?;
+    let params: Vec<crate::body::Param> = a
+        .params
+        .iter()
+        .map(|p| crate::body::Param::from_name(p.trim()))
+        .collect::<Result<_>>()?;
+    let steps = cfg.run.steps;
+    // Runs: both D, `runs` each, per reading; a reading per grid point (and the fit's start).
+    let per_reading = 2 * a.runs.max(1) as u64;
+    let per_sweep = a.points as u64 * per_reading;
+    let (md, json) = if a.passes == 0 {
+        let base = crate::body::Body::default();
+        let bar = crate::progress::runs(params.len() as u64 * per_sweep, "identify");
+        let sweeps: Vec<_> = params
+            .iter()
+            .map(|p| sweep(&cfg, &base, *p, a.points, a.runs, a.threads, &bar))
+            .collect::<Result<_>>()?;
+        bar.finish_and_clear();
+        (
+            format!(
+                "Each parameter swept alone about the shipped body ({}, {} runs per D and value):\n\n{}",
+                cfg.name,
+                a.runs,
+                markdown(&sweeps, steps)
+            ),
+            serde_json::to_string_pretty(&sweeps)?,
+        )
+    } else {
+        let total = per_reading + a.passes as u64 * params.len() as u64 * per_sweep;
+        let bar = crate::progress::runs(total, "identify");
+        let (body, err, sweeps) = fit(&cfg, &params, a.points, a.runs, a.passes, a.threads, &bar)?;
+        bar.finish_and_clear();
+        (
+            format!(
+                "Fit ({}, {} passes, {} runs per D and value): {} (error {err:.3})\n\nThe last pass, each parameter about the fitted body:\n\n{}",
+                cfg.name,
+                a.passes,
+                a.runs,
+                body.label(),
+                markdown(&sweeps, steps)
+            ),
+            serde_json::to_string_pretty(&(body, err, sweeps))?,
+        )
+    };
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    std::fs::write(a.out.join("identify.md"), &md)?;
+    std::fs::write(a.out.join("identify.json"), json + "\n")?;
+    println!("{md}");
+    Ok(())
+}
+
+/// `biped section5`.
+#[derive(Debug, clap::Args)]
+pub struct Section5Args {
+    /// A preset name or a TOML config.
+    #[arg(long, default_value = "walk")]
+    pub config: String,
+    /// Set a config key, `section.key=value` (TOML value syntax); repeatable.
+    #[arg(long = "set")]
+    pub set: Vec<String>,
+    /// Runs per D (initial speeds 0, −s, +s, −2s, … off the config's; the first is the
+    /// nominal run of the table and the pictures).
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// s: the initial-speed step between runs, m/s.
+    #[arg(long, default_value_t = 0.02)]
+    pub speed_step: f64,
+    /// Where ψ comes from; give it twice (`--source truth --source vision`) for both.
+    #[arg(long, value_enum, default_values_t = vec![SourceArg::Truth])]
+    pub source: Vec<SourceArg>,
+    /// Output directory: `section5_<source>.md` / `.json` and the pictures in `<source>/`.
+    #[arg(long, default_value = "out/section5")]
+    pub out: PathBuf,
+    /// Threads (runs in parallel).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Set a body parameter, `name=value` (`biped identify` lists them); repeatable.
+    #[arg(long = "body")]
+    pub body: Vec<String>,
+}
+
+/// `name=value` body parameters.
+pub fn parse_body(items: &[String]) -> Result<crate::body::Body> {
+    let mut b = crate::body::Body::default();
+    for kv in items {
+        let (k, v) = kv
+            .split_once('=')
+            .with_context(|| format!("--body `{kv}`: expected NAME=VALUE"))?;
+        let v: f64 = v
+            .trim()
+            .parse()
+            .with_context(|| format!("--body `{kv}`: not a number"))?;
+        b.set.push((crate::body::Param::from_name(k.trim())?, v));
+    }
+    b.humanoid()?;
+    Ok(b)
+}
+
+fn section5(a: &Section5Args) -> Result<()> {
+    use crate::section5::{run_d, write_figures, Comparison, PAPER_D};
+    let mut base = RunConfig::load(&a.config)?;
+    for kv in &a.set {
+        base.set(kv)?;
+    }
+    let limit = model::Humanoid::default_model()?
+        .fixed(common::Side::Right)
+        .joints[common::joints::WAIST_TWIST]
+        .upper;
+    let body = parse_body(&a.body)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let mut done = Vec::new();
+    for src in &a.source {
+        let mut cfg = base.clone();
+        cfg.vision.source = (*src).into();
+        cfg.vision.fill_camera_rate();
+        let name = match src {
+            SourceArg::Truth => "truth",
+            SourceArg::Vision => "vision",
+        };
+        let mut sets = Vec::new();
+        let mut nominal = Vec::new();
+        let bar = crate::progress::runs(
+            (PAPER_D.len() * a.runs.max(1)) as u64,
+            format!("section5, ψ from {name}"),
+        );
+        for d in PAPER_D {
+            bar.set_message(format!("D = {d}"));
+            let (set, o) = run_d(&cfg, &body, d, a.runs, a.speed_step, a.threads, &bar)?;
+            sets.push(set);
+            nominal.push(o);
+        }
+        bar.finish_and_clear();
+        write_figures(&a.out.join(name), &sets, &nominal, name)?;
+        let c = Comparison::new(name, &cfg.name, sets, limit, cfg.run.steps);
+        let md = c.markdown();
+        println!("{md}");
+        std::fs::write(a.out.join(format!("section5_{name}.md")), &md)?;
+        std::fs::write(a.out.join(format!("section5_{name}.svg")), c.ratio_plot())?;
+        std::fs::write(
+            a.out.join(format!("section5_{name}.json")),
+            serde_json::to_string_pretty(&c)? + "\n",
+        )?;
+        println!(
+            "pictures: {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths}}.svg, the table: {}\n",
+            a.out.join(name).display(),
+            a.out.join(format!("section5_{name}.svg")).display()
+        );
+        done.push(c);
+    }
+    if let [t, v] = done.as_slice() {
+        let md = crate::section5::side_by_side(t, v);
+        println!("Side by side (peak-to-peak / per cycle, the nominal runs):\n\n{md}");
+        std::fs::write(
+            a.out
+                .join(format!("section5_{}_vs_{}.md", t.source, v.source)),
+            md,
+        )?;
+    }
+    Ok(())
+}
+
+/// `biped fallback-sensitivity`.
+#[derive(Debug, clap::Args)]
+pub struct FallbackSensitivityArgs {
+    /// D values, N·m.
+    #[arg(long = "d", default_values_t = vec![25.0, 50.0])]
+    pub d: Vec<f64>,
+    /// Gap length, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub gap: f64,
+    /// Steps the new walk takes after the gap.
+    #[arg(long, default_value_t = 20)]
+    pub steps_after: u32,
+}
+
+fn fallback_sensitivity(a: &FallbackSensitivityArgs) -> Result<()> {
+    use crate::fallback::{balance_variants, gait_instants, run_gap, Gap, Part};
+    let cfg = RunConfig::load("walk")?;
+    let mut head = "| fallback's gains |".to_string();
+    let mut rule = "|---|".to_string();
+    for d in &a.d {
+        head += &format!(" D = {d}: gaps held | new walk {} steps |", a.steps_after);
+        rule += "---|---|";
+    }
+    println!("{head}\n{rule}");
+    let instants: Vec<_> =
+        a.d.iter()
+            .map(|&d| gait_instants(&cfg, d, 16, 2, 0.05).map(|(_, named)| named))
+            .collect::<Result<_>>()?;
+    for v in balance_variants() {
+        let mut line = format!("| {} |", v.name);
+        for (&d, named) in a.d.iter().zip(&instants) {
+            let (mut held, mut walked) = (0, 0);
+            for i in named {
+                let mut gap = Gap {
+                    steps_after: a.steps_after,
+                    ..Gap::new(i.t, a.gap)
+                };
+                (v.apply)(&mut gap.balance);
+                let o = run_gap(&cfg, d, &gap)?;
+                let ok = !matches!(o.fall, Some((_, Part::Fallback | Part::Before, _)));
+                held += usize::from(ok);
+                walked += usize::from(o.fall.is_none() && o.steps_after >= a.steps_after);
+                eprint!(".");
+            }
+            line += &format!(" {held} of {} | {walked} of {} |", named.len(), named.len());
+        }
+        eprintln!();
+        println!("{line}");
+    }
+    Ok(())
+}
+
+/// `biped stand-laws`.
+#[derive(Debug, clap::Args)]
+pub struct StandLawsArgs {
+    /// Seconds to stand.
+    #[arg(long, default_value_t = 60.0)]
+    pub seconds: f64,
+}
+
+fn stand_laws(a: &StandLawsArgs) -> Result<()> {
+    use crate::fallback::stand_from_start;
+    println!(
+        "| start | variant | law | outcome | support foot rolls onto its edge at | centre of mass \
+         ahead of the support ankle then |\n|---|---|---|---|---|---|"
+    );
+    for preset in ["walk", "paper"] {
+        let base = RunConfig::load(preset)?;
+        let variants: [(&str, f64, f64); 5] = [
+            ("nominal", 1.0, 1.0),
+            ("trunk mass × 0.9", 0.9, 1.0),
+            ("trunk mass × 1.1", 1.1, 1.0),
+            ("friction × 0.9", 1.0, 0.9),
+            ("friction × 1.1", 1.0, 1.1),
+        ];
+        for (name, mass, friction) in variants {
+            let mut cfg = base.clone();
+            cfg.plant.trunk_mass_scale *= mass;
+            cfg.plant.friction *= friction;
+            let humanoid = model::Humanoid::default_model()?;
+            let laws: [(&str, Box<dyn laws::ControlLaw>); 2] = [
+                (
+                    "stand (balance)",
+                    Box::new(laws::Balance::with_defaults(humanoid)),
+                ),
+                ("posture hold", Box::new(laws::posture::PostureHold::new())),
+            ];
+            for (law_name, mut law) in laws {
+                let o = stand_from_start(&cfg, law.as_mut(), a.seconds)?;
+                let outcome = match &o.fall {
+                    Some((t, why)) => format!("fell at {t:.2} s ({why})"),
+                    None => format!("stood {} s, {} steps", a.seconds, o.switches),
+                };
+                let (rolled, ahead) = match o.rolled {
+                    Some((t, p)) => (
+                        format!("{t:.2} s ({})", p.name()),
+                        format!("{:.3} m", o.com_ahead_at_roll),
+                    ),
+                    None => ("never".into(), "—".into()),
+                };
+                println!(
+                    "| {preset} (initial speed {} m/s) | {name} | {law_name} | {outcome} | {rolled} | {ahead} |",
+                    cfg.plant.initial_speed
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `biped fallback-table`.
+#[derive(Debug, clap::Args)]
+pub struct FallbackTableArgs {
+    /// D values, N·m.
+    #[arg(long = "d", default_values_t = vec![25.0, 50.0])]
+    pub d: Vec<f64>,
+    /// Gap lengths, s of simulated time.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.3, 1.0, 2.0, 10.0, 60.0])]
+    pub gaps: Vec<f64>,
+    /// The gaps start at the named instants of the steps from this support switch on.
+    #[arg(long, default_value_t = 16)]
+    pub first_switch: u32,
+    /// ... over this many steps.
+    #[arg(long, default_value_t = 2)]
+    pub over_steps: u32,
+    /// Steps the new controller walks after the gap (the run stops there).
+    #[arg(long, default_value_t = 20)]
+    pub steps_after: u32,
+    /// Handover ramp, s.
+    #[arg(long, default_value_t = 0.1)]
+    pub ramp: f64,
+    /// Simulated time the silent controller's last torque stays in force before the fallback,
+    /// s (0: lockstep; about `plant.fallback_after` in real time).
+    #[arg(long, default_value_t = 0.0)]
+    pub hold: f64,
+    /// Scale the trunk's mass (`plant.trunk_mass_scale`).
+    #[arg(long, default_value_t = 1.0)]
+    pub trunk_mass: f64,
+    /// Scale the friction coefficient (`plant.friction`).
+    #[arg(long, default_value_t = 1.0)]
+    pub friction: f64,
+    /// Override `controller.restart_ramp` (s) of the new walk.
+    #[arg(long)]
+    pub restart_ramp: Option<f64>,
+    /// A preset name or a TOML config.
+    #[arg(long, default_value = "walk")]
+    pub config: String,
+}
+
+fn fallback_table(a: &FallbackTableArgs) -> Result<()> {
+    use crate::fallback::{gait_instants, table, Gap};
+    let mut cfg = RunConfig::load(&a.config)?;
+    cfg.plant.trunk_mass_scale *= a.trunk_mass;
+    cfg.plant.friction *= a.friction;
+    if let Some(r) = a.restart_ramp {
+        cfg.controller.restart_ramp = r;
+    }
+    let base = Gap {
+        ramp: a.ramp,
+        hold: a.hold,
+        steps_after: a.steps_after,
+        ..Gap::new(0.0, 0.0)
+    };
+    println!(
+        "Controller gaps ({}, trunk mass × {}, friction × {}, ramp {} s, hold {} s, restart ramp \
+         {} s; a new walk to {} steps after the gap). Cells: steps the new walk took; Δτ = largest torque step \
+         from one period to the next (N·m, any joint) over the ramp + 50 ms after the fallback \
+         took over / after the new walk did; ‡: a support switch fell in that window (the \
+         walk's own torque jumps at a switch count too).\n",
+        a.config,
+        a.trunk_mass,
+        a.friction,
+        a.ramp,
+        a.hold,
+        cfg.controller.restart_ramp,
+        a.steps_after
+    );
+    for &d in &a.d {
+        let (_, named) = gait_instants(&cfg, d, a.first_switch, a.over_steps, 0.05)?;
+        let (md, sum) = table(&cfg, d, &named, &a.gaps, &base, |_| eprint!("."))?;
+        eprintln!();
+        println!("D = {d} N·m:\n\n{md}");
+        println!(
+            "D = {d}: the fallback held {} of {} gaps, the new walk took {} steps after {} of \
+             them; largest torque step {:.0} N·m when the fallback took over, {:.0} N·m when \
+             the new walk did ({:.0} and {:.0} N·m without a support switch in the window; \
+             {:.0} N·m during the walk before).\n",
+            sum.held,
+            sum.runs,
+            a.steps_after,
+            sum.walked_on,
+            sum.step_in,
+            sum.step_out,
+            sum.step_in_no_switch,
+            sum.step_out_no_switch,
+            sum.step_walk
+        );
+    }
+    Ok(())
 }
 
 /// `biped gait-table`.
@@ -51,11 +641,17 @@ pub struct GaitTableArgs {
     /// A preset name or a TOML config.
     #[arg(long, default_value = "walk")]
     pub config: String,
+    /// Set a config key, `section.key=value`; repeatable.
+    #[arg(long = "set")]
+    pub set: Vec<String>,
 }
 
 fn gait_table(a: &GaitTableArgs) -> Result<()> {
     use crate::experiments::{ablations, robustness, table};
-    let base = RunConfig::load(&a.config)?;
+    let mut base = RunConfig::load(&a.config)?;
+    for kv in &a.set {
+        base.set(kv)?;
+    }
     if a.table == "ablation" || a.table == "both" {
         println!(
             "Each term switched off ({}, {} steps):\n",
@@ -137,6 +733,23 @@ pub struct WalkSelection {
     /// A preset name (`walk`, the gait; `paper`, the law as printed) or a TOML config file.
     #[arg(long, default_value = "walk")]
     pub config: String,
+    /// Set a config key, `section.key=value` (TOML value syntax); repeatable.
+    #[arg(long = "set")]
+    pub set: Vec<String>,
+}
+
+impl WalkSelection {
+    /// The configuration: the preset or file, `--set` applied, `--steps` if given.
+    pub fn config(&self) -> Result<RunConfig> {
+        let mut cfg = RunConfig::load(&self.config)?;
+        for kv in &self.set {
+            cfg.set(kv)?;
+        }
+        if let Some(s) = self.steps {
+            cfg.run.steps = s;
+        }
+        Ok(cfg)
+    }
 }
 
 /// `biped vision-vs-truth`.
@@ -179,10 +792,7 @@ pub struct SideBySide {
 /// camera rate (`vision.rate_hz`, [`vision::config::CAMERA_RATE_HZ`] if 0), and write the
 /// side-by-side table.
 pub fn vision_vs_truth(a: &VisionVsTruthArgs) -> Result<Vec<SideBySide>> {
-    let mut base = RunConfig::load(&a.walks.config)?;
-    if let Some(s) = a.walks.steps {
-        base.run.steps = s;
-    }
+    let mut base = a.walks.config()?;
     if base.vision.rate_hz == 0.0 {
         base.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
     }
@@ -247,6 +857,24 @@ pub fn vision_vs_truth(a: &VisionVsTruthArgs) -> Result<Vec<SideBySide>> {
     Ok(rows)
 }
 
+/// `--source`: where ψ comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SourceArg {
+    /// The plant's motion capture: the true head pose, no camera.
+    Truth,
+    /// The head camera (rendered by the plant) and the estimator (the vision process).
+    Vision,
+}
+
+impl From<SourceArg> for vision::Source {
+    fn from(s: SourceArg) -> Self {
+        match s {
+            SourceArg::Truth => vision::Source::Truth,
+            SourceArg::Vision => vision::Source::Vision,
+        }
+    }
+}
+
 /// `biped walk`.
 #[derive(Debug, clap::Args)]
 pub struct WalkArgs {
@@ -259,7 +887,7 @@ pub struct WalkArgs {
     /// Override `vision.source`: `truth` (the true head pose) or `vision` (the head camera
     /// and the estimator in the loop).
     #[arg(long, value_enum)]
-    pub source: Option<vision::node::SourceArg>,
+    pub source: Option<SourceArg>,
     /// Override `vision.rate_hz`, frames per simulated second (`--source vision` with a rate
     /// of 0 in the config uses 200).
     #[arg(long)]
@@ -273,8 +901,34 @@ pub fn run(args: Args) -> Result<()> {
         Command::Compare(a) => crate::launch::compare(&a),
         Command::Walk(w) => walk(&w),
         Command::VisionVsTruth(a) => vision_vs_truth(&a).map(|_| ()),
+        Command::Contract(a) => contract_cmd(&a),
+        Command::Export(a) => export(&a),
+        Command::Replay(a) => {
+            let s = plant::node::replay::run(&a)?;
+            if s.differing > 0 || s.unanswered > 0 {
+                eprintln!("replay: the answers differ from the recording (see above)");
+            }
+            Ok(())
+        }
+        Command::CourseMap(a) => {
+            let cfg = RunConfig::load(&a.config)?;
+            print_out(&(serde_json::to_string_pretty(&course_map(&cfg))? + "\n"))
+        }
+        Command::Config(a) => {
+            let cfg = RunConfig::load(&a.config)?;
+            cfg.validate()?;
+            print_out(&cfg.to_toml()?)
+        }
         Command::Stand(a) => stand(&a),
         Command::GaitTable(a) => gait_table(&a),
+        Command::FallbackTable(a) => fallback_table(&a),
+        Command::StandLaws(a) => stand_laws(&a),
+        Command::FallbackSensitivity(a) => fallback_sensitivity(&a),
+        Command::Section5(a) => section5(&a),
+        Command::Identify(a) => identify(&a),
+        Command::Sweep(a) => crate::sweep::sweep(&a).map(|_| ()),
+        Command::View(a) => crate::view::view(&a),
+        Command::Leftovers(a) => leftovers(&a),
     }
 }
 
@@ -293,7 +947,12 @@ pub fn walk_one(cfg: &RunConfig, d: f64, dir: &Path) -> Result<(Outcome, Report)
         );
     })?;
     eprintln!();
-    let report = Report::new(&cfg.name, d, &outcome, cfg.run.steady_after_switches);
+    let mut report = Report::new(&cfg.name, d, &outcome, cfg.run.steady_after_switches);
+    report.psi_source = match cfg.vision.source {
+        vision::Source::Vision => "vision",
+        vision::Source::Truth => "truth",
+    }
+    .into();
     let path = dir.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
@@ -315,6 +974,7 @@ pub fn walk_one(cfg: &RunConfig, d: f64, dir: &Path) -> Result<(Outcome, Report)
         svg::animation(
             &format!("{} D = {d}", cfg.name),
             &outcome.frames,
+            &crate::runner::box_sizes(runner.plant.humanoid()),
             cfg.run.frame_rate,
         ),
     )?;
@@ -392,10 +1052,7 @@ pub fn write_pictures(
 }
 
 fn walk(w: &WalkArgs) -> Result<()> {
-    let mut cfg = RunConfig::load(&w.walks.config)?;
-    if let Some(s) = w.walks.steps {
-        cfg.run.steps = s;
-    }
+    let mut cfg = w.walks.config()?;
     if let Some(s) = w.source {
         cfg.vision.source = s.into();
         cfg.vision.fill_camera_rate();
@@ -440,7 +1097,11 @@ fn walk(w: &WalkArgs) -> Result<()> {
             );
         }
         println!("  report   {}", dir.join("report.json").display());
-        println!("  log      {}", dir.join("log.csv").display());
+        println!(
+            "  logs     {}, {} (biped export --csv turns them into CSV)",
+            dir.join("run.mcap").display(),
+            dir.join("controller.mcap").display()
+        );
         println!("  pictures {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths,gait}}.svg, gait.html", dir.display());
         runs.push((d, o));
     }

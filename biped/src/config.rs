@@ -5,7 +5,7 @@
 use anyhow::{Context, Result};
 use common::config::{ConfigFile, RunSection};
 use common::Scene;
-use controller::VlaConfig;
+use laws::VlaConfig;
 use plant::PlantConfig;
 use serde::{Deserialize, Serialize};
 use vision::VisionConfig;
@@ -85,10 +85,10 @@ impl RunConfig {
             * nalgebra::Point3::from(nalgebra::Vector3::from(self.vision.start_head));
         let by_steps = self.run.steps as f64 * Self::MAX_STEP;
         let travel = match h.mode {
-            controller::vla::HeadMode::Time => {
+            laws::vla::HeadMode::Time => {
                 (h.speed.max(0.0) * (self.run.max_time - h.start).max(0.0)).min(by_steps)
             }
-            controller::vla::HeadMode::Support => by_steps,
+            laws::vla::HeadMode::Support => by_steps,
         };
         start.x + travel
     }
@@ -119,6 +119,35 @@ impl RunConfig {
             );
         }
         Ok(())
+    }
+
+    /// Set one key, `section.key.sub = value` with the value in TOML syntax (`1.5`, `true`,
+    /// `"edge"`, `[1, 2, 3]`), as if the file had said so: the key must exist (an unknown key
+    /// is an error naming it) and the result is validated section by section.
+    pub fn set(&mut self, assignment: &str) -> Result<()> {
+        let (key, value) = assignment
+            .split_once('=')
+            .with_context(|| format!("`{assignment}`: expected KEY=VALUE"))?;
+        let (key, value) = (key.trim(), value.trim());
+        let parsed: toml::Table = toml::from_str(&format!("v = {value}"))
+            .with_context(|| format!("`{key}`: `{value}` is not a TOML value"))?;
+        let value = parsed["v"].clone();
+        let mut root = toml::Value::try_from(&*self)?;
+        let mut slot = &mut root;
+        for part in key.split('.') {
+            slot = slot
+                .as_table_mut()
+                .and_then(|t| t.get_mut(part))
+                .with_context(|| format!("`{key}`: no such key (at `{part}`)"))?;
+        }
+        *slot = value;
+        *self = root.try_into().with_context(|| {
+            format!(
+                "`{key}` = {}",
+                assignment.split_once('=').map_or("", |x| x.1).trim()
+            )
+        })?;
+        self.validate_sections()
     }
 
     /// The configuration as TOML, to hand the same run to every process.

@@ -1,5 +1,5 @@
 //! The gait's experiments: each added term switched off in turn (its measured effect), and the
-//! robustness variations of issue 4 (±10 % K_p, friction and trunk mass; trunk pushes).
+//! robustness variations (±10 % K_p, friction and trunk mass; trunk pushes).
 
 use anyhow::Result;
 use plant::Push;
@@ -22,7 +22,7 @@ fn v(name: &str, f: impl Fn(&mut RunConfig) + 'static) -> Variant {
     }
 }
 
-/// Each gait term of [`controller::gait`] switched off in turn (and the printed law itself).
+/// Each gait term of [`laws::gait`] switched off in turn (and the printed law itself).
 pub fn ablations() -> Vec<Variant> {
     vec![
         v("walk (all terms)", |_| {}),
@@ -33,6 +33,13 @@ pub fn ablations() -> Vec<Variant> {
         v("without twist centring only", |c| {
             c.controller.gait.posture.twist_center_kp = 0.0
         }),
+        v(
+            "without the twist impedance (twist_kp = twist_kd = 0)",
+            |c| {
+                c.controller.gait.posture.twist_kp = 0.0;
+                c.controller.gait.posture.twist_kd = 0.0;
+            },
+        ),
         v("without free-hip compensation at the support hip", |c| {
             c.controller.gait.posture.compensate_free_hip = false
         }),
@@ -44,8 +51,12 @@ pub fn ablations() -> Vec<Variant> {
             c.controller.gait.swing.cv = 0.0;
         }),
         v("swing clock from t2 instead of lift-off", |c| {
-            c.controller.gait.swing.clock = controller::gait::SwingClock::Switch
+            c.controller.gait.swing.clock = laws::gait::SwingClock::Switch
         }),
+        v(
+            "without double support (the swing starts at the switch)",
+            |c| c.controller.gait.swing.double_support = 0.0,
+        ),
         v("without stance (support knee, foot flat)", |c| {
             c.controller.gait.stance.on = false
         }),
@@ -82,7 +93,7 @@ fn push(force_x: f64, at: f64) -> Push {
     }
 }
 
-/// The robustness variations of issue 4.
+/// The robustness variations: ±10 % K_p, friction and trunk mass; trunk pushes.
 pub fn robustness() -> Vec<Variant> {
     let mut out = vec![v("nominal", |_| {})];
     for s in [0.9, 1.1] {
@@ -121,6 +132,8 @@ pub struct Row {
     pub speed: f64,
     /// Mean step length, m.
     pub mean_step: f64,
+    /// Mean time between support switches, s.
+    pub period: f64,
 }
 
 /// Run `base` changed by `variant` at D = `d` for `steps` steps (no log).
@@ -138,6 +151,7 @@ pub fn run_variant(base: &RunConfig, variant: &Variant, d: f64, steps: u32) -> R
         sim_time: o.sim_time,
         speed: o.sim_time / o.wall_time.max(1e-9),
         mean_step: o.step_lengths.iter().sum::<f64>() / n,
+        period: crate::report::mean_period(&o.switch_times, 0.0).unwrap_or(f64::NAN),
     })
 }
 
@@ -157,8 +171,8 @@ pub fn table(base: &RunConfig, variants: &[Variant], ds: &[f64], steps: u32) -> 
             let what = match &r.fall {
                 Some(f) => format!("fell at {:.1} s: {f}", r.sim_time),
                 None => format!(
-                    "walked ({:.1} s, mean step {:.2} m, {:.0}× real time)",
-                    r.sim_time, r.mean_step, r.speed
+                    "walked ({:.1} s, mean step {:.2} m every {:.2} s, {:.0}× real time)",
+                    r.sim_time, r.mean_step, r.period, r.speed
                 ),
             };
             line += &format!(" {} | {what} |", r.steps);

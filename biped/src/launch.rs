@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use common::timing::{table, Summary as Hist};
-use plant::Humanoid;
+use model::Humanoid;
 
 use crate::analysis::outcome_from_log;
 use crate::cli::write_pictures;
@@ -35,16 +35,24 @@ pub struct RunArgs {
     /// Lockstep (deterministic, as fast as possible) or real time (1 kHz wall clock).
     #[arg(long, value_enum, default_value = "lockstep")]
     pub mode: plant::node::Mode,
-    /// The controller: the VLA law or the posture hold.
+    /// The controller: the VLA law, the balance law (`stand`) or the posture hold.
     #[arg(long, value_enum, default_value = "vla")]
     pub law: controller::node::Law,
-    /// Override `vision.source`: `truth` or `vision` (the head camera in the loop; a rate of
-    /// 0 in the config becomes 200 Hz).
-    #[arg(long, value_enum)]
-    pub source: Option<vision::node::SourceArg>,
+    /// Where ψ comes from: `vision` (the plant renders the head camera's frames, the vision
+    /// process estimates ψ from them; a rate of 0 in the config becomes 200 Hz) or `truth`
+    /// (the plant's motion capture, no vision process).
+    #[arg(long, value_enum, default_value = "vision")]
+    pub source: crate::cli::SourceArg,
     /// Output directory.
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
+    /// The iceoryx2 domain the processes share (default `run-{pid}`): name it to attach
+    /// `iox2 service hz {domain}/plant/state` or another observer to the run.
+    #[arg(long)]
+    pub domain: Option<String>,
+    /// Set a config key, `section.key=value` (TOML value syntax); repeatable.
+    #[arg(long = "set")]
+    pub set: Vec<String>,
 }
 
 /// A binary of this workspace next to the running one.
@@ -69,6 +77,18 @@ struct Child2 {
 }
 
 impl Child2 {
+    /// Waits up to `grace` for the process to exit by itself, then stops it.
+    fn stop_after(&mut self, grace: Duration) {
+        let t0 = Instant::now();
+        while t0.elapsed() < grace {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        self.stop();
+    }
+
     fn stop(&mut self) {
         if let Ok(Some(_)) = self.child.try_wait() {
             return;
@@ -114,7 +134,7 @@ pub fn outcome_of(dir: &Path, frame_rate: f64, wall: f64) -> Result<crate::runne
         .with_context(|| format!("cannot read {}", path.display()))?;
     let summary: serde_json::Value = serde_json::from_str(&text)?;
     let humanoid = Humanoid::default_model()?;
-    let mut o = outcome_from_log(&dir.join("log.csv"), &humanoid, frame_rate)?;
+    let mut o = outcome_from_log(&dir.join("run.mcap"), &humanoid, frame_rate)?;
     o.wall_time = summary["wall_time_s"].as_f64().unwrap_or(wall);
     o.fall = summary["fall"].as_str().map(String::from);
     o.error = summary["error"].as_str().map(String::from);
@@ -163,6 +183,9 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
 /// Run the three processes and write everything; returns the report.
 pub fn run(a: &RunArgs) -> Result<Report> {
     let mut cfg = RunConfig::load(&a.config)?;
+    for kv in &a.set {
+        cfg.set(kv)?;
+    }
     if let Some(d) = a.d {
         cfg.controller.d = d;
     }
@@ -172,10 +195,9 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     if let Some(t) = a.max_time {
         cfg.run.max_time = t;
     }
-    if let Some(s) = a.source {
-        cfg.vision.source = s.into();
-        cfg.vision.fill_camera_rate();
-    }
+    cfg.vision.source = a.source.into();
+    cfg.vision.fill_camera_rate();
+    let camera = cfg.vision.source == vision::Source::Vision;
     cfg.validate()?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
@@ -183,22 +205,37 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     std::fs::write(&cfg_path, cfg.to_toml()?)?;
     let c = cfg_path.to_string_lossy().to_string();
     let out = a.out.to_string_lossy().to_string();
-    let domain = format!("run-{}", std::process::id());
-    let mode = match a.mode {
-        plant::node::Mode::Lockstep => "lockstep",
-        plant::node::Mode::Realtime => "realtime",
-    };
+    let domain = a
+        .domain
+        .clone()
+        .unwrap_or_else(|| format!("run-{}", std::process::id()));
+    common::service::Domain::new(&domain).with_context(|| format!("--domain {domain}"))?;
+    let mode = a.mode.name();
     let law = match a.law {
         controller::node::Law::Vla => "vla",
         controller::node::Law::Posture => "posture",
+        controller::node::Law::Stand => "stand",
     };
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    // Real time: the peers ask for SCHED_FIFO below the plant's 50 (controller 45, vision 40,
+    // the plant's camera thread 40), so that other load on the machine cannot delay them.
+    let rt = |p: &'static str| {
+        if a.mode == plant::node::Mode::Realtime {
+            p
+        } else {
+            "0"
+        }
+    };
     let psi_wait = if a.mode == plant::node::Mode::Lockstep {
         "200"
     } else {
         "0"
     };
-    eprintln!("biped: starting plant, vision and controller on domain `{domain}` ({mode}); logs in {out}/*.log");
+    eprintln!(
+        "biped: starting plant, {}controller on domain `{domain}` ({mode}, ψ from {}); logs in {out}/*.log",
+        if camera { "vision and " } else { "" },
+        if camera { "the camera" } else { "the motion capture" }
+    );
     let t0 = Instant::now();
     let mut plant = spawn(
         "plant",
@@ -207,11 +244,26 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         ]),
         &a.out,
     )?;
-    let mut vision = spawn(
-        "vision",
-        &s(&["run", "--config", &c, "--domain", &domain]),
-        &a.out,
-    )?;
+    let mut vision = if camera {
+        Some(spawn(
+            "vision",
+            &s(&[
+                "run",
+                "--config",
+                &c,
+                "--domain",
+                &domain,
+                "--out",
+                &out,
+                "--once",
+                "--rt-priority",
+                rt("40"),
+            ]),
+            &a.out,
+        )?)
+    } else {
+        None
+    };
     let mut control = spawn(
         "controller",
         &s(&[
@@ -226,6 +278,9 @@ pub fn run(a: &RunArgs) -> Result<Report> {
             psi_wait,
             "--out",
             &out,
+            "--once",
+            "--rt-priority",
+            rt("45"),
         ]),
         &a.out,
     )?;
@@ -234,7 +289,7 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         if let Some(st) = plant.child.try_wait()? {
             break st;
         }
-        for p in [&mut vision, &mut control] {
+        for p in vision.iter_mut().chain([&mut control]) {
             if let Some(st) = p.child.try_wait()? {
                 if !st.success() {
                     let log = std::fs::read_to_string(a.out.join(format!("{}.log", p.name)))
@@ -254,31 +309,60 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         std::thread::sleep(Duration::from_millis(20));
     };
     eprintln!();
-    control.stop();
-    vision.stop();
+    // The peers exit by themselves at the plant's last state (`--once`); give them a moment.
+    control.stop_after(Duration::from_secs(2));
+    if let Some(v) = &mut vision {
+        v.stop_after(Duration::from_secs(2));
+    }
     let wall = t0.elapsed().as_secs_f64();
     if !status.success() {
         let log = std::fs::read_to_string(a.out.join("plant.log")).unwrap_or_default();
         bail!("the plant exited with {status}; its log:\n{log}");
     }
-    // Timing: the plant's and the controller's histograms in one file.
-    let read = |f: &str| -> Result<std::collections::BTreeMap<String, Hist>> {
-        let p = a.out.join(f);
-        Ok(serde_json::from_str(
-            &std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?,
-        )?)
+    // Timing: every process's histograms in one file, and the vision path hop by hop.
+    let read = |f: &str| -> std::collections::BTreeMap<String, Hist> {
+        std::fs::read_to_string(a.out.join(f))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or_default()
     };
-    let (tp, tc) = (
-        read("timing_plant.json")?,
-        read("timing_controller.json").unwrap_or_default(),
+    let (tp, tv, tc) = (
+        read("timing_plant.json"),
+        read("timing_vision.json"),
+        read("timing_controller.json"),
     );
+    if tp.is_empty() {
+        bail!(
+            "the plant wrote no timing_plant.json in {}",
+            a.out.display()
+        );
+    }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(a.out.join("summary.json"))?)?;
+    let pick = |m: &std::collections::BTreeMap<String, Hist>, k: &str| m.get(k).copied();
+    let vision_path = serde_json::json!({
+        "state_to_frame_rendered": pick(&tp, "state_to_frame_rendered"),
+        "camera_render": pick(&tp, "camera_render"),
+        "frame_rendered_to_published": pick(&tp, "frame_rendered_to_published"),
+        "frame_published_to_vision": pick(&tv, "frame_published_to_vision"),
+        "estimate": pick(&tv, "estimate"),
+        "frame_published_to_psi_published": pick(&tv, "frame_published_to_psi_published"),
+        "capture_to_psi_published": pick(&tv, "capture_to_psi_published"),
+        "psi_to_controller": pick(&tc, "psi_to_controller"),
+        "psi_age_when_used": pick(&tc, "psi_age_when_used"),
+    });
     let timing = serde_json::json!({
         "mode": mode,
+        "psi_source": summary["psi_source"],
         "plant": tp,
+        "vision": tv,
         "controller": tc,
+        "vision_path": vision_path,
+        "camera_frames": summary["camera_frames"],
+        "camera_frames_dropped": summary["camera_frames_dropped"],
         "deadline_misses": summary["deadline_misses"],
+        "overruns": summary["overruns"],
+        "drift_s": summary["drift_s"],
         "periods": summary["periods"],
         "fallback_periods": summary["fallback_periods"],
         "rejected_torques": summary["rejected_torques"],
@@ -289,12 +373,18 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     )?;
     // Report and pictures from the plant's log.
     let o = outcome_of(&a.out, cfg.run.frame_rate, wall)?;
-    let report = Report::new(
+    let mut report = Report::new(
         &cfg.name,
         cfg.controller.d,
         &o,
         cfg.run.steady_after_switches,
     );
+    report.psi_source = summary["psi_source"]
+        .as_str()
+        .unwrap_or_default()
+        .to_owned();
+    report.camera_frames = summary["camera_frames"].as_u64();
+    report.drift_s = summary["drift_s"].as_f64();
     std::fs::write(
         a.out.join("report.json"),
         serde_json::to_string_pretty(&report)? + "\n",
@@ -314,31 +404,38 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         svg::animation(
             &format!("{} D = {} (three processes)", cfg.name, cfg.controller.d),
             &o.frames,
+            &crate::runner::box_sizes(&Humanoid::default_model()?),
             cfg.run.frame_rate,
         ),
     )?;
 
     println!("plant timing (µs):\n{}", table(&tp));
+    if !tv.is_empty() {
+        println!("vision timing (µs):\n{}", table(&tv));
+    }
     if !tc.is_empty() {
         println!("controller timing (µs):\n{}", table(&tc));
     }
     println!(
-        "D = {}: {} steps, {}; {:.1} s simulated in {:.2} s ({:.1}x real time), {} deadline misses, {} fallback periods",
+        "D = {}, ψ from {}: {} steps, {}; {:.1} s simulated in {:.2} s ({:.1}x real time), {} camera frames, {} deadline misses, {} fallback periods",
         cfg.controller.d,
+        report.psi_source,
         report.steps,
         report.fall_reason.as_deref().map_or("did not fall".to_string(), |f| format!("stopped: {f}")),
         report.sim_time_s,
         report.wall_time_s,
         report.speed_x_real_time,
+        summary["camera_frames"],
         summary["deadline_misses"],
         summary["fallback_periods"]
     );
     println!("  report   {}", a.out.join("report.json").display());
     println!("  timing   {}", a.out.join("timing.json").display());
     println!(
-        "  log      {} (plant), {} (controller)",
-        a.out.join("log.csv").display(),
-        a.out.join("controller.csv").display()
+        "  logs     {} (plant: states, torques, ψ, events, link poses), {} (controller's terms); \
+         `biped export --csv` writes log.csv, psi.csv, controller.csv",
+        a.out.join("run.mcap").display(),
+        a.out.join("controller.mcap").display()
     );
     println!("  pictures {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths,gait}}.svg, gait.html", a.out.display());
     Ok(report)

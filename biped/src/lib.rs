@@ -2,13 +2,20 @@
 //! (plant + control law in one loop), reports, logs and pictures, and the `biped` command.
 
 pub mod analysis;
+pub mod body;
 pub mod cli;
 pub mod config;
 pub mod experiments;
+pub mod fallback;
+pub mod identify;
 pub mod launch;
+pub mod progress;
 pub mod report;
 pub mod runner;
+pub mod section5;
 pub mod svg;
+pub mod sweep;
+pub mod view;
 
 pub use config::RunConfig;
 pub use runner::{observe, Outcome, Runner};

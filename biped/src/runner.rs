@@ -1,31 +1,34 @@
-//! The in-process runner: plant and control law in one loop, ψ from the true head pose or from
-//! the head camera (`vision.source`, the same [`vision::PsiSource`] as the vision process, one
-//! ψ every `1/(vision.rate_hz · dt)` states, the newest valid one handed to the law). The
-//! three-process version runs the same state message → ψ → observation → law →
-//! [`Plant::step`] sequence.
+//! The in-process runner: plant and control law in one loop, ψ from the plant's motion capture
+//! or from the head camera (`vision.source`: the same [`plant::eval::Mocap`] as the plant
+//! process, or the same renderer and [`vision::Tracker`] as the plant's camera thread and the
+//! vision process), one ψ every `1/(vision.rate_hz · dt)` states, the newest valid one handed
+//! to the law. The three-process version runs the same state message → ψ → observation → law
+//! → [`Plant::step`] sequence, so both write the same per-period records in `run.mcap`.
 
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use common::{Scene, Side};
-use controller::{ControlLaw, Observation, Vla};
-use plant::{Humanoid, Plant, PlantState, StepInfo};
+use laws::{ControlLaw, Observation, Vla};
+use model::Humanoid;
+use plant::{Plant, SimState, StepInfo};
 
 use crate::config::RunConfig;
-use common::csvlog::CsvLog;
-use controller::wire::TermsRecord;
+use laws::wire::TermsRecord;
+use plant::eval::{Mocap, Truth};
+use plant::record::Recorder;
 use plant::wire::LogRecord;
 
 /// What the controller sees of the plant this period, through the same conversions the three
-/// processes use: the plant's state message, ψ from the true head pose (the vision process's
-/// `--source truth`), and the controller's observation of both.
+/// processes use: the plant's state message, ψ from the motion capture (`--source truth`), and
+/// the controller's observation of both.
 pub fn observe(plant: &Plant, scene: &Scene, seq: u64) -> Observation {
-    let state = plant::wire::state_message(plant, seq);
-    let psi = vision::truth::truth_psi(&state, scene);
+    let state = plant::wire::state_message(plant, 0, seq);
+    let head = Truth::of(plant, 0, seq).head();
+    let psi = Mocap::new(&vision::VisionConfig::default(), scene).psi(&head, seq, state.t_sim);
     // The messages come from our own plant: their codes are always valid.
-    controller::wire::observation(&state, Some(&psi))
-        .unwrap_or_else(|_| unreachable_observation(&state))
+    laws::wire::observation(&state, Some(&psi)).unwrap_or_else(|_| unreachable_observation(&state))
 }
 
 fn unreachable_observation(state: &common::msg::PlantState) -> Observation {
@@ -42,14 +45,18 @@ fn unreachable_observation(state: &common::msg::PlantState) -> Observation {
     }
 }
 
-/// One recorded instant for the stick figure: each link's segment in the sagittal plane
-/// (x, z of both ends of its visual box's long axis, m) and which body side it is on.
+/// One recorded instant for the pictures: each link's segment in the sagittal plane (x, z of
+/// both ends of its visual box's long axis, m, for the stick figure), its visual box's world
+/// pose (for the 3-D view) and which foot supports.
 #[derive(Debug, Clone)]
 pub struct Frame {
     /// Time, s.
     pub t: f64,
     /// (x0, z0, x1, z1) per link, in the order of the right-rooted model's links.
     pub segments: Vec<[f64; 4]>,
+    /// World pose `[x, y, z, qw, qx, qy, qz]` (m; unit quaternion, box frame → world) of
+    /// each link's visual box, same order; the boxes' sizes are [`box_sizes`].
+    pub boxes: Vec<[f64; 7]>,
     /// Which foot supports.
     pub support: Side,
 }
@@ -103,7 +110,7 @@ pub struct Outcome {
     /// Errors of ψ against the truth, when ψ came from the camera (evaluation only).
     pub psi_errors: Option<vision::PsiErrorStats>,
     /// How the law used ψ: fresh, held and dropped (fallback) periods.
-    pub psi_use: Option<controller::PsiStats>,
+    pub psi_use: Option<laws::PsiStats>,
     /// With the camera, or true ψ at a frame rate (older than the period): error of the ψ the
     /// controller used (after its gate: carried forward, blended, held) against the true ψ,
     /// over the periods it used one (`frames` = periods).
@@ -143,7 +150,7 @@ impl Outcome {
 
 /// Segments of every link for the stick figure, from a model's kinematics in `d`, in the
 /// link order `order` (the right-rooted model's order, whichever foot supports).
-pub fn segments(m: &plant::Model, d: &plant::Data, order: &[usize]) -> Vec<[f64; 4]> {
+pub fn segments(m: &model::Model, d: &model::Data, order: &[usize]) -> Vec<[f64; 4]> {
     order
         .iter()
         .map(|&i| {
@@ -164,19 +171,36 @@ pub fn segments(m: &plant::Model, d: &plant::Data, order: &[usize]) -> Vec<[f64;
         .collect()
 }
 
-/// For each rooting, the floating model's link indices in the right-rooted model's link order.
-pub fn link_orders(humanoid: &Humanoid) -> [Vec<usize>; 2] {
-    let names: Vec<String> = humanoid
-        .fixed(Side::Right)
-        .links
+/// World poses of every link's visual box (see [`Frame::boxes`]) from a model's kinematics in
+/// `d`, in the link order `order`.
+pub fn box_poses(m: &model::Model, d: &model::Data, order: &[usize]) -> Vec<[f64; 7]> {
+    order
         .iter()
-        .map(|l| l.name.clone())
-        .collect();
-    [Side::Right, Side::Left].map(|s| {
-        let m = humanoid.floating(s);
-        names.iter().map(|n| m.link_index(n).unwrap_or(0)).collect()
-    })
+        .map(|&i| {
+            let b = m.links[i].visual[0];
+            let p = d.world_pos[i] + d.world_rot[i] * b.pos;
+            let q = nalgebra::UnitQuaternion::from_rotation_matrix(
+                &nalgebra::Rotation3::from_matrix_unchecked(d.world_rot[i] * b.rot),
+            );
+            [p.x, p.y, p.z, q.w, q.i, q.j, q.k]
+        })
+        .collect()
 }
+
+/// The sizes (m, along the box's own x, y, z) of every link's visual box, in the model file's
+/// link order (that of [`Frame::boxes`]).
+pub fn box_sizes(humanoid: &model::Humanoid) -> Vec<[f64; 3]> {
+    let m = humanoid.floating(Side::Right);
+    link_orders(humanoid)[Side::Right.index()]
+        .iter()
+        .map(|&i| {
+            let b = m.links[i].visual[0].size;
+            [b.x, b.y, b.z]
+        })
+        .collect()
+}
+
+pub use plant::record::link_orders;
 
 /// The in-process experiment.
 pub struct Runner {
@@ -185,7 +209,7 @@ pub struct Runner {
     /// The control law.
     pub law: Box<dyn ControlLaw>,
     /// Where ψ comes from.
-    pub psi_source: vision::PsiSource,
+    pub psi_source: PsiFeed,
     /// Record the true head pose every period into [`Outcome::head_track`].
     pub record_head: bool,
     cfg: RunConfig,
@@ -193,16 +217,19 @@ pub struct Runner {
 }
 
 impl Runner {
-    /// Build plant and controller from a validated config.
+    /// Build plant and controller from a validated config, on the shipped model.
     pub fn new(cfg: &RunConfig) -> Result<Self> {
-        let humanoid = Humanoid::default_model().context("model")?;
+        Self::with_humanoid(cfg, Humanoid::default_model().context("model")?)
+    }
+
+    /// The same on another body (plant and controller alike; `biped identify` varies it).
+    pub fn with_humanoid(cfg: &RunConfig, humanoid: Humanoid) -> Result<Self> {
         let plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
         let law: Box<dyn ControlLaw> = Box::new(
             Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene).context("controller")?,
         );
         let link_order = link_orders(&humanoid);
-        let psi_source =
-            vision::PsiSource::new(&cfg.vision, &cfg.scene).map_err(anyhow::Error::msg)?;
+        let psi_source = PsiFeed::new(&cfg.vision, &cfg.scene)?;
         Ok(Self {
             plant,
             law,
@@ -214,39 +241,37 @@ impl Runner {
     }
 
     /// Run until the configured number of steps, the time limit, a fall or an error. With a
-    /// `dir`, writes the plant log `log.csv` and the controller log `controller.csv` there as it
-    /// goes (by writer threads, finished on every exit path); `progress` is called about once per
-    /// simulated second.
+    /// `dir`, writes the plant log `run.mcap` and the controller log `controller.mcap` there as
+    /// it goes (by writer threads, finished on every exit path); `progress` is called about once
+    /// per simulated second.
     pub fn run(
         &mut self,
         dir: Option<&Path>,
-        mut progress: impl FnMut(&PlantState, u32),
+        mut progress: impl FnMut(&SimState, u32),
     ) -> Result<Outcome> {
-        let (log, terms_log) = match dir {
+        let (mut log, terms_log) = match dir {
             Some(d) => (
                 Some(
-                    CsvLog::<LogRecord>::create(&d.join("log.csv"))
-                        .context("cannot create log.csv")?,
+                    Recorder::create(
+                        &d.join("run.mcap"),
+                        &self.plant,
+                        self.cfg.run.frame_rate,
+                        self.metadata(),
+                    )
+                    .context("cannot create run.mcap")?,
                 ),
                 Some(
-                    CsvLog::<TermsRecord>::create(&d.join("controller.csv"))
-                        .context("cannot create controller.csv")?,
+                    controller::log::create(&d.join("controller.mcap"))
+                        .context("cannot create controller.mcap")?,
                 ),
             ),
             None => (None, None),
         };
-        let psi_log = match dir {
-            Some(d) if self.psi_source.is_camera() => Some(
-                CsvLog::<vision::PsiRecord>::create(&d.join("psi.csv"))
-                    .context("cannot create psi.csv")?,
-            ),
-            _ => None,
-        };
         let dt = self.plant.config().dt;
         let run = self.cfg.run.clone();
         let mut out = Outcome::empty();
-        let every = vision::frame_every(self.cfg.vision.rate_hz, dt);
-        let mut newest: Option<common::msg::HeadPoseMsg> = None;
+        let every = common::config::frame_every(self.cfg.vision.rate_hz, dt);
+        let mut newest: Option<common::msg::HeadPose> = None;
         let mut errors = vision::PsiErrorStats::default();
         // The ψ the controller used (carried forward, blended) against the truth, per period,
         // when ψ can be older than the period (the camera, or true ψ at a frame rate).
@@ -260,49 +285,62 @@ impl Runner {
         out.head_start = self.plant.head_pose().0.z;
         out.head_min = out.head_start;
         for k in 0..max_periods {
-            let state = plant::wire::state_message(&self.plant, k);
+            let state = plant::wire::state_message(&self.plant, 0, k);
+            let truth_msg = Truth::of(&self.plant, 0, k);
+            let truth = truth_msg.head();
+            if let Some(l) = &log {
+                l.state(&state)?;
+            }
             if k % every == 0 {
-                let psi = self.psi_source.capture(&state);
-                errors.add(&psi);
-                if let Some(l) = &psi_log {
-                    l.send(vision::PsiRecord(psi));
+                let psi = self.psi_source.capture(&truth, k, state.t_sim);
+                errors.add(&psi, &(target_inv * truth));
+                if let Some(l) = &log {
+                    l.truth(&truth_msg)?;
+                    l.psi(&psi)?;
                 }
                 newest = Some(psi);
             }
             if self.record_head {
-                out.head_track
-                    .push((state.t_sim, vision::truth::head_in_world(&state)));
+                out.head_track.push((state.t_sim, truth));
             }
             let valid = newest.filter(|p| p.valid != 0);
-            let obs = controller::wire::observation(&state, valid.as_ref())
+            let obs = laws::wire::observation(&state, valid.as_ref())
                 .unwrap_or_else(|_| unreachable_observation(&state));
             let tau = self.law.torque(&obs);
             if let Some(used) = self.law.psi_used().filter(|_| track_used) {
-                let truth = target_inv * vision::truth::head_in_world(&state);
+                let truth = target_inv * truth;
                 let head = used.inverse(); // R_T_H
                 used_errors.add_error(
                     vision::estimate::position_error(&head, &truth),
                     vision::estimate::rotation_error(&head.rotation, &truth.rotation),
                 );
             }
+            if let Some(l) = &log {
+                let cmd = common::msg::TorqueCmd {
+                    seq: k,
+                    state_seq: k,
+                    tau,
+                    ..Default::default()
+                };
+                l.torque(obs.t, &cmd)?;
+            }
             if k % u64::from(run.log_every) == 0 {
                 if let Some(l) = &log {
-                    l.send(LogRecord::capture(&self.plant, &tau, false));
+                    l.period(&LogRecord::capture(&self.plant, &tau, false))?;
                 }
                 if let Some(l) = &terms_log {
-                    l.send(TermsRecord {
-                        t: obs.t,
-                        terms: self.law.terms().unwrap_or_default(),
-                        psi_stale: valid.is_none_or(|p| p.state_seq != k),
-                    });
+                    let stale = valid.is_none_or(|p| p.state_seq != k);
+                    let r = TermsRecord::new(obs.t, &self.law.terms().unwrap_or_default(), stale);
+                    controller::log::record(l, &r)?;
                 }
             }
             if k % frame_every == 0 {
-                let order = &self.link_order[plant::sim::side_index(self.plant.state.support)];
+                let order = &self.link_order[self.plant.state.support.index()];
                 let m = self.plant.humanoid().floating(self.plant.state.support);
                 out.frames.push(Frame {
                     t: self.plant.state.t,
                     segments: segments(m, self.plant.data(), order),
+                    boxes: box_poses(m, self.plant.data(), order),
                     support: self.plant.state.support,
                 });
             }
@@ -321,6 +359,20 @@ impl Runner {
                     out.max_penetration = out.max_penetration.max(-c.lowest);
                 }
             }
+            if let Some(l) = &mut log {
+                l.poses(&self.plant);
+                if info.switched {
+                    l.event(
+                        self.plant.state.t,
+                        logbook::Level::Info,
+                        format!(
+                            "support switch to the {} foot, step {:.3} m",
+                            self.plant.state.support.name(),
+                            info.step_length
+                        ),
+                    );
+                }
+            }
             if info.switched {
                 out.switches += 1;
                 out.step_lengths.push(info.step_length);
@@ -334,6 +386,13 @@ impl Runner {
                 progress(&self.plant.state, out.steps);
             }
             if let Some(f) = &self.plant.state.fall {
+                if let Some(l) = &log {
+                    l.event(
+                        self.plant.state.t,
+                        logbook::Level::Error,
+                        format!("the robot fell: {f}"),
+                    );
+                }
                 out.fall = Some(f.to_string());
                 break;
             }
@@ -353,15 +412,39 @@ impl Runner {
         out.psi_use = self.law.psi_stats();
         out.wall_time = start.elapsed().as_secs_f64();
         if let Some(l) = log {
-            l.finish().context("cannot write log.csv")?;
+            if let Some(e) = &out.error {
+                l.event(
+                    out.sim_time,
+                    logbook::Level::Error,
+                    format!("simulation stopped: {e}"),
+                );
+            }
+            l.finish().context("cannot write run.mcap")?;
         }
         if let Some(l) = terms_log {
-            l.finish().context("cannot write controller.csv")?;
-        }
-        if let Some(l) = psi_log {
-            l.finish().context("cannot write psi.csv")?;
+            l.finish().context("cannot write controller.mcap")?;
         }
         Ok(out)
+    }
+
+    /// The run's metadata for the logs.
+    fn metadata(&self) -> std::collections::BTreeMap<String, String> {
+        [
+            ("config", self.cfg.name.clone()),
+            (
+                plant::record::CONFIG_KEY,
+                self.cfg.to_toml().unwrap_or_default(),
+            ),
+            ("mode", "in-process".to_owned()),
+            (
+                "psi_source",
+                format!("{:?}", self.cfg.vision.source).to_lowercase(),
+            ),
+            ("controller.d", self.cfg.controller.d.to_string()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_owned(), v))
+        .collect()
     }
 }
 
@@ -375,5 +458,45 @@ fn record(out: &mut Outcome, obs: &Observation) {
         s.t.push(obs.t);
         s.q.push(obs.q[j]);
         s.qd.push(obs.qd[j]);
+    }
+}
+
+/// Where the in-process runner's ψ comes from: what the plant process's motion capture or its
+/// camera thread and the vision process give, in one loop.
+#[derive(Debug, Clone)]
+pub enum PsiFeed {
+    /// The motion capture (`vision.source = "truth"`).
+    Mocap(Mocap),
+    /// The head camera and the estimator (`vision.source = "vision"`).
+    Camera(Box<vision::InProcessCamera>),
+}
+
+impl PsiFeed {
+    /// The feed `cfg` asks for, in the world of `scene`.
+    pub fn new(cfg: &vision::VisionConfig, scene: &Scene) -> Result<Self> {
+        Ok(match cfg.source {
+            vision::Source::Truth => Self::Mocap(Mocap::new(cfg, scene)),
+            vision::Source::Vision => Self::Camera(Box::new(
+                vision::InProcessCamera::new(cfg, scene).map_err(anyhow::Error::msg)?,
+            )),
+        })
+    }
+
+    /// ψ of state `state_seq` at `t_sim` with the head truly at `head` (W_T_H).
+    pub fn capture(
+        &mut self,
+        head: &nalgebra::Isometry3<f64>,
+        state_seq: u64,
+        t_sim: f64,
+    ) -> common::msg::HeadPose {
+        match self {
+            Self::Mocap(m) => m.psi(head, state_seq, t_sim),
+            Self::Camera(c) => c.capture(head, state_seq, t_sim),
+        }
+    }
+
+    /// Whether ψ comes from images (its errors are worth reporting).
+    pub fn is_camera(&self) -> bool {
+        matches!(self, Self::Camera(_))
     }
 }

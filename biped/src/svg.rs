@@ -43,10 +43,56 @@ fn tick_label(t: f64) -> f64 {
     (t * 1e9).round() / 1e9
 }
 
+/// A rectangle drawn over a plot (a range: x0..x1 × y0..y1, in data units).
+pub struct Rect<'a> {
+    /// Legend text.
+    pub name: String,
+    /// CSS colour.
+    pub color: &'a str,
+    /// Lower and upper x.
+    pub x: (f64, f64),
+    /// Lower and upper y.
+    pub y: (f64, f64),
+    /// Dashed outline (else solid).
+    pub dashed: bool,
+}
+
 /// An x-y plot with axes, ticks, labels and a legend.
 pub fn plot(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> String {
+    plot_with_rects(title, xlabel, ylabel, lines, &[])
+}
+
+/// Several pictures (each a whole `<svg>` as [`plot`] makes them, 640 × 480) in a row.
+pub fn row(panels: &[String]) -> String {
+    let (w, h) = (640.0, 480.0);
+    let mut s = String::new();
+    let total = w * panels.len() as f64;
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{total}" height="{h}" viewBox="0 0 {total} {h}">"#
+    );
+    for (k, p) in panels.iter().enumerate() {
+        let body = p.replacen("<svg ", &format!(r#"<svg x="{}" y="0" "#, w * k as f64), 1);
+        s.push_str(&body);
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// [`plot`] with rectangles drawn over it (the axes include them).
+pub fn plot_with_rects(
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    lines: &[Line],
+    rects: &[Rect],
+) -> String {
     let (w, h, ml, mr, mt, mb) = (640.0, 480.0, 70.0, 20.0, 40.0, 55.0);
-    let pts = lines.iter().flat_map(|l| l.points.iter());
+    let corners: Vec<(f64, f64)> = rects
+        .iter()
+        .flat_map(|r| [(r.x.0, r.y.0), (r.x.1, r.y.1)])
+        .collect();
+    let pts = lines.iter().flat_map(|l| l.points.iter()).chain(&corners);
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
         f64::NEG_INFINITY,
@@ -162,6 +208,34 @@ pub fn plot(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> String {
             l.name
         );
     }
+    for (k, r) in rects.iter().enumerate() {
+        let dash = if r.dashed {
+            r#" stroke-dasharray="6 4""#
+        } else {
+            ""
+        };
+        let (px0, px1, py0, py1) = (sx(r.x.0), sx(r.x.1), sy(r.y.1), sy(r.y.0));
+        let _ = writeln!(
+            s,
+            r#"<rect x="{px0:.1}" y="{py0:.1}" width="{:.1}" height="{:.1}" fill="none" stroke="{}" stroke-width="2"{dash}/>"#,
+            px1 - px0,
+            py1 - py0,
+            r.color
+        );
+        let ly = mt + 16.0 + 18.0 * (lines.len() + k) as f64;
+        let _ = writeln!(
+            s,
+            r#"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="{}" stroke-width="2"{dash}/><text x="{}" y="{}">{}</text>"#,
+            ml + 10.0,
+            ly - 4.0,
+            ml + 28.0,
+            ly - 4.0,
+            r.color,
+            ml + 32.0,
+            ly,
+            r.name
+        );
+    }
     s.push_str("</svg>\n");
     s
 }
@@ -227,46 +301,99 @@ pub fn strobe(frames: &[Frame], every: usize) -> String {
     s
 }
 
-/// A self-contained HTML page animating the stick figure (canvas + the frames as JSON).
-pub fn animation(title: &str, frames: &[Frame], fps: f64) -> String {
-    let mut data = String::from("[");
-    for (k, f) in frames.iter().enumerate() {
-        if k > 0 {
-            data.push(',');
-        }
-        data.push('[');
-        for (i, s) in f.segments.iter().enumerate() {
-            if i > 0 {
-                data.push(',');
+/// three.js (npm `three`), the parts the page uses, bundled and minified by
+/// `scripts/vendor-three.sh`; MIT, its licence header kept inside.
+const THREE_JS: &str = include_str!("../assets/three.min.js");
+/// The page's view code.
+const GAIT_JS: &str = include_str!("../assets/gait.js");
+
+/// A self-contained HTML page (three.js inside, opens offline) showing the walk in 3-D: every
+/// link's visual box at each frame, in an orbit view, a top view (the trunk twist about z and
+/// the arms' counter-swing) and a side view, with a time slider. `sizes` are the boxes' sizes
+/// ([`crate::runner::box_sizes`]), `fps` the frames' rate.
+pub fn animation(title: &str, frames: &[Frame], sizes: &[[f64; 3]], fps: f64) -> String {
+    let mut data = String::new();
+    let list = |v: &mut String, items: &mut dyn Iterator<Item = String>| {
+        v.push('[');
+        for (k, it) in items.enumerate() {
+            if k > 0 {
+                v.push(',');
             }
-            let _ = write!(data, "[{:.4},{:.4},{:.4},{:.4}]", s[0], s[1], s[2], s[3]);
+            v.push_str(&it);
         }
-        data.push(']');
-    }
-    data.push(']');
-    let colors: String = (0..17)
-        .map(|i| format!("\"{}\"", link_color(i, Side::Right)))
-        .collect::<Vec<_>>()
-        .join(",");
-    format!(
-        r#"<!doctype html><html><head><meta charset="utf-8"><title>{title}</title></head>
-<body style="font-family:sans-serif"><h3>{title}</h3>
-<canvas id="c" width="900" height="600" style="border:1px solid #ccc"></canvas><br>
-<button onclick="playing=!playing">play / pause</button> <span id="t"></span>
-<p>Side view (x forward to the right, z up). Red: right leg and arm, blue: left. The view follows the robot.</p>
+        v.push(']');
+    };
+    let _ = write!(data, "{{\"fps\":{fps},\"sizes\":");
+    list(
+        &mut data,
+        &mut sizes
+            .iter()
+            .map(|s| format!("[{:.4},{:.4},{:.4}]", s[0], s[1], s[2])),
+    );
+    data.push_str(",\"colors\":");
+    list(
+        &mut data,
+        &mut (0..sizes.len()).map(|i| format!("\"{}\"", link_color(i, Side::Right))),
+    );
+    data.push_str(",\"t\":");
+    list(&mut data, &mut frames.iter().map(|f| format!("{:.4}", f.t)));
+    data.push_str(",\"support\":");
+    list(
+        &mut data,
+        &mut frames.iter().map(|f| format!("\"{}\"", f.support.name())),
+    );
+    data.push_str(",\"frames\":");
+    list(
+        &mut data,
+        &mut frames.iter().map(|f| {
+            let mut v = String::from("[");
+            for (i, p) in f.boxes.iter().enumerate() {
+                if i > 0 {
+                    v.push(',');
+                }
+                let _ = write!(
+                    v,
+                    "{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5}",
+                    p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+                );
+            }
+            v.push(']');
+            v
+        }),
+    );
+    data.push('}');
+    let title = title.replace('&', "&amp;").replace('<', "&lt;");
+    let mut page = String::with_capacity(THREE_JS.len() + GAIT_JS.len() + data.len() + 4096);
+    let _ = write!(
+        page,
+        r#"<!doctype html><html><head><meta charset="utf-8"><title>{title}</title>
+<style>
+body {{ font-family: sans-serif; margin: 12px; }}
+#stage {{ position: relative; width: 1200px; height: 600px; border: 1px solid #ccc; }}
+#view {{ width: 1200px; height: 600px; display: block; }}
+#orbit-area {{ position: absolute; left: 0; top: 0; width: 720px; height: 600px; }}
+.label {{ position: absolute; font-size: 12px; color: #555; background: rgba(255,255,255,0.7); padding: 2px 4px; pointer-events: none; }}
+#controls {{ margin-top: 8px; display: flex; gap: 12px; align-items: center; }}
+#time {{ width: 700px; }}
+</style></head>
+<body><h3>{title}</h3>
+<div id="stage"><canvas id="view" width="1200" height="600"></canvas><div id="orbit-area"></div>
+<div class="label" style="left:6px;top:6px">3-D: drag to turn, wheel to zoom, right-drag to pan</div>
+<div class="label" style="left:726px;top:6px">top view (x forward →, y left ↑): trunk twist, arm swing</div>
+<div class="label" style="left:726px;top:306px">side view (x forward →, z up ↑)</div></div>
+<div id="controls"><button id="play">pause</button>
+<input id="time" type="range" min="0" max="0" value="0" step="1">
+<label>speed <select id="speed"><option value="0.25">¼×</option><option value="0.5">½×</option><option value="1" selected>1×</option><option value="2">2×</option></select></label>
+<span id="readout">t = 0.00 s</span></div>
+<p>Every link's box as simulated. Red: right leg, blue: left leg; light red and light blue: the right and left arm; grey: the waist, the trunk and the head.</p>
 <script>
-const F={data}; const C=[{colors}]; const fps={fps}; let k=0, playing=true;
-const cv=document.getElementById('c'), g=cv.getContext('2d'), S=300;
-function draw(){{ const f=F[k]; let cx=0; for(const s of f) cx+=s[0]+s[2]; cx/=2*f.length;
- g.fillStyle='white'; g.fillRect(0,0,cv.width,cv.height);
- const X=x=>cv.width/2+(x-cx)*S, Z=z=>cv.height-40-z*S;
- g.strokeStyle='#666'; g.lineWidth=2; g.beginPath(); g.moveTo(0,Z(0)); g.lineTo(cv.width,Z(0)); g.stroke();
- for(let m=Math.floor(cx-2);m<=cx+2;m++){{ g.fillStyle='#999'; g.fillText(m+' m',X(m),Z(0)+14); }}
- f.forEach((s,i)=>{{ g.strokeStyle=C[i]; g.lineWidth=7; g.lineCap='round'; g.beginPath(); g.moveTo(X(s[0]),Z(s[1])); g.lineTo(X(s[2]),Z(s[3])); g.stroke(); }});
- document.getElementById('t').textContent='t = '+(k/fps).toFixed(2)+' s';
- if(playing) k=(k+1)%F.length; }}
-setInterval(draw, 1000/fps);
-</script></body></html>
 "#
-    )
+    );
+    page.push_str(THREE_JS);
+    page.push_str("\n</script>\n<script>\nwindow.GAIT = ");
+    page.push_str(&data);
+    page.push_str(";\n</script>\n<script>\n");
+    page.push_str(GAIT_JS);
+    page.push_str("</script></body></html>\n");
+    page
 }

@@ -1,4 +1,4 @@
-//! The gait of issue 4: 100 steps at D = 25 and D = 50 without falling (counted by the plant's
+//! The gait of the `walk` preset: 100 steps at D = 25 and D = 50 without falling (counted by the plant's
 //! support switches, each new support foot landing ahead), each added term can be switched
 //! off, and the printed `paper` configuration is the law as printed.
 
@@ -54,10 +54,10 @@ fn the_paper_preset_is_the_printed_law() {
     // printed law apart from the keys the file sets.
     let g = &paper.controller.gait;
     assert!(!g.any(), "a gait term is on in `paper`: {g:?}");
-    assert_eq!(*g, controller::GaitConfig::default());
+    assert_eq!(*g, laws::GaitConfig::default());
     assert_eq!(
         paper.controller.desired_head.mode,
-        controller::vla::HeadMode::Time
+        laws::vla::HeadMode::Time
     );
     // ...and it still falls after a few steps, as README reports (the test can fail).
     let o = Runner::new(&paper)
@@ -107,20 +107,47 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
             law.plant.step(&tau).expect("step");
         }
     }
-    // The caps: 0 switches them off.
+    // The caps: 0 switches them off. A ψ 6 m off forward and 1 m up (blended 30 % by the ψ gate) asks for a head force of thousands of N:
+    // capped, τh shrinks and the support ankle stays within its limit; uncapped, neither.
     let edited = text
         .replace("head_force_limit = 1500.0", "head_force_limit = 0.0")
-        .replace("support_ankle_limit = 60.0", "support_ankle_limit = 0.0");
-    let cfg = RunConfig::from_toml(&edited, "edited walk.toml").expect("config");
-    assert!(cfg.controller.gait.head_force_limit == 0.0);
-    assert!(cfg.controller.gait.support_ankle_limit == 0.0);
+        .replace("support_ankle_limit = 82.96", "support_ankle_limit = 0.0");
+    assert_ne!(edited, text, "the caps' lines not found in walk.toml");
+    let uncapped = RunConfig::from_toml(&edited, "edited walk.toml").expect("config");
+    let answer = |cfg: &RunConfig| {
+        let mut r = Runner::new(cfg).expect("runner");
+        // The first ψ sets ψd (the initial head position); the next one is displaced.
+        let first = biped::observe(&r.plant, &cfg.scene, 0);
+        let tau = r.law.torque(&first);
+        r.plant.step(&tau).expect("step");
+        let mut obs = biped::observe(&r.plant, &cfg.scene, 1);
+        let psi = obs.psi.as_mut().expect("ψ");
+        psi.position[0] += 6.0;
+        psi.position[2] += 1.0;
+        let tau = r.law.torque(&obs);
+        let head = r.law.terms().expect("terms").head;
+        (tau, head.iter().map(|v| v * v).sum::<f64>().sqrt())
+    };
+    let (tau_on, head_on) = answer(&base);
+    let (tau_off, head_off) = answer(&uncapped);
+    let ankle = base.controller.gait.support_ankle_limit;
+    assert!(
+        tau_on[1].abs() <= ankle + 1e-9,
+        "capped ankle {}",
+        tau_on[1]
+    );
+    assert!(tau_off[1].abs() > ankle, "uncapped ankle {}", tau_off[1]);
+    assert!(
+        head_off > 1.5 * head_on,
+        "uncapped τh {head_off} against capped {head_on}"
+    );
 }
 
 #[test]
 fn without_the_gait_terms_the_walk_config_does_not_walk() {
     // The terms are what makes it walk (the test can fail): all off, it falls early.
     let mut cfg = RunConfig::load("walk").expect("walk preset");
-    cfg.controller.gait = controller::GaitConfig::default();
+    cfg.controller.gait = laws::GaitConfig::default();
     cfg.run.steps = 100;
     let o = Runner::new(&cfg)
         .expect("runner")

@@ -1,4 +1,4 @@
-//! Vision in the loop (issue 6): the walk with ψ estimated from the head camera's images,
+//! Vision in the loop: the walk with ψ estimated from the head camera's images,
 //! in-process, with the default estimator seed: 100 steps at D = 25 and 50 and the tracking
 //! quality. One seed is one deterministic run of a chaotic walk; the README's table gives the
 //! six seeds tried (11 of 12 runs walk 100 steps).

@@ -17,6 +17,33 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("walk", include_str!("../../configs/walk.toml")),
 ];
 
+/// The default control period `plant.dt` = the integration step, s.
+pub const DEFAULT_DT: f64 = 1e-3;
+
+/// One camera frame (ψ) every this many plant states: the camera period `1 / rate_hz` in
+/// control periods `dt` (s), at least 1; every state when `rate_hz` is 0.
+pub fn frame_every(rate_hz: f64, dt: f64) -> u64 {
+    if rate_hz > 0.0 && dt > 0.0 {
+        (1.0 / (rate_hz * dt)).round().max(1.0) as u64
+    } else {
+        1
+    }
+}
+
+/// A value of a section that cannot be used: the key (with its section, e.g.
+/// `plant.friction`), the value and what it must be. Each section's `validate` returns the
+/// first one it finds.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[error("`{key}` = {value}: {expected}")]
+pub struct BadValue {
+    /// The key, with its section.
+    pub key: String,
+    /// Its value, as written.
+    pub value: String,
+    /// What it must be.
+    pub expected: String,
+}
+
 /// A configuration that cannot be used; the message names the file and the key.
 #[derive(Debug, thiserror::Error)]
 #[error("config {origin}: {message}")]
@@ -99,6 +126,25 @@ pub struct ConfigFile {
 }
 
 impl ConfigFile {
+    /// The control period `plant.dt`, s: what every process paces itself by. The plant owns
+    /// the key; the controller and the vision process read it from the same file.
+    pub fn control_period(&self) -> Result<f64, ConfigError> {
+        let dt = match self.plant.get("dt") {
+            None => DEFAULT_DT,
+            Some(v) => v.as_float().ok_or_else(|| ConfigError {
+                origin: self.origin.clone(),
+                message: format!("`plant.dt` = {v}: must be a number of seconds"),
+            })?,
+        };
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(ConfigError {
+                origin: self.origin.clone(),
+                message: format!("`plant.dt` = {dt}: must be a finite period > 0 s"),
+            });
+        }
+        Ok(dt)
+    }
+
     /// Parse TOML text; `origin` names the source in messages.
     pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
         let mut f: ConfigFile = toml::from_str(text).map_err(|e| ConfigError {

@@ -1,4 +1,4 @@
-//! Contact phases of a foot, as the plant reports them (DESIGN.md §3).
+//! Contact phases of a foot, as the plant reports them.
 
 use serde::{Deserialize, Serialize};
 
@@ -21,6 +21,15 @@ pub enum ContactPhase {
 }
 
 impl ContactPhase {
+    /// Every phase, in code order.
+    pub const ALL: [ContactPhase; 5] = [
+        ContactPhase::Swing,
+        ContactPhase::Flat,
+        ContactPhase::Toe,
+        ContactPhase::Heel,
+        ContactPhase::Slipping,
+    ];
+
     /// Whether the foot touches the floor at all.
     pub fn touching(self) -> bool {
         self != ContactPhase::Swing

@@ -1,4 +1,4 @@
-//! The paper's numbering of the 17 joints (Fig. 1, DESIGN.md §2).
+//! The paper's numbering of the 17 joints (Fig. 1, as read in docs/decisions.md).
 //!
 //! Joint `i` (1-based, as in the paper) is stored at index `i - 1` of every `[f64; 17]`.
 //! The numbering is by role, not by body side: q2..q7 always mean "support ankle, knee,
@@ -81,6 +81,24 @@ impl Side {
         match self {
             Side::Right => 1.0,
             Side::Left => -1.0,
+        }
+    }
+
+    /// 0 for the right foot, 1 for the left: the index of per-foot arrays (`[right, left]`)
+    /// everywhere, and the wire code of [`crate::msg::PlantState::support`].
+    pub fn index(self) -> usize {
+        match self {
+            Side::Right => 0,
+            Side::Left => 1,
+        }
+    }
+
+    /// The side of a per-foot index or wire code (0 right, 1 left), `None` otherwise.
+    pub fn from_index(i: usize) -> Option<Side> {
+        match i {
+            0 => Some(Side::Right),
+            1 => Some(Side::Left),
+            _ => None,
         }
     }
 

@@ -1,14 +1,24 @@
-//! The wire contract: the only types that cross a process boundary (DESIGN.md §6).
+//! The wire contract: the only types that cross a process boundary, in one place.
 //!
 //! Every type here is `#[repr(C)]`, holds only fixed arrays, integers and floats (no
 //! pointers, no `bool`, no Rust enums: a byte read from shared memory written by another
 //! program must never be undefined behaviour), and derives iceoryx2's `ZeroCopySend`
-//! with a stable `#[type_name]`. iceoryx2 refuses to connect two ports whose type name,
-//! size or alignment differ (`IncompatibleTypes`), so the type name **and** the field
-//! order below are the contract: a peer in another language declares the same fields
-//! in the same order (as a C struct / `ctypes.Structure`) and the same type name.
-//! Padding is explicit (`_reserved` fields, always zero) so that the layout has no
-//! implicit holes and a size assertion per type catches any accidental change.
+//! with a versioned `#[type_name]` (`biped::v2::…`, [`WIRE_VERSION`]). iceoryx2 refuses to
+//! connect two ports whose type name, size or alignment differ (`IncompatibleTypes`), so
+//! the type name **and** the field order below are the contract. Each type is declared
+//! with [`wire_message!`](crate::wire_message), which also records its layout for
+//! [`crate::contract`]: the machine-readable description other languages' mirrors are
+//! made from. Padding is explicit (`_reserved` fields, always zero).
+//!
+//! # What a robot senses, and what only the simulator knows
+//!
+//! [`PlantState`] carries only what a real robot's own sensors give: joint encoders
+//! (q2..q17 and their rates), the support foot's pitch q1 and its rate (an IMU on the
+//! foot), the contact phase of each foot (foot switches) and what follows from them (which
+//! foot supports, when it last switched, how many steps). The camera image travels on its
+//! own stream ([`FrameHeader`] + pixels). The true head pose, the floating base and the
+//! like travel on the evaluation service only (`plant::eval::Truth`, a type of the plant
+//! crate, which the controller and vision crates do not depend on).
 //!
 //! # Conventions
 //!
@@ -18,13 +28,16 @@
 //! - World frame: x forward, y left, z up, origin on the floor at the start position.
 //! - Quaternions are unit, ordered `[w, x, y, z]`.
 //! - `stamp_*_ns` fields are `CLOCK_MONOTONIC` in ns ([`crate::ipc::monotonic_ns`]): one
-//!   clock for the whole machine, so stamps from different processes are comparable.
-//! - `seq` fields count from 0 per publisher run; `u64::MAX` means "none".
+//!   clock for the whole machine, so stamps from different processes are comparable. The
+//!   publish stamp is the sender's to fill, just before sending ([`crate::ipc::Publisher`]
+//!   does it).
+//! - `seq` fields count from 0 per publisher run; `u64::MAX` ([`NO_SEQ`]) means "none".
 //! - Simulation time `t_sim` is seconds since the plant started (simulated, not wall).
 
-use iceoryx2::prelude::ZeroCopySend;
-
+pub use crate::contract::WIRE_VERSION;
+use crate::contract::{Constant, Contract, MessageSpec, TopicSpec};
 use crate::joints::{joint_name, Side, N_JOINTS, SUPPORT_PIVOT};
+use iceoryx2::prelude::ZeroCopySend;
 
 /// `seq` value meaning "no message" (e.g. no torque was applied: fallback).
 pub const NO_SEQ: u64 = u64::MAX;
@@ -47,74 +60,92 @@ pub mod state_flags {
     pub const FALLEN: u32 = 1 << 0;
     /// The integrator diverged (non-finite state or excessive penetration); state unusable.
     pub const DIVERGED: u32 = 1 << 1;
-    /// No valid torque arrived in time: the plant applied its safe fallback this step.
+    /// No valid torque arrived in time: the plant applied its fallback in the step that
+    /// produced this state.
     pub const FALLBACK_ACTIVE: u32 = 1 << 2;
-    /// The last received torque was rejected (non-finite or `tau[0] != 0`) and not applied.
+    /// A torque received for the step that produced this state was rejected (non-finite or
+    /// `tau[0] != 0`) and not integrated.
     pub const TORQUE_REJECTED: u32 = 1 << 3;
-    /// The applied torque was clamped to the joint torque limits.
+    /// The torque applied in that step was clamped to the joint torque limits.
     pub const TORQUE_CLAMPED: u32 = 1 << 4;
     /// The plant runs in lockstep mode (waits for the torque answering each state).
     pub const LOCKSTEP: u32 = 1 << 5;
     /// The plant is shutting down; this is its last state.
     pub const SHUTDOWN: u32 = 1 << 31;
+    /// Every bit, by name (for the contract).
+    pub const ALL: [(&str, u32); 7] = [
+        ("fallen", FALLEN),
+        ("diverged", DIVERGED),
+        ("fallback_active", FALLBACK_ACTIVE),
+        ("torque_rejected", TORQUE_REJECTED),
+        ("torque_clamped", TORQUE_CLAMPED),
+        ("lockstep", LOCKSTEP),
+        ("shutdown", SHUTDOWN),
+    ];
 }
 
 /// Bits of [`TorqueCmd::flags`].
 pub mod torque_flags {
-    /// The torque comes from a posture-holding fallback controller, not the walking law.
+    /// The torque comes from a posture-holding or balancing law, not a walking law.
     pub const POSTURE_HOLD: u32 = 1 << 0;
     /// Some entries were saturated by the controller itself.
     pub const SATURATED: u32 = 1 << 1;
-    /// The controller is shutting down; this is its last command.
+    /// The controller is shutting down; this is its last command. The plant applies its
+    /// fallback from the next period on, without waiting out the silence.
     pub const SHUTDOWN: u32 = 1 << 31;
+    /// Every bit, by name (for the contract).
+    pub const ALL: [(&str, u32); 3] = [
+        ("posture_hold", POSTURE_HOLD),
+        ("saturated", SATURATED),
+        ("shutdown", SHUTDOWN),
+    ];
 }
 
-/// The plant's state after one integration step: plant → controller, vision.
-///
-/// Service `{domain}/plant/state`, type name `biped::PlantState`, 424 bytes.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("biped::PlantState")]
-pub struct PlantState {
-    /// Sequence number of this state, counting from 0 at plant start (one per step).
-    pub seq: u64,
-    /// Simulation time of this state, s since the plant started.
-    pub t_sim: f64,
-    /// When this sample was published, `CLOCK_MONOTONIC` ns.
-    pub stamp_publish_ns: u64,
-    /// Joint angles q1..q17, rad, paper numbering (index `i - 1`), support chain from
-    /// the supporting foot (q1 = support foot pitch about its contact edge).
-    pub q: [f64; N_JOINTS],
-    /// Joint rates q̇1..q̇17, rad/s, same order as [`PlantState::q`].
-    pub qd: [f64; N_JOINTS],
-    /// World position `[x, z]` of joint 1's origin (the supporting foot's contact
-    /// point), m. Joint 1 slides along x while the support foot slips.
-    pub base: [f64; 2],
-    /// World velocity `[ẋ, ż]` of joint 1's origin, m/s.
-    pub base_vel: [f64; 2],
-    /// Simulation time of the last support switch (t2 of Eqs. (8)–(16)), s.
-    pub t_switch: f64,
-    /// True head position in the world frame, m (link 17's frame origin).
-    pub head_position: [f64; 3],
-    /// True head orientation in the world frame, unit quaternion `[w, x, y, z]`
-    /// rotating head-frame vectors into world-frame vectors.
-    pub head_orientation: [f64; 4],
-    /// [`TorqueCmd::seq`] of the command applied during the step that
-    /// produced this state, or [`NO_SEQ`] if the fallback was applied.
-    pub torque_seq_applied: u64,
-    /// When that torque was taken for integration, `CLOCK_MONOTONIC` ns (0 if none).
-    pub stamp_torque_applied_ns: u64,
-    /// Completed steps (support switches) since start.
-    pub steps: u32,
-    /// Status bits, see [`state_flags`].
-    pub flags: u32,
-    /// Which physical foot supports: 0 right, 1 left. Decode with
-    /// [`PlantState::support_side`].
-    pub support: u8,
-    /// Contact phase of the physical feet `[right, left]`, [`ContactPhase`] codes.
-    pub contact_phase: [u8; 2],
-    /// Always zero; keeps the layout free of implicit padding.
-    pub _reserved: [u8; 5],
+crate::wire_message! {
+    /// The robot's sensors after one integration step: plant → controller.
+    ///
+    /// Service `{domain}/plant/state`. Only what a robot senses itself (module docs).
+    #[type_name("biped::v2::PlantState")]
+    pub struct PlantState {
+        /// Identifies the plant run: the plant's start time, `CLOCK_MONOTONIC` ns. A new value
+        /// means a new run (the sequence numbers restart); peers that outlive a run reset on
+        /// it.
+        pub run_id: u64,
+        /// Sequence number of this state, counting from 0 at plant start (one per step).
+        pub seq: u64,
+        /// Simulation time of this state, s since the plant started.
+        pub t_sim: f64,
+        /// When this sample was published, `CLOCK_MONOTONIC` ns.
+        pub stamp_publish_ns: u64,
+        /// The control period = integration step, s: the next state comes `dt` later in
+        /// simulated time.
+        pub dt: f64,
+        /// Joint angles q1..q17, rad, paper numbering (index `i - 1`), support chain from the
+        /// supporting foot. q1, the support foot's pitch about its contact edge, is the foot
+        /// IMU's; q2..q17 are the joint encoders'.
+        pub q: [f64; 17],
+        /// Joint rates q̇1..q̇17, rad/s, same order and sensors as `q`.
+        pub qd: [f64; 17],
+        /// Simulation time of the last support switch (t2 of Eqs. (8)–(16)), s; from the
+        /// foot switches.
+        pub t_switch: f64,
+        /// `TorqueCmd::seq` of the command applied during the step that produced this state,
+        /// or `NO_SEQ` if the fallback was applied.
+        pub torque_seq_applied: u64,
+        /// When that torque was taken for integration, `CLOCK_MONOTONIC` ns (0 if none).
+        pub stamp_torque_applied_ns: u64,
+        /// Completed steps (support switches) since start; from the foot switches.
+        pub steps: u32,
+        /// Status bits, see `state_flags`.
+        pub flags: u32,
+        /// Which physical foot supports: 0 right, 1 left; from the foot switches.
+        pub support: u8,
+        /// Contact phase of the physical feet `[right, left]` (foot switches), codes of
+        /// `ContactPhase`: 0 swing, 1 flat, 2 toe, 3 heel, 4 slipping.
+        pub contact_phase: [u8; 2],
+        /// Always zero; keeps the layout free of implicit padding.
+        pub _reserved: [u8; 5],
+    }
 }
 
 /// Why a [`TorqueCmd`] must not be integrated.
@@ -136,31 +167,35 @@ pub enum TorqueError {
     },
 }
 
-/// Joint torques answering one [`PlantState`]: controller → plant.
-///
-/// Service `{domain}/controller/torque`, type name `biped::TorqueCmd`, 184 bytes.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("biped::TorqueCmd")]
-pub struct TorqueCmd {
-    /// Sequence number of this command, counting from 0 at controller start.
-    pub seq: u64,
-    /// [`PlantState::seq`] of the state this command answers (lockstep matches on it).
-    pub state_seq: u64,
-    /// When the controller received that state, `CLOCK_MONOTONIC` ns.
-    pub stamp_state_received_ns: u64,
-    /// When this command was published, `CLOCK_MONOTONIC` ns.
-    pub stamp_publish_ns: u64,
-    /// Time the control law took for this command, ns (wall, monotonic clock).
-    pub compute_ns: u64,
-    /// Joint torques τ1..τ17, N·m, paper numbering; `tau[0]` must be exactly 0 (joint 1
-    /// is unactuated). Sign: positive drives the joint angle positive.
-    pub tau: [f64; N_JOINTS],
-    /// Identifies the controller instance (e.g. its pid), so the plant can tell a
-    /// replacement controller from the previous one.
-    pub controller_id: u32,
-    /// Status bits, see [`torque_flags`].
-    pub flags: u32,
+crate::wire_message! {
+    /// Joint torques answering one `PlantState`: controller → plant.
+    ///
+    /// Service `{domain}/controller/torque`. After each send, notify
+    /// `{domain}/controller/torque/notify`: a lockstep plant sleeps on it.
+    #[type_name("biped::v2::TorqueCmd")]
+    pub struct TorqueCmd {
+        /// `PlantState::run_id` of the state this command answers.
+        pub run_id: u64,
+        /// Sequence number of this command, counting from 0 at controller start.
+        pub seq: u64,
+        /// `PlantState::seq` of the state this command answers (lockstep matches on it).
+        pub state_seq: u64,
+        /// When the controller received that state, `CLOCK_MONOTONIC` ns.
+        pub stamp_state_received_ns: u64,
+        /// When this command was published, `CLOCK_MONOTONIC` ns (the sender fills it).
+        pub stamp_publish_ns: u64,
+        /// Time the control law took for this command, ns (wall, monotonic clock).
+        pub compute_ns: u64,
+        /// Joint torques τ1..τ17, N·m, paper numbering; `tau[0]` must be exactly 0 (joint 1
+        /// is unactuated) and every entry finite, or the command is rejected. Positive drives
+        /// the joint angle positive.
+        pub tau: [f64; 17],
+        /// Identifies the controller instance (e.g. its pid), so the plant can tell a
+        /// replacement controller from the previous one.
+        pub controller_id: u32,
+        /// Status bits, see `torque_flags`.
+        pub flags: u32,
+    }
 }
 
 impl TorqueCmd {
@@ -191,10 +226,10 @@ impl TorqueError {
     }
 }
 
-/// Why a [`HeadPoseMsg`] is not valid ([`HeadPoseMsg::invalid_reason`]).
+/// Why a [`HeadPose`] is not valid ([`HeadPose::invalid_reason`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[repr(u8)]
-pub enum InvalidReason {
+pub enum PsiInvalid {
     /// The message is valid.
     #[default]
     None = 0,
@@ -211,34 +246,40 @@ pub enum InvalidReason {
     Occluded = 5,
 }
 
-impl TryFrom<u8> for InvalidReason {
+impl PsiInvalid {
+    /// Every code, by name (for the contract).
+    pub const ALL: [(&str, PsiInvalid); 6] = [
+        ("none", PsiInvalid::None),
+        ("not_yet_captured", PsiInvalid::NotYetCaptured),
+        ("target_not_visible", PsiInvalid::TargetNotVisible),
+        ("not_converged", PsiInvalid::NotConverged),
+        ("implausible", PsiInvalid::Implausible),
+        ("occluded", PsiInvalid::Occluded),
+    ];
+}
+
+impl TryFrom<u8> for PsiInvalid {
     type Error = InvalidCode;
     fn try_from(value: u8) -> Result<Self, Self::Error> {
-        Ok(match value {
-            0 => Self::None,
-            1 => Self::NotYetCaptured,
-            2 => Self::TargetNotVisible,
-            3 => Self::NotConverged,
-            4 => Self::Implausible,
-            5 => Self::Occluded,
-            _ => {
-                return Err(InvalidCode {
-                    what: "invalid reason",
-                    value,
-                })
-            }
-        })
+        Self::ALL
+            .iter()
+            .map(|(_, r)| *r)
+            .find(|r| *r as u8 == value)
+            .ok_or(InvalidCode {
+                what: "invalid reason",
+                value,
+            })
     }
 }
 
-/// Where a ψ comes from ([`HeadPoseMsg::source`]).
+/// Where a ψ comes from ([`HeadPose::source`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[repr(u8)]
 pub enum PoseSource {
-    /// Copied from the plant's true head pose (no rendering): `--source truth`.
+    /// The simulator's motion capture: the true head pose, no camera (`--source truth`).
     #[default]
     Truth = 0,
-    /// Estimated from the rendered image by model-based matching.
+    /// Estimated from the camera's image by model-based matching.
     Vision = 1,
 }
 
@@ -256,61 +297,189 @@ impl TryFrom<u8> for PoseSource {
     }
 }
 
-/// The head pose ψ with respect to the target: vision → controller.
-///
-/// Frames: the *target frame* is the static target object's body frame (fixed in the
-/// world; its placement is part of the vision config). The *head frame* is link 17's
-/// frame. ψ is the head's pose expressed in the target frame.
-///
-/// Service `{domain}/vision/psi`, type name `biped::HeadPoseMsg`, 160 bytes.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("biped::HeadPoseMsg")]
-pub struct HeadPoseMsg {
-    /// Sequence number of this estimate, counting from 0 at vision start.
-    pub seq: u64,
-    /// [`PlantState::seq`] of the state whose true head pose was rendered (captured).
-    pub state_seq: u64,
-    /// When the frame was captured (the state received), `CLOCK_MONOTONIC` ns.
-    pub stamp_capture_ns: u64,
-    /// When this estimate was published, `CLOCK_MONOTONIC` ns.
-    pub stamp_publish_ns: u64,
-    /// Simulation time of the captured state, s since plant start.
-    pub t_sim_capture: f64,
-    /// Estimated head position in the target frame, m.
-    pub position: [f64; 3],
-    /// Estimated head orientation, unit quaternion `[w, x, y, z]` rotating head-frame
-    /// vectors into target-frame vectors.
-    pub orientation: [f64; 4],
-    /// Ground truth of [`HeadPoseMsg::position`] at capture, same frame, m.
-    /// **Evaluation only: the controller must never read it** (it would bypass vision).
-    pub truth_position: [f64; 3],
-    /// Ground truth of [`HeadPoseMsg::orientation`] at capture, `[w, x, y, z]`.
-    /// **Evaluation only: the controller must never read it.**
-    pub truth_orientation: [f64; 4],
-    /// Estimator confidence in `[0, 1]` (best fitness, normalised); 1 for the truth source.
-    pub quality: f32,
-    /// 1 if the estimate may be used, 0 if not (then see `invalid_reason`).
-    pub valid: u8,
-    /// [`InvalidReason`] code; 0 when valid.
-    pub invalid_reason: u8,
-    /// [`PoseSource`] code: 0 truth, 1 vision.
-    pub source: u8,
-    /// Always zero; keeps the layout free of implicit padding.
-    pub _reserved: [u8; 1],
+crate::wire_message! {
+    /// The head pose ψ with respect to the reference target frame Σ_R: vision (or the
+    /// simulator's motion capture) → controller.
+    ///
+    /// Service `{domain}/vision/psi`. Σ_R is fixed in the world (its placement is the
+    /// `[scene]` config); the head frame Σ_H is link 17's. ψ is the head's pose in Σ_R.
+    #[type_name("biped::v2::HeadPose")]
+    pub struct HeadPose {
+        /// `PlantState::run_id` of the run whose frame this estimate comes from.
+        pub run_id: u64,
+        /// Sequence number of this estimate, counting from 0 at vision start.
+        pub seq: u64,
+        /// `FrameHeader::seq` of the camera frame it was estimated from (`NO_SEQ` for the
+        /// motion capture).
+        pub frame_seq: u64,
+        /// `PlantState::seq` of the state the frame shows (captured).
+        pub state_seq: u64,
+        /// When that state was published (the exposure), `CLOCK_MONOTONIC` ns.
+        pub stamp_capture_ns: u64,
+        /// When this estimate was published, `CLOCK_MONOTONIC` ns (the sender fills it).
+        pub stamp_publish_ns: u64,
+        /// Simulation time of the captured state, s since plant start.
+        pub t_sim_capture: f64,
+        /// Estimated head position in Σ_R, m.
+        pub position: [f64; 3],
+        /// Estimated head orientation, unit quaternion `[w, x, y, z]` rotating head-frame
+        /// vectors into Σ_R vectors.
+        pub orientation: [f64; 4],
+        /// Estimator confidence in `[0, 1]` (best fitness, normalised); 1 for the truth.
+        pub quality: f32,
+        /// 1 if the estimate may be used, 0 if not (then see `invalid_reason`).
+        pub valid: u8,
+        /// `PsiInvalid` code: 0 valid, 1 not yet captured, 2 target not visible, 3 not
+        /// converged, 4 implausible, 5 occluded.
+        pub invalid_reason: u8,
+        /// `PoseSource` code: 0 truth (motion capture), 1 vision.
+        pub source: u8,
+        /// Always zero; keeps the layout free of implicit padding.
+        pub _reserved: [u8; 1],
+    }
+}
+
+/// Bits of [`FrameHeader::flags`].
+pub mod frame_flags {
+    /// The plant ends the run: this frame has no pixels and is the run's last.
+    pub const SHUTDOWN: u32 = 1 << 31;
+    /// Every bit, by name (for the contract).
+    pub const ALL: [(&str, u32); 1] = [("shutdown", SHUTDOWN)];
+}
+
+/// Pixel encodings of [`FrameHeader::encoding`].
+pub mod encoding {
+    /// 8-bit red, green, blue per pixel, rows top to bottom, `stride` bytes per row.
+    pub const RGB8: u32 = 1;
+    /// Every code, by name (for the contract).
+    pub const ALL: [(&str, u32); 1] = [("rgb8", RGB8)];
+    /// The name of a code, for messages.
+    pub fn name(code: u32) -> String {
+        ALL.iter().find(|(_, c)| *c == code).map_or_else(
+            || format!("unknown encoding {code}"),
+            |(n, _)| (*n).to_owned(),
+        )
+    }
+}
+
+crate::wire_message! {
+    /// The header of one camera frame: plant (the simulated head camera) → vision.
+    ///
+    /// Service `{domain}/camera/image`: an iceoryx2 byte-slice payload (the pixels,
+    /// `stride × height` bytes) with this as its user header. Subscribers read the pixels
+    /// in place, zero-copy.
+    #[type_name("biped::v2::FrameHeader")]
+    pub struct FrameHeader {
+        /// `PlantState::run_id` of the run this frame belongs to.
+        pub run_id: u64,
+        /// Sequence number of this frame, counting from 0 at plant start.
+        pub seq: u64,
+        /// `PlantState::seq` of the state the frame shows.
+        pub state_seq: u64,
+        /// Simulation time of that state (the exposure), s.
+        pub t_sim: f64,
+        /// When that state was published (the exposure), `CLOCK_MONOTONIC` ns.
+        pub stamp_capture_ns: u64,
+        /// When the frame was rendered (ready in shared memory), `CLOCK_MONOTONIC` ns.
+        pub stamp_rendered_ns: u64,
+        /// When the frame was published, `CLOCK_MONOTONIC` ns (the sender fills it).
+        pub stamp_publish_ns: u64,
+        /// Image width, pixels.
+        pub width: u32,
+        /// Image height, pixels.
+        pub height: u32,
+        /// Bytes per row.
+        pub stride: u32,
+        /// Pixel encoding, `encoding` codes (1 = RGB8).
+        pub encoding: u32,
+        /// Status bits, see `frame_flags`.
+        pub flags: u32,
+        /// Always zero; keeps the layout free of implicit padding.
+        pub _reserved: [u8; 4],
+        /// Pinhole intrinsics: focal lengths fx, fy and principal point cx, cy, pixels. The
+        /// camera frame is OpenCV's optical frame (x right, y down, z along the view).
+        pub intrinsics: [f64; 4],
+        /// The camera's nominal mounting in the head frame Σ_H: the optical centre, m (the
+        /// robot's calibration, which may be off by an unknown mount error).
+        pub mount_position: [f64; 3],
+        /// The nominal mounting's rotation, unit quaternion `[w, x, y, z]` rotating camera
+        /// (optical) vectors into head-frame vectors.
+        pub mount_orientation: [f64; 4],
+    }
+}
+
+/// Why a [`PlantState`] must not be used.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum StateError {
+    /// A time, angle or rate is NaN or ±Inf.
+    #[error("state {seq}: {field} is not finite ({value})")]
+    NonFinite {
+        /// The state's sequence number.
+        seq: u64,
+        /// Which field (`q[3]`, `t_sim`, …).
+        field: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// The control period is not a positive time.
+    #[error("state {seq}: dt = {dt} s is not a positive period")]
+    BadPeriod {
+        /// The state's sequence number.
+        seq: u64,
+        /// The value.
+        dt: f64,
+    },
+    /// A code (support side, contact phase) is not one of the contract's.
+    #[error("state {seq}: {code}")]
+    Code {
+        /// The state's sequence number.
+        seq: u64,
+        /// The bad code.
+        code: InvalidCode,
+    },
 }
 
 impl PlantState {
+    /// Checks everything a controller reads: times and joint values finite, `dt` > 0, the
+    /// support and contact codes valid. A controller uses no state that fails it.
+    pub fn validate(&self) -> Result<(), StateError> {
+        let seq = self.seq;
+        let finite = |field: &'static str, value: f64| {
+            if value.is_finite() {
+                Ok(())
+            } else {
+                Err(StateError::NonFinite { seq, field, value })
+            }
+        };
+        finite("t_sim", self.t_sim)?;
+        finite("t_switch", self.t_switch)?;
+        const Q: [&str; 17] = [
+            "q[0]", "q[1]", "q[2]", "q[3]", "q[4]", "q[5]", "q[6]", "q[7]", "q[8]", "q[9]",
+            "q[10]", "q[11]", "q[12]", "q[13]", "q[14]", "q[15]", "q[16]",
+        ];
+        const QD: [&str; 17] = [
+            "qd[0]", "qd[1]", "qd[2]", "qd[3]", "qd[4]", "qd[5]", "qd[6]", "qd[7]", "qd[8]",
+            "qd[9]", "qd[10]", "qd[11]", "qd[12]", "qd[13]", "qd[14]", "qd[15]", "qd[16]",
+        ];
+        for i in 0..N_JOINTS {
+            finite(Q[i], self.q[i])?;
+            finite(QD[i], self.qd[i])?;
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(StateError::BadPeriod { seq, dt: self.dt });
+        }
+        self.support_side()
+            .and(self.contact_phases())
+            .map_err(|code| StateError::Code { seq, code })?;
+        Ok(())
+    }
+
     /// The supporting foot, decoded from [`PlantState::support`].
     pub fn support_side(&self) -> Result<Side, InvalidCode> {
-        match self.support {
-            0 => Ok(Side::Right),
-            1 => Ok(Side::Left),
-            value => Err(InvalidCode {
-                what: "support side",
-                value,
-            }),
-        }
+        Side::from_index(usize::from(self.support)).ok_or(InvalidCode {
+            what: "support side",
+            value: self.support,
+        })
     }
 
     /// Contact phases `[right, left]`, decoded.
@@ -320,57 +489,159 @@ impl PlantState {
             ContactPhase::try_from(self.contact_phase[1])?,
         ])
     }
-
-    /// Wire code of a support side (0 right, 1 left).
-    pub fn support_code(side: Side) -> u8 {
-        match side {
-            Side::Right => 0,
-            Side::Left => 1,
-        }
-    }
 }
 
-impl HeadPoseMsg {
+impl HeadPose {
     /// The reason the estimate is invalid, or `None` if it is valid.
-    pub fn invalid(&self) -> Result<Option<InvalidReason>, InvalidCode> {
+    pub fn invalid(&self) -> Result<Option<PsiInvalid>, InvalidCode> {
         if self.valid != 0 {
             return Ok(None);
         }
-        InvalidReason::try_from(self.invalid_reason).map(Some)
+        PsiInvalid::try_from(self.invalid_reason).map(Some)
     }
 }
 
-// The layout is the contract: a change here must be deliberate (and the Python peer updated).
-const _: () = assert!(core::mem::size_of::<PlantState>() == 424);
+/// The whole wire contract ([`crate::contract`]), with `truth`, the layout of the plant's
+/// evaluation message (a type of the plant crate, on `{domain}/eval/truth`).
+pub fn contract(truth: MessageSpec) -> Contract {
+    use crate::contract::spec;
+    use crate::ipc::Qos;
+    use crate::service::Topic;
+    let mut messages = std::collections::BTreeMap::new();
+    messages.insert("PlantState", spec::<PlantState>());
+    messages.insert("TorqueCmd", spec::<TorqueCmd>());
+    messages.insert("HeadPose", spec::<HeadPose>());
+    messages.insert("FrameHeader", spec::<FrameHeader>());
+    messages.insert("Truth", truth);
+    let topics = Topic::ALL
+        .iter()
+        .map(|&t| {
+            let q = Qos::of(t);
+            (
+                t.short_name(),
+                TopicSpec {
+                    path: t.path(),
+                    notify_path: format!("{}/notify", t.path()),
+                    message: t.message_name(),
+                    payload: if t == Topic::CameraImage {
+                        "u8_slice"
+                    } else {
+                        "fixed"
+                    },
+                    publisher: t.publisher_role(),
+                    history: q.history,
+                    buffer: q.buffer,
+                    max_publishers: q.max_publishers,
+                    max_subscribers: q.max_subscribers,
+                    max_nodes: q.max_nodes,
+                    max_borrowed_samples: q.max_borrowed,
+                },
+            )
+        })
+        .collect();
+    let consts = |all: &[(&'static str, u64)]| {
+        all.iter()
+            .map(|&(name, value)| Constant { name, value })
+            .collect::<Vec<_>>()
+    };
+    let mut constants = std::collections::BTreeMap::new();
+    let widen = |a: &[(&'static str, u32)]| {
+        a.iter()
+            .map(|&(n, v)| (n, u64::from(v)))
+            .collect::<Vec<_>>()
+    };
+    constants.insert("state_flags", consts(&widen(&state_flags::ALL)));
+    constants.insert("torque_flags", consts(&widen(&torque_flags::ALL)));
+    constants.insert("encoding", consts(&widen(&encoding::ALL)));
+    constants.insert("frame_flags", consts(&widen(&frame_flags::ALL)));
+    constants.insert(
+        "psi_invalid",
+        consts(
+            &PsiInvalid::ALL
+                .iter()
+                .map(|&(n, r)| (n, r as u64))
+                .collect::<Vec<_>>(),
+        ),
+    );
+    constants.insert(
+        "contact_phase",
+        consts(
+            &ContactPhase::ALL
+                .iter()
+                .map(|&p| (p.name(), p as u64))
+                .collect::<Vec<_>>(),
+        ),
+    );
+    constants.insert("pose_source", consts(&[("truth", 0), ("vision", 1)]));
+    constants.insert("support", consts(&[("right", 0), ("left", 1)]));
+    Contract {
+        version: WIRE_VERSION,
+        node_name_pattern: "{domain}.{role}-{pid}",
+        messages,
+        topics,
+        constants,
+    }
+}
+
+// The layout is the contract: a change here must be deliberate (the wire version bumped,
+// the generated mirrors regenerated).
+const _: () = assert!(core::mem::size_of::<PlantState>() == 352);
 const _: () = assert!(core::mem::align_of::<PlantState>() == 8);
-const _: () = assert!(core::mem::size_of::<TorqueCmd>() == 184);
+const _: () = assert!(core::mem::size_of::<TorqueCmd>() == 192);
 const _: () = assert!(core::mem::align_of::<TorqueCmd>() == 8);
-const _: () = assert!(core::mem::size_of::<HeadPoseMsg>() == 160);
-const _: () = assert!(core::mem::align_of::<HeadPoseMsg>() == 8);
+const _: () = assert!(core::mem::size_of::<HeadPose>() == 120);
+const _: () = assert!(core::mem::align_of::<HeadPose>() == 8);
+const _: () = assert!(core::mem::size_of::<FrameHeader>() == 168);
+const _: () = assert!(core::mem::align_of::<FrameHeader>() == 8);
+const _: () = assert!(N_JOINTS == 17);
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use core::mem::offset_of;
+    use crate::contract::{Described, Scalar};
 
     #[test]
-    fn type_names_are_stable() {
+    fn type_names_carry_the_wire_version() {
         // SAFETY: `type_name` is unsafe only because implementors promise uniqueness.
-        unsafe {
-            assert_eq!(PlantState::type_name(), "biped::PlantState");
-            assert_eq!(TorqueCmd::type_name(), "biped::TorqueCmd");
-            assert_eq!(HeadPoseMsg::type_name(), "biped::HeadPoseMsg");
+        let names = unsafe {
+            [
+                PlantState::type_name(),
+                TorqueCmd::type_name(),
+                HeadPose::type_name(),
+                FrameHeader::type_name(),
+            ]
+        };
+        for n in names {
+            assert!(n.starts_with(&format!("biped::v{WIRE_VERSION}::")), "{n}");
         }
+        assert_eq!(names[0], PlantState::TYPE_NAME);
     }
 
     #[test]
     fn layouts_have_no_implicit_padding() {
-        // Sum of field sizes equals the struct size: no hidden holes for a C peer to miss.
-        assert_eq!(offset_of!(PlantState, _reserved) + 5, 424);
-        assert_eq!(offset_of!(PlantState, steps), 408);
-        assert_eq!(offset_of!(TorqueCmd, controller_id), 176);
-        assert_eq!(offset_of!(HeadPoseMsg, quality), 152);
-        assert_eq!(offset_of!(HeadPoseMsg, _reserved) + 1, 160);
+        // The fields tile the struct exactly: no hidden holes for a C peer to miss.
+        for m in [
+            crate::contract::spec::<PlantState>(),
+            crate::contract::spec::<TorqueCmd>(),
+            crate::contract::spec::<HeadPose>(),
+            crate::contract::spec::<FrameHeader>(),
+        ] {
+            let mut end = 0;
+            for f in &m.fields {
+                assert_eq!(
+                    f.offset, end,
+                    "{}.{} starts after a hole",
+                    m.type_name, f.name
+                );
+                assert_eq!(f.offset % f.scalar.size(), 0, "{}.{}", m.type_name, f.name);
+                assert!(!f.doc.is_empty(), "{}.{} has no doc", m.type_name, f.name);
+                end = f.offset + f.count * f.scalar.size();
+            }
+            assert_eq!(end, m.size, "{} ends in padding", m.type_name);
+        }
+        let s = crate::contract::spec::<PlantState>();
+        let q = s.fields.iter().find(|f| f.name == "q").expect("q");
+        assert_eq!((q.scalar, q.count, q.offset), (Scalar::F64, 17, 40));
     }
 
     #[test]
@@ -396,19 +667,38 @@ mod tests {
     }
 
     #[test]
+    fn a_state_is_validated_field_by_field() {
+        let good = PlantState {
+            dt: 1e-3,
+            ..Default::default()
+        };
+        assert_eq!(good.validate(), Ok(()));
+        let mut s = good;
+        s.qd[4] = f64::NAN;
+        assert!(matches!(
+            s.validate(),
+            Err(StateError::NonFinite { field: "qd[4]", .. })
+        ));
+        let mut s = good;
+        s.dt = 0.0;
+        assert!(matches!(s.validate(), Err(StateError::BadPeriod { .. })));
+        let mut s = good;
+        s.contact_phase[1] = 9;
+        let e = s.validate().expect_err("code");
+        assert!(e.to_string().contains("contact phase code 9"), "{e}");
+    }
+
+    #[test]
     fn enum_codes_round_trip() {
-        for p in [
-            ContactPhase::Swing,
-            ContactPhase::Flat,
-            ContactPhase::Toe,
-            ContactPhase::Heel,
-            ContactPhase::Slipping,
-        ] {
+        for p in ContactPhase::ALL {
             assert_eq!(ContactPhase::try_from(p as u8), Ok(p));
         }
         assert!(ContactPhase::try_from(5).is_err());
-        assert_eq!(InvalidReason::try_from(3), Ok(InvalidReason::NotConverged));
-        assert!(InvalidReason::try_from(9).is_err());
+        for (_, r) in PsiInvalid::ALL {
+            assert_eq!(PsiInvalid::try_from(r as u8), Ok(r));
+        }
+        assert_eq!(PsiInvalid::try_from(3), Ok(PsiInvalid::NotConverged));
+        assert!(PsiInvalid::try_from(9).is_err());
         assert_eq!(PoseSource::try_from(1), Ok(PoseSource::Vision));
         assert!(PoseSource::try_from(2).is_err());
 
@@ -424,11 +714,12 @@ mod tests {
         );
         s.support = 2;
         assert!(s.support_side().is_err());
-        assert_eq!(PlantState::support_code(Side::Right), 0);
 
-        let mut psi = HeadPoseMsg::default();
-        assert_eq!(psi.invalid(), Ok(Some(InvalidReason::None)));
+        let mut psi = HeadPose::default();
+        assert_eq!(psi.invalid(), Ok(Some(PsiInvalid::None)));
         psi.valid = 1;
         assert_eq!(psi.invalid(), Ok(None));
+        assert_eq!(encoding::name(encoding::RGB8), "rgb8");
+        assert!(encoding::name(7).contains('7'));
     }
 }

@@ -1,21 +1,17 @@
 //! Every iceoryx2 service name of the system, built in one place from a run prefix
 //! (the `--domain` flag), so that parallel runs and tests never collide.
 //!
-//! A [`Domain`] isolates a run twice:
+//! A [`Domain`] isolates a run by names, within iceoryx2's one default prefix (so that
+//! iceoryx2's own `iox2` command line sees every run with no config of its own):
 //!
 //! - every service name starts with it (`{domain}/plant/state`, …), which is what
 //!   `iox2 service list` shows;
-//! - it becomes iceoryx2's resource prefix `biped_{domain}_` (see
-//!   [`Domain::iceoryx2_prefix`]), so every file a run creates in `/dev/shm` and
-//!   `/tmp/iceoryx2/` carries the domain in its name. Dead-node cleanup, discovery and
-//!   leak checks are then scoped to one run, and a peer in another language must set
-//!   the same prefix (iceoryx2's own "domains" mechanism).
+//! - every node name too: `{domain}.{role}-{pid}` ([`Domain::node_name`]), which is what
+//!   `iox2 node list` shows and how the files of a domain's nodes are found.
 //!
-//! The domain is restricted to `[A-Za-z0-9-]`, 1 to [`Domain::MAX_LEN`] characters.
-//! The underscore is excluded on purpose: the prefix `biped_{domain}_` is then
-//! prefix-free, i.e. no domain's files can ever be listed as another domain's
-//! (`biped_a_` is not a prefix of `biped_a-b_`, but `biped_a_` would be a prefix of
-//! `biped_a_b_`).
+//! The domain is restricted to `[A-Za-z0-9-]`, 1 to [`Domain::MAX_LEN`] characters: no `/`
+//! (it would nest service names) and no `.` (it ends the domain in node names), so no
+//! domain's names can be taken for another's (`a/…` is not a prefix of `a-b/…`).
 
 use std::fmt;
 
@@ -117,10 +113,16 @@ impl Domain {
         &self.0
     }
 
-    /// iceoryx2's `global.prefix` for this domain: `biped_{domain}_`. Every file of
-    /// the run in `/dev/shm` and `/tmp/iceoryx2/` starts with it.
-    pub fn iceoryx2_prefix(&self) -> String {
-        format!("biped_{}_", self.0)
+    /// The iceoryx2 node name of `role` in this domain for this process:
+    /// `{domain}.{role}-{pid}`.
+    pub fn node_name(&self, role: &str) -> String {
+        format!("{}.{role}-{}", self.0, std::process::id())
+    }
+
+    /// Whether the iceoryx2 node named `name` belongs to this domain.
+    pub fn owns_node(&self, name: &str) -> bool {
+        name.strip_prefix(self.0.as_str())
+            .is_some_and(|rest| rest.starts_with('.'))
     }
 
     /// The full service name of `topic` in this domain, e.g. `biped/plant/state`.
@@ -154,20 +156,31 @@ impl std::str::FromStr for Domain {
     }
 }
 
-/// The publish-subscribe topics of the system (DESIGN.md §1), named by who publishes.
+/// The publish-subscribe topics of the system, named by who publishes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Topic {
-    /// [`crate::msg::PlantState`], plant → controller and vision.
+    /// [`crate::msg::PlantState`], plant → controller: what the robot senses.
     PlantState,
     /// [`crate::msg::TorqueCmd`], controller → plant.
     Torque,
-    /// [`crate::msg::HeadPoseMsg`] (ψ), vision → controller.
+    /// [`crate::msg::HeadPose`] (ψ), vision (or the plant's motion capture) → controller.
     HeadPose,
+    /// Camera frames ([`crate::msg::FrameHeader`] + RGB8 pixels), plant → vision.
+    CameraImage,
+    /// The simulator's ground truth (`plant::eval::Truth`), plant → statistics and reports
+    /// only; never read by the controller or the estimator.
+    EvalTruth,
 }
 
 impl Topic {
     /// All topics, for listing and cleanup.
-    pub const ALL: [Topic; 3] = [Topic::PlantState, Topic::Torque, Topic::HeadPose];
+    pub const ALL: [Topic; 5] = [
+        Topic::PlantState,
+        Topic::Torque,
+        Topic::HeadPose,
+        Topic::CameraImage,
+        Topic::EvalTruth,
+    ];
 
     /// The part of the service name after the domain.
     pub fn path(self) -> &'static str {
@@ -175,6 +188,40 @@ impl Topic {
             Topic::PlantState => "plant/state",
             Topic::Torque => "controller/torque",
             Topic::HeadPose => "vision/psi",
+            Topic::CameraImage => "camera/image",
+            Topic::EvalTruth => "eval/truth",
+        }
+    }
+
+    /// A short name, as in the contract's topic table (`state`, `torque`, `psi`, `image`,
+    /// `truth`).
+    pub fn short_name(self) -> &'static str {
+        match self {
+            Topic::PlantState => "state",
+            Topic::Torque => "torque",
+            Topic::HeadPose => "psi",
+            Topic::CameraImage => "image",
+            Topic::EvalTruth => "truth",
+        }
+    }
+
+    /// The name of the message type it carries (for a slice topic, its header's).
+    pub fn message_name(self) -> &'static str {
+        match self {
+            Topic::PlantState => "PlantState",
+            Topic::Torque => "TorqueCmd",
+            Topic::HeadPose => "HeadPose",
+            Topic::CameraImage => "FrameHeader",
+            Topic::EvalTruth => "Truth",
+        }
+    }
+
+    /// Which process publishes it, for "waiting for …" messages.
+    pub fn publisher_role(self) -> &'static str {
+        match self {
+            Topic::PlantState | Topic::CameraImage | Topic::EvalTruth => "plant",
+            Topic::Torque => "controller",
+            Topic::HeadPose => "vision",
         }
     }
 }
@@ -189,11 +236,17 @@ mod tests {
         assert_eq!(d.service_name(Topic::PlantState), "run-7/plant/state");
         assert_eq!(d.service_name(Topic::Torque), "run-7/controller/torque");
         assert_eq!(d.service_name(Topic::HeadPose), "run-7/vision/psi");
+        assert_eq!(d.service_name(Topic::CameraImage), "run-7/camera/image");
+        assert_eq!(d.service_name(Topic::EvalTruth), "run-7/eval/truth");
         assert_eq!(
             d.event_service_name(Topic::Torque),
             "run-7/controller/torque/notify"
         );
-        assert_eq!(d.iceoryx2_prefix(), "biped_run-7_");
+        assert!(d.node_name("plant").starts_with("run-7.plant-"));
+        assert!(d.owns_node(&d.node_name("vision")));
+        assert!(!Domain::new("run")
+            .expect("valid")
+            .owns_node(&d.node_name("vision")));
         assert_eq!(Domain::default().as_str(), DEFAULT_DOMAIN);
     }
 

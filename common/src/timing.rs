@@ -56,6 +56,26 @@ impl Timings {
         h.saturating_record(ns.max(1) as u64);
     }
 
+    /// Adds every sample of `other` (e.g. a worker thread's timings) to these.
+    pub fn merge(&mut self, other: &Timings) {
+        for (name, h) in &other.hists {
+            match self.hists.get_mut(name) {
+                // Same bounds on both sides: adding cannot fail.
+                Some(mine) => {
+                    let _ = mine.add(h);
+                }
+                None => {
+                    self.hists.insert(name, h.clone());
+                }
+            }
+        }
+    }
+
+    /// Samples recorded under `name`.
+    pub fn count(&self, name: &str) -> u64 {
+        self.hists.get(name).map_or(0, |h| h.len())
+    }
+
     /// Percentiles of every histogram.
     pub fn summaries(&self) -> BTreeMap<String, Summary> {
         self.hists

@@ -11,12 +11,14 @@ use common::service::Domain;
 
 const CHILD_ENV: &str = "BIPED_TEST_CONTROLLER_DOMAIN";
 
-/// Not a test by itself: the body of the child process. Returns at once in a normal run.
+/// Not a test by itself: the body of the child process the tests spawn (this test binary run
+/// with `--ignored --exact child_controller`). Ignored in a normal run; run alone, without the
+/// parent's domain, it fails.
 #[test]
+#[ignore = "the child process of the cross-process tests, started by them"]
 fn child_controller() {
-    let Ok(domain) = std::env::var(CHILD_ENV) else {
-        return;
-    };
+    let domain = std::env::var(CHILD_ENV)
+        .unwrap_or_else(|_| panic!("{CHILD_ENV} is not set: this is the tests' child process"));
     let domain = Domain::new(&domain).expect("domain from parent");
     let p = Participant::new(&domain, "test-controller").expect("join");
     let rx = p
@@ -49,6 +51,7 @@ fn child_controller() {
 fn spawn_controller(domain: &Domain) -> Child {
     Command::new(std::env::current_exe().expect("test exe"))
         .args([
+            "--ignored",
             "--exact",
             "child_controller",
             "--nocapture",

@@ -12,7 +12,7 @@ enum Cli {
 fn main() -> std::process::ExitCode {
     let Cli::Run(args) = Cli::parse();
     match controller::node::run(&args) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+        Ok(_) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("controller: error: {e:#}");
             std::process::ExitCode::FAILURE

@@ -1,36 +1,43 @@
-//! The controller process: subscribes to the plant's state and vision's ψ, answers every state
-//! with a torque, and measures the hops it sees (state → controller, compute, capture → ψ
-//! published, ψ age when used).
+//! The controller process: answers every state of the plant with the torque of a control law,
+//! using the newest ψ, and measures the hops it sees (state → controller, ψ → controller, ψ
+//! age when used, the law's compute time).
 //!
-//! Waiting: the state subscriber spins 20 µs, then blocks on its iceoryx2 event, so an idle
-//! controller frees the core (three processes share 2 cores here) while a lockstep answer
-//! still goes out within microseconds. With `--psi-wait-ms N`, a state for which a ψ is due
-//! (every state with `vision.rate_hz = 0`, else every 1/(rate·dt)-th) waits up to N ms for the
-//! ψ of that very state (lockstep: deterministic); the first ψ is waited for without limit.
-//! Otherwise the newest ψ received is used.
+//! Waiting: inputs spin 20 µs, then sleep on their iceoryx2 event, so an idle controller frees
+//! the core (three processes share 2 cores here) while a lockstep answer still goes out within
+//! microseconds. With `--psi-wait-ms N`, a state for which a ψ is due (every state with
+//! `vision.rate_hz = 0`, else every 1/(rate·dt)-th) waits up to N ms for the ψ of that very
+//! state (lockstep: deterministic); the first ψ is waited for without limit. Otherwise the
+//! newest ψ received is used.
+//!
+//! The controller outlives plant runs: a state of a new run (`run_id`) starts a fresh law; the
+//! run's last state (SHUTDOWN) ends the process with `--once`, else it waits for the next run.
+//! On SIGINT/SIGTERM it sends a last command flagged SHUTDOWN, so the plant's fallback takes
+//! over at once instead of after the silence.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{Context, Result};
 use common::config::ConfigFile;
-use common::csvlog::CsvLog;
-use common::ipc::{monotonic_ns, Participant, WaitStrategy};
-use common::msg::{state_flags, HeadPoseMsg, PlantState as StateMsg, TorqueCmd};
+use common::ipc::monotonic_ns;
+use common::msg::{state_flags, torque_flags, HeadPose, PlantState, TorqueCmd};
+use common::node::{Next, Node};
 use common::service::{Domain, Topic};
-use common::timing::{table, Timings};
-
-use crate::posture::PostureHold;
-use crate::wire::{observation, TermsRecord};
-use crate::{ControlLaw, Vla, VlaConfig};
+use laws::posture::PostureHold;
+use laws::wire::{observation, TermsRecord};
+use laws::{ControlLaw, Vla, VlaConfig};
+use serde::Serialize;
 
 /// Which control law.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Law {
     /// The paper's Visual Lifting Approach (config `[controller]`).
     Vla,
-    /// Hold the first observed posture with a PD.
+    /// Hold the first observed posture with a PD (falls within seconds: no balance; kept for
+    /// comparison and the examples).
     Posture,
+    /// Stand: the balance law ([`laws::Balance`]), which lands a free foot, settles and stands.
+    Stand,
 }
 
 /// `controller run`.
@@ -48,106 +55,175 @@ pub struct RunArgs {
     /// Override `controller.d`, N·m.
     #[arg(long)]
     pub d: Option<f64>,
-    /// Where to write controller.csv and timing_controller.json (nothing written if absent).
+    /// Where to write controller.mcap, timing_controller.json and psi_controller.json
+    /// (nothing written if absent).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Exit when the plant ends its run (else wait for the next run on the domain).
+    #[arg(long)]
+    pub once: bool,
+    /// The walk (`--law vla`) hands the joints to the balance law when the newest valid ψ is
+    /// older than this, s of simulated time (0: never), and a fresh walk takes over once ψ
+    /// has been fresh for `--walk-after` s (see [`crate::standby`]).
+    #[arg(long, default_value_t = 1.0)]
+    pub stand_after: f64,
+    /// See `--stand-after`, s of simulated time.
+    #[arg(long, default_value_t = 0.5)]
+    pub walk_after: f64,
+    /// Ask for SCHED_FIFO at this priority (1..99; 0 = stay SCHED_OTHER), for real-time
+    /// runs on a loaded machine. Needs root or CAP_SYS_NICE; without it the process says so.
+    #[arg(long, default_value_t = 0)]
+    pub rt_priority: i32,
 }
 
-/// Run until the plant says the run is over, or SIGINT/SIGTERM.
-pub fn run(args: &RunArgs) -> Result<()> {
+/// What the controller process did (`summary_controller.json`).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Summary {
+    /// States answered.
+    pub answered: u64,
+    /// States answered without the ψ they waited for (`--psi-wait-ms` timed out).
+    pub without_fresh_psi: u64,
+    /// States out of contract (non-finite values, bad codes): not answered.
+    pub bad_states: u64,
+    /// ψ messages marked valid but out of contract (non-finite, not a unit quaternion): not
+    /// used.
+    pub bad_psi: u64,
+    /// Torques the law computed with a non-finite entry (published, so that the plant
+    /// rejects and counts them and applies its fallback).
+    pub non_finite_torques: u64,
+    /// Plant runs served.
+    pub runs: u64,
+    /// Times the walk handed the joints to the balance law for want of ψ (`--stand-after`).
+    pub stood_for_psi: u64,
+    /// Stopped by SIGINT/SIGTERM.
+    pub interrupted: bool,
+}
+
+/// Run until SIGINT/SIGTERM (or, with `--once`, the end of the plant's run).
+pub fn run(args: &RunArgs) -> Result<Summary> {
     let file = ConfigFile::load(&args.peer.config)?;
     let mut cfg: VlaConfig = file.section("controller")?;
     if let Some(d) = args.d {
         cfg.d = d;
     }
-    let plant_cfg: plant::PlantConfig = file.section("plant")?;
+    let dt = file.control_period()?;
     let rate: f64 = file
         .vision
         .get("rate_hz")
         .and_then(|v| v.as_float())
         .unwrap_or(0.0);
-    let every = if rate > 0.0 {
-        (1.0 / (rate * plant_cfg.dt)).round().max(1.0) as u64
-    } else {
-        1
-    };
+    let every = common::config::frame_every(rate, dt);
     let domain =
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
-    let mut law: Box<dyn ControlLaw> = match args.law {
-        Law::Vla => Box::new(Vla::new(
-            plant::Humanoid::default_model()?,
-            cfg,
-            &file.scene,
-        )?),
-        Law::Posture => Box::new(PostureHold::new()),
+    let humanoid = model::Humanoid::default_model()?;
+    let make_law = || -> Result<Box<dyn ControlLaw>> {
+        Ok(match args.law {
+            Law::Vla => Box::new(Vla::new(humanoid.clone(), cfg.clone(), &file.scene)?),
+            Law::Posture => Box::new(PostureHold::new()),
+            Law::Stand => Box::new(laws::Balance::with_defaults(humanoid.clone())),
+        })
     };
+    let mut law = make_law()?;
+    let mut standby = crate::standby::Standby::new(
+        humanoid.clone(),
+        if args.law == Law::Vla {
+            args.stand_after
+        } else {
+            0.0
+        },
+        args.walk_after,
+        cfg.psi_max_age,
+        0.1,
+    )?;
     let log = match &args.out {
         Some(d) => {
             std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
             Some(
-                CsvLog::<TermsRecord>::create(&d.join("controller.csv"))
-                    .context("cannot create controller.csv")?,
+                crate::log::create(&d.join("controller.mcap"))
+                    .context("cannot create controller.mcap")?,
             )
         }
         None => None,
     };
-    let part = Participant::new(&domain, "controller")?;
-    let spin = WaitStrategy::Hybrid {
-        spin: Duration::from_micros(20),
-    };
-    let state_sub = part.subscriber::<StateMsg>(spin)?;
-    let psi_sub = part.subscriber::<HeadPoseMsg>(spin)?;
-    let torque_pub = part.publisher::<TorqueCmd>()?;
     let id = std::process::id();
+    if args.rt_priority > 0 {
+        let got = common::node::realtime_scheduling(args.rt_priority);
+        eprintln!("controller: real-time scheduling: {got}");
+    }
+    let mut node = Node::join(&domain, "controller")?;
+    let states = node.input::<PlantState>()?;
+    let psis = node.input::<HeadPose>()?;
+    let torques = node.output::<TorqueCmd>()?;
     eprintln!(
         "controller {id}: {:?} law; waiting for the plant on {}",
         args.law,
         domain.service_name(Topic::PlantState)
     );
-    let mut timings = Timings::new();
-    let mut newest_psi: Option<HeadPoseMsg> = None;
+    let mut summary = Summary::default();
+    let mut run: Option<u64> = None;
+    let mut newest_psi: Option<HeadPose> = None;
+    let mut last_state: Option<PlantState> = None;
     let mut seq = 0u64;
-    let mut stale = 0u64;
-    let mut last_note = Instant::now();
-    let mut answered = 0u64;
-    let who = format!("controller {id}");
-    // Answer the newest state only.
-    while let Some(state) = state_sub.wait_newest(&part, &who, &mut last_note)? {
+    loop {
+        let state = match node.next(&states)? {
+            Next::Stop => {
+                summary.interrupted = true;
+                break;
+            }
+            Next::Input(s) => s,
+        };
         let received = monotonic_ns();
-        if state.flags & state_flags::SHUTDOWN != 0 {
-            eprintln!("controller {id}: the plant ended the run");
-            break;
+        if run != Some(state.run_id) {
+            if run.is_some() {
+                eprintln!("controller {id}: a new plant run: the law starts again");
+                law = make_law()?;
+            }
+            standby.reset();
+            run = Some(state.run_id);
+            newest_psi = None;
+            summary.runs += 1;
         }
-        timings.record(
-            "state_to_controller",
-            received as i64 - state.stamp_publish_ns as i64,
-        );
-        while let Some(p) = psi_sub.try_receive()? {
-            newest_psi = Some(p);
+        if state.flags & state_flags::SHUTDOWN != 0 {
+            eprintln!("controller {id}: the plant ended its run");
+            last_state = None;
+            if args.once {
+                break;
+            }
+            eprintln!("controller {id}: waiting for the next plant run");
+            continue;
+        }
+        node.hop("state_to_controller", state.stamp_publish_ns, received);
+        while let Some(p) = psis.try_receive()? {
+            if p.valid != 0 && !laws::wire::psi_in_contract(&p) {
+                summary.bad_psi += 1;
+            }
+            if p.run_id == state.run_id {
+                node.hop_to_now("psi_to_controller", p.stamp_publish_ns);
+                newest_psi = Some(p);
+            }
         }
         if args.psi_wait_ms > 0
-            && state.seq % every == 0
+            && state.seq.is_multiple_of(every)
             && newest_psi.is_none_or(|p| p.state_seq < state.seq)
         {
             let first = newest_psi.is_none();
             let timeout = Duration::from_millis(args.psi_wait_ms);
             loop {
-                match psi_sub.wait_for(timeout, |p| p.state_seq >= state.seq)? {
+                let got = psis.wait_for(timeout, |p| {
+                    p.run_id == state.run_id && p.state_seq >= state.seq
+                })?;
+                match got {
                     Some(p) => {
+                        node.hop_to_now("psi_to_controller", p.stamp_publish_ns);
                         newest_psi = Some(p);
                         break;
                     }
-                    None if first && !part.termination_requested() => {
-                        if last_note.elapsed() > Duration::from_secs(2) {
-                            eprintln!(
-                                "controller {id}: waiting for ψ on {}",
-                                domain.service_name(Topic::HeadPose)
-                            );
-                            last_note = Instant::now();
-                        }
+                    None if first && !node.stop_requested() => {
+                        let service = domain.service_name(Topic::HeadPose);
+                        node.note_waiting(&service, Topic::HeadPose);
                     }
                     None => {
-                        stale += 1;
+                        summary.without_fresh_psi += 1;
                         break;
                     }
                 }
@@ -155,24 +231,34 @@ pub fn run(args: &RunArgs) -> Result<()> {
         }
         let psi_ok = newest_psi.filter(|p| p.valid != 0);
         if let Some(p) = &newest_psi {
-            timings.record(
-                "psi_age_when_used",
-                monotonic_ns() as i64 - p.stamp_capture_ns as i64,
-            );
-            if p.state_seq == state.seq {
-                timings.record(
-                    "capture_to_psi_published",
-                    p.stamp_publish_ns as i64 - p.stamp_capture_ns as i64,
+            node.hop_to_now("psi_age_when_used", p.stamp_capture_ns);
+        }
+        let obs = match observation(&state, psi_ok.as_ref()) {
+            Ok(o) => o,
+            Err(e) => {
+                summary.bad_states += 1;
+                if summary.bad_states <= 5 {
+                    eprintln!("controller {id}: state {} not answered: {e}", state.seq);
+                }
+                continue;
+            }
+        };
+        let t0 = monotonic_ns();
+        let tau = standby.torque(&obs, &mut law, make_law)?;
+        summary.stood_for_psi = standby.entries;
+        let compute = monotonic_ns() - t0;
+        node.record("controller_compute", compute as i64);
+        if !tau.iter().all(|v| v.is_finite()) {
+            summary.non_finite_torques += 1;
+            if summary.non_finite_torques <= 5 {
+                eprintln!(
+                    "controller {id}: the law gave a non-finite torque for state {}",
+                    state.seq
                 );
             }
         }
-        let obs =
-            observation(&state, psi_ok.as_ref()).with_context(|| format!("state {}", state.seq))?;
-        let t0 = Instant::now();
-        let tau = law.torque(&obs);
-        let compute = t0.elapsed().as_nanos() as u64;
-        timings.record("controller_compute", compute as i64);
-        let cmd = TorqueCmd {
+        let mut cmd = TorqueCmd {
+            run_id: state.run_id,
             seq,
             state_seq: state.seq,
             stamp_state_received_ns: received,
@@ -181,28 +267,40 @@ pub fn run(args: &RunArgs) -> Result<()> {
             controller_id: id,
             ..TorqueCmd::default()
         };
-        torque_pub.publish(&cmd)?;
+        torques.publish_stamped(&mut cmd)?;
         seq += 1;
-        answered += 1;
+        summary.answered += 1;
+        last_state = Some(state);
         if let Some(l) = &log {
-            l.send(TermsRecord {
-                t: obs.t,
-                terms: law.terms().unwrap_or_default(),
-                psi_stale: psi_ok.is_none_or(|p| p.state_seq != state.seq),
-            });
+            let stale = psi_ok.is_none_or(|p| p.state_seq != state.seq);
+            let r = TermsRecord::new(obs.t, &law.terms().unwrap_or_default(), stale);
+            crate::log::record(l, &r)?;
         }
     }
-    if let Some(l) = log {
-        l.finish().context("cannot write controller.csv")?;
+    if let Some(s) = last_state {
+        // Goodbye: the plant's fallback takes over at once.
+        let _ = torques.publish(&TorqueCmd {
+            run_id: s.run_id,
+            seq,
+            state_seq: s.seq,
+            controller_id: id,
+            flags: torque_flags::SHUTDOWN,
+            ..TorqueCmd::default()
+        });
     }
-    let sums = timings.summaries();
+    if let Some(l) = log {
+        l.finish().context("cannot write controller.mcap")?;
+    }
+    eprintln!(
+        "controller {id}: answered {} states ({} without a fresh ψ)",
+        summary.answered, summary.without_fresh_psi
+    );
     if let Some(d) = &args.out {
         std::fs::write(
-            d.join("timing_controller.json"),
-            serde_json::to_string_pretty(&sums)? + "\n",
+            d.join("summary_controller.json"),
+            serde_json::to_string_pretty(&summary)? + "\n",
         )?;
     }
-    eprintln!("controller {id}: answered {answered} states ({stale} without a fresh ψ)");
     if let Some(u) = law.psi_stats() {
         eprintln!("controller {id}: ψ used (simulated time): {}", u.line());
         if let Some(d) = &args.out {
@@ -212,6 +310,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
             )?;
         }
     }
-    eprint!("{}", table(&sums));
-    Ok(())
+    node.write_timings(
+        args.out
+            .as_ref()
+            .map(|d| d.join("timing_controller.json"))
+            .as_deref(),
+    )?;
+    Ok(summary)
 }

@@ -1,28 +1,28 @@
-"""The biped wire contract for Python peers, over iceoryx2's Python package (PyPI `iceoryx2`).
+"""The biped wire contract and node runtime for Python peers, over iceoryx2's Python package
+(PyPI `iceoryx2`).
 
-This module is the Python mirror of `common/src/msg.rs` (the message layouts and type names),
-`common/src/service.rs` (service names, the `--domain` run prefix) and `common/src/ipc.rs`
-(the service settings, called Qos there, and the iceoryx2 config). A Python process that
-talks to the Rust plant, vision or controller must agree with them on all of these, or
-iceoryx2 either refuses the connection or, worse, connects nothing:
+The message types, topics, service settings and constants are not written here: they are
+made at import from `wire.json` next to this file, the machine-readable contract that
+`biped contract --json-out examples/python/wire.json` writes from the Rust declarations
+(`common/src/msg.rs`). Every ctypes layout is checked against the offsets in that file at
+import, and a Rust test checks that the file is what the code says. So a Python peer agrees
+with the Rust processes on all of these, or it fails at import:
 
-- **type name, size and alignment** of the payload: iceoryx2 compares them when a process
-  opens a service; a mismatch fails with `IncompatibleTypes`. The type name is what the
-  Rust side declares with `#[type_name("biped::PlantState")]`; iceoryx2's Python package
-  takes it from a `type_name()` static method of the `ctypes.Structure`.
+- **type name, size and alignment** of the payload (`biped::v2::PlantState`, ...): iceoryx2
+  compares them when a process opens a service; a mismatch fails with `IncompatibleTypes`.
+  The type names carry the wire version.
 - **service settings** (history, subscriber buffer, max publishers / subscribers / nodes,
-  safe overflow): opening requires the existing service to offer at least what is asked
-  for; asking for less or more than the Rust table gives `IncompatibleSettings`-type errors
-  or a service that behaves differently depending on who created it.
-- **the iceoryx2 config prefix** `biped_{domain}_`: it is part of every file name iceoryx2
-  creates. A peer with another prefix (e.g. iceoryx2's default) does not fail, it silently
-  opens its *own* services that nobody else publishes to.
+  safe overflow): opening requires the existing service to offer at least what is asked for.
+- **names**: services are `{domain}/{path}` and nodes `{domain}.{role}-{pid}`, within
+  iceoryx2's default prefix and config (keep them: a peer with another prefix does not fail,
+  it silently opens its *own* services that nobody else publishes to).
+- **notify after every send**: each topic has an event service `{service}/notify`; readers
+  sleep on it (the lockstep plant spins 50 us, then sleeps), so a writer that does not
+  notify is seen only when the reader's wait times out.
 
-Layouts are checked at import (sizes and every field offset against the values of the Rust
-`#[repr(C)]` structs). `python biped_ipc.py --contract DOMAIN` prints the whole contract as
-JSON (layouts, type names, service names, service settings, prefix), which the Rust test
-`tests/tests/python_controller.rs` compares with `core::mem::offset_of!`, `Qos::of` and
-`Domain`: a change on one side only fails that test.
+`Node` is the same small runtime the Rust processes use (`common::node`): join a domain, open
+inputs and outputs, wait for the newest input, stop on SIGINT/SIGTERM, time each hop, say
+what the process waits for.
 """
 
 from __future__ import annotations
@@ -32,214 +32,84 @@ import gc
 import json
 import os
 import re
+import signal
 import sys
 import time
 from typing import Any, Optional, Type
 
 import iceoryx2 as iox2
 
+_HERE = os.path.dirname(os.path.abspath(__file__))
+CONTRACT: dict[str, Any] = json.load(open(os.path.join(_HERE, "wire.json"), encoding="utf-8"))
+
 N_JOINTS = 17
 NO_SEQ = 2**64 - 1
+WIRE_VERSION: int = CONTRACT["version"]
 
-
-class StateFlags:
-    """Bits of `PlantState.flags` (`common::msg::state_flags`)."""
-
-    FALLEN = 1 << 0
-    DIVERGED = 1 << 1
-    FALLBACK_ACTIVE = 1 << 2
-    TORQUE_REJECTED = 1 << 3
-    TORQUE_CLAMPED = 1 << 4
-    LOCKSTEP = 1 << 5
-    SHUTDOWN = 1 << 31
-
-
-class TorqueFlags:
-    """Bits of `TorqueCmd.flags` (`common::msg::torque_flags`)."""
-
-    POSTURE_HOLD = 1 << 0
-    SATURATED = 1 << 1
-    SHUTDOWN = 1 << 31
-
-
-_F64 = ctypes.c_double
-_U64 = ctypes.c_uint64
-_U32 = ctypes.c_uint32
-_U8 = ctypes.c_uint8
-_F32 = ctypes.c_float
-
-
-class PlantState(ctypes.Structure):
-    """`common::msg::PlantState`: plant -> controller, vision. 424 bytes, align 8.
-
-    Units and frames as documented in msg.rs: joint arrays in the paper's numbering
-    (joint i at index i - 1), rad and rad/s; stamps CLOCK_MONOTONIC ns; `support` 0 right,
-    1 left.
-    """
-
-    _fields_ = [
-        ("seq", _U64),
-        ("t_sim", _F64),
-        ("stamp_publish_ns", _U64),
-        ("q", _F64 * N_JOINTS),
-        ("qd", _F64 * N_JOINTS),
-        ("base", _F64 * 2),
-        ("base_vel", _F64 * 2),
-        ("t_switch", _F64),
-        ("head_position", _F64 * 3),
-        ("head_orientation", _F64 * 4),
-        ("torque_seq_applied", _U64),
-        ("stamp_torque_applied_ns", _U64),
-        ("steps", _U32),
-        ("flags", _U32),
-        ("support", _U8),
-        ("contact_phase", _U8 * 2),
-        ("_reserved", _U8 * 5),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        """The Rust `#[type_name]`; iceoryx2 compares it when opening the service."""
-        return "biped::PlantState"
-
-
-class TorqueCmd(ctypes.Structure):
-    """`common::msg::TorqueCmd`: controller -> plant. 184 bytes, align 8.
-
-    `tau[0]` (joint 1, the unactuated support-foot pivot) must be exactly 0 and every entry
-    finite, or the plant rejects the command and applies its fallback.
-    """
-
-    _fields_ = [
-        ("seq", _U64),
-        ("state_seq", _U64),
-        ("stamp_state_received_ns", _U64),
-        ("stamp_publish_ns", _U64),
-        ("compute_ns", _U64),
-        ("tau", _F64 * N_JOINTS),
-        ("controller_id", _U32),
-        ("flags", _U32),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        """The Rust `#[type_name]`; iceoryx2 compares it when opening the service."""
-        return "biped::TorqueCmd"
-
-
-class HeadPoseMsg(ctypes.Structure):
-    """`common::msg::HeadPoseMsg` (psi): vision -> controller. 160 bytes, align 8.
-
-    `truth_*` are for evaluation only: a controller must never read them.
-    """
-
-    _fields_ = [
-        ("seq", _U64),
-        ("state_seq", _U64),
-        ("stamp_capture_ns", _U64),
-        ("stamp_publish_ns", _U64),
-        ("t_sim_capture", _F64),
-        ("position", _F64 * 3),
-        ("orientation", _F64 * 4),
-        ("truth_position", _F64 * 3),
-        ("truth_orientation", _F64 * 4),
-        ("quality", _F32),
-        ("valid", _U8),
-        ("invalid_reason", _U8),
-        ("source", _U8),
-        ("_reserved", _U8 * 1),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        """The Rust `#[type_name]`; iceoryx2 compares it when opening the service."""
-        return "biped::HeadPoseMsg"
-
-
-# Sizes, alignments and field offsets of the Rust structs (common/src/msg.rs, `#[repr(C)]`).
-# A ctypes.Structure uses the C layout rules too, so these hold unless a field was changed
-# on one side only; then the import fails here instead of the plant reading garbage.
-EXPECTED_LAYOUT: dict[str, dict[str, Any]] = {
-    "PlantState": {
-        "size": 424,
-        "align": 8,
-        "offsets": {
-            "seq": 0, "t_sim": 8, "stamp_publish_ns": 16, "q": 24, "qd": 160,
-            "base": 296, "base_vel": 312, "t_switch": 328, "head_position": 336,
-            "head_orientation": 360, "torque_seq_applied": 392,
-            "stamp_torque_applied_ns": 400, "steps": 408, "flags": 412, "support": 416,
-            "contact_phase": 417, "_reserved": 419,
-        },
-    },
-    "TorqueCmd": {
-        "size": 184,
-        "align": 8,
-        "offsets": {
-            "seq": 0, "state_seq": 8, "stamp_state_received_ns": 16,
-            "stamp_publish_ns": 24, "compute_ns": 32, "tau": 40, "controller_id": 176,
-            "flags": 180,
-        },
-    },
-    "HeadPoseMsg": {
-        "size": 160,
-        "align": 8,
-        "offsets": {
-            "seq": 0, "state_seq": 8, "stamp_capture_ns": 16, "stamp_publish_ns": 24,
-            "t_sim_capture": 32, "position": 40, "orientation": 64, "truth_position": 96,
-            "truth_orientation": 120, "quality": 152, "valid": 156, "invalid_reason": 157,
-            "source": 158, "_reserved": 159,
-        },
-    },
+_SCALARS: dict[str, Any] = {
+    "u8": ctypes.c_uint8,
+    "u32": ctypes.c_uint32,
+    "u64": ctypes.c_uint64,
+    "f32": ctypes.c_float,
+    "f64": ctypes.c_double,
 }
+
+
+def _message_type(name: str, spec: dict[str, Any]) -> Type[ctypes.Structure]:
+    """A ctypes.Structure for one message of the contract, checked against its offsets."""
+    fields = []
+    for f in spec["fields"]:
+        t = _SCALARS[f["type"]]
+        fields.append((f["name"], t * f["count"] if f["count"] > 1 else t))
+    type_name = spec["type_name"]
+    cls = type(
+        name,
+        (ctypes.Structure,),
+        {
+            "_fields_": fields,
+            "__doc__": spec["doc"],
+            # iceoryx2's Python package takes the type name from this static method.
+            "type_name": staticmethod(lambda: type_name),
+        },
+    )
+    # Not `assert`: the check must also run under `python -O`.
+    if ctypes.sizeof(cls) != spec["size"] or ctypes.alignment(cls) != spec["align"]:
+        raise ImportError(f"{name}: ctypes lays it out in {ctypes.sizeof(cls)} bytes, the contract says {spec['size']}")
+    for f in spec["fields"]:
+        if getattr(cls, f["name"]).offset != f["offset"]:
+            raise ImportError(f"{name}.{f['name']}: ctypes offset differs from the contract's {f['offset']}")
+    return cls
+
 
 MESSAGE_TYPES: dict[str, Type[ctypes.Structure]] = {
-    "PlantState": PlantState,
-    "TorqueCmd": TorqueCmd,
-    "HeadPoseMsg": HeadPoseMsg,
+    name: _message_type(name, spec) for name, spec in CONTRACT["messages"].items()
 }
+PlantState = MESSAGE_TYPES["PlantState"]
+TorqueCmd = MESSAGE_TYPES["TorqueCmd"]
+HeadPose = MESSAGE_TYPES["HeadPose"]
+FrameHeader = MESSAGE_TYPES["FrameHeader"]
 
 
-def layout(t: Type[ctypes.Structure]) -> dict[str, Any]:
-    """Size, alignment and field offsets of a ctypes message type."""
-    return {
-        "type_name": t.type_name(),  # type: ignore[attr-defined]
-        "size": ctypes.sizeof(t),
-        "align": ctypes.alignment(t),
-        "offsets": {name: getattr(t, name).offset for name, _ in t._fields_},
-    }
+class _Constants:
+    """One group of the contract's constants as attributes (`StateFlags.SHUTDOWN`, ...)."""
+
+    def __init__(self, group: str) -> None:
+        for c in CONTRACT["constants"][group]:
+            setattr(self, c["name"].upper(), c["value"])
 
 
-def _check_layouts() -> None:
-    for name, t in MESSAGE_TYPES.items():
-        got = layout(t)
-        want = EXPECTED_LAYOUT[name]
-        # Not `assert`: the check must also run under `python -O`.
-        for key in ("size", "align", "offsets"):
-            if got[key] != want[key]:
-                raise ImportError(f"{name}: {key} {got[key]} differs from the Rust layout {want[key]}")
+StateFlags: Any = _Constants("state_flags")
+TorqueFlags: Any = _Constants("torque_flags")
+FrameFlags: Any = _Constants("frame_flags")
+Encoding: Any = _Constants("encoding")
+PsiInvalid: Any = _Constants("psi_invalid")
+PoseSource: Any = _Constants("pose_source")
 
-
-_check_layouts()
-
-
-# --- Service names and settings (common/src/service.rs, common/src/ipc.rs) -------------------
+TOPICS: dict[str, dict[str, Any]] = CONTRACT["topics"]
 
 DEFAULT_DOMAIN = "biped"
 DOMAIN_MAX_LEN = 32
 _DOMAIN_RE = re.compile(r"^[A-Za-z0-9-]+$")
-
-# Topic -> (service path after the domain, payload type, history size).
-TOPICS: dict[str, tuple[str, Type[ctypes.Structure], int]] = {
-    "state": ("plant/state", PlantState, 1),
-    "torque": ("controller/torque", TorqueCmd, 0),
-    "psi": ("vision/psi", HeadPoseMsg, 1),
-}
-
-# The rest of `Qos::of` (identical for every topic).
-QOS_BUFFER = 4
-QOS_MAX_PUBLISHERS = 4
-QOS_MAX_SUBSCRIBERS = 8
-QOS_MAX_NODES = 16
 
 
 def check_domain(domain: str) -> str:
@@ -255,29 +125,34 @@ def check_domain(domain: str) -> str:
     return domain
 
 
-def iceoryx2_prefix(domain: str) -> str:
-    """`Domain::iceoryx2_prefix`: `biped_{domain}_`."""
-    return f"biped_{domain}_"
+def node_name(domain: str, role: str) -> str:
+    """The iceoryx2 node name of `role` in `domain` for this process: `{domain}.{role}-{pid}`."""
+    return (
+        CONTRACT["node_name_pattern"]
+        .replace("{domain}", domain)
+        .replace("{role}", role)
+        .replace("{pid}", str(os.getpid()))
+    )
 
 
 def service_name(domain: str, topic: str) -> str:
-    """`Domain::service_name`, e.g. `biped/plant/state`."""
-    return f"{domain}/{TOPICS[topic][0]}"
+    """The service of `topic` in `domain`, e.g. `biped/plant/state`."""
+    return f"{domain}/{TOPICS[topic]['path']}"
 
 
 def event_service_name(domain: str, topic: str) -> str:
-    """`Domain::event_service_name`: the topic's name plus `/notify`."""
-    return f"{service_name(domain, topic)}/notify"
+    """The event service that wakes readers of `topic`: `{service}/notify`."""
+    return f"{domain}/{TOPICS[topic]['notify_path']}"
 
 
-def iceoryx2_config(domain: str) -> Any:
-    """`common::ipc::iceoryx2_config`: the global config with `global.prefix = biped_{domain}_`
-    and dead-node cleanup on node creation off (`Participant` runs it itself)."""
+def iceoryx2_config() -> Any:
+    """iceoryx2's global config with dead-node cleanup on node creation off (`Participant`
+    runs it itself), as `common::ipc::iceoryx2_config`: the default prefix, shared by every
+    domain."""
     # Like the Rust side: keep iceoryx2's errors, drop its notice that no config file was
-    # found (the config is built here on purpose). IOX2_LOG_LEVEL still overrides.
+    # found. IOX2_LOG_LEVEL still overrides.
     iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
-    config = iox2.config.global_config()  # a copy; the setters below write into it
-    config.global_cfg.prefix = iox2.FileName.new(iceoryx2_prefix(domain))
+    config = iox2.config.global_config()  # a copy; the setter below writes into it
     config.global_cfg.node.cleanup_dead_nodes_on_creation = False
     return config
 
@@ -293,7 +168,7 @@ class IpcError(RuntimeError):
 
 def _retry_in_flux(what: str, service: str, build: Any) -> Any:
     """Calls `build()`, retrying while iceoryx2 reports a half-created service (two processes
-    creating it at the same instant), like `Participant::pubsub` does."""
+    creating it at the same instant), as the Rust `Participant` does."""
     last: Optional[Exception] = None
     for _ in range(20):
         try:
@@ -305,9 +180,9 @@ def _retry_in_flux(what: str, service: str, build: Any) -> Any:
                 continue
             if "IncompatibleTypes" in str(e):
                 raise IpcError(
-                    f"service {service!r} exists with a payload type incompatible with {what} "
-                    f"(IncompatibleTypes): the peer uses another message layout or type name; "
-                    f"iceoryx2 said: {e}"
+                    f"service {service!r} exists with a payload incompatible with {what} "
+                    f"(IncompatibleTypes): the peer speaks another wire version or layout "
+                    f"(ours: version {WIRE_VERSION}); iceoryx2 said: {e}"
                 ) from e
             raise IpcError(f"cannot open or create service {service!r} ({what}): {e}") from e
     raise IpcError(f"cannot open or create service {service!r} ({what}): {last}")
@@ -315,15 +190,14 @@ def _retry_in_flux(what: str, service: str, build: Any) -> Any:
 
 class Participant:
     """One process's membership in a domain, like `common::ipc::Participant`: owns the node and
-    every port it hands out, and releases them (and the domain's persistent node counter if
-    it is the last node) in `close()`."""
+    every port it hands out, and releases them in `close()`."""
 
     def __init__(self, domain: str, role: str) -> None:
         self.domain = check_domain(domain)
-        self.config = iceoryx2_config(domain)
-        self.node_name = f"{role}-{os.getpid()}"
-        # Signals: handled by the process itself (Python's `signal` module), not by iceoryx2,
-        # so that a flag set by the handler is all the loop has to look at.
+        self.config = iceoryx2_config()
+        self.node_name = node_name(domain, role)
+        # Signals: handled by the process itself (Python's `signal` module, see `Node`), not by
+        # iceoryx2, so that a flag set by the handler is all the loop has to look at.
         self.node = (
             iox2.NodeBuilder.new()
             .name(iox2.NodeName.new(self.node_name))
@@ -336,36 +210,47 @@ class Participant:
         self._services: list[Any] = []
 
     def _pubsub(self, topic: str) -> Any:
-        _, payload, history = TOPICS[topic]
+        t = TOPICS[topic]
         name = service_name(self.domain, topic)
-        size, align = ctypes.sizeof(payload), ctypes.alignment(payload)
-        what = f"{payload.type_name()!r} ({size} bytes, align {align})"  # type: ignore[attr-defined]
-        service = _retry_in_flux(
-            what,
-            name,
-            lambda: self.node.service_builder(iox2.ServiceName.new(name))
-            .publish_subscribe(payload)
-            .history_size(history)
-            .subscriber_max_buffer_size(QOS_BUFFER)
-            .max_publishers(QOS_MAX_PUBLISHERS)
-            .max_subscribers(QOS_MAX_SUBSCRIBERS)
-            .max_nodes(QOS_MAX_NODES)
-            .enable_safe_overflow(True)
-            .open_or_create(),
-        )
+        msg = MESSAGE_TYPES[t["message"]]
+        slice_payload = t["payload"] == "u8_slice"
+        if slice_payload:
+            what = f"u8 slices with header {msg.type_name()!r}"  # type: ignore[attr-defined]
+        else:
+            what = f"{msg.type_name()!r} ({ctypes.sizeof(msg)} bytes)"  # type: ignore[attr-defined]
+
+        def build() -> Any:
+            b = self.node.service_builder(iox2.ServiceName.new(name))
+            if slice_payload:
+                b = b.publish_subscribe(iox2.Slice[ctypes.c_uint8]).user_header(msg)
+            else:
+                b = b.publish_subscribe(msg)
+            return (
+                b.history_size(t["history"])
+                .subscriber_max_buffer_size(t["buffer"])
+                .subscriber_max_borrowed_samples(t["max_borrowed_samples"])
+                .max_publishers(t["max_publishers"])
+                .max_subscribers(t["max_subscribers"])
+                .max_nodes(t["max_nodes"])
+                .enable_safe_overflow(True)
+                .open_or_create()
+            )
+
+        service = _retry_in_flux(what, name, build)
         self._services.append(service)
         return service
 
     def _event(self, topic: str) -> Any:
+        t = TOPICS[topic]
         name = event_service_name(self.domain, topic)
         service = _retry_in_flux(
             "an event service",
             name,
             lambda: self.node.service_builder(iox2.ServiceName.new(name))
             .event()
-            .max_notifiers(QOS_MAX_PUBLISHERS)
-            .max_listeners(QOS_MAX_SUBSCRIBERS)
-            .max_nodes(QOS_MAX_NODES)
+            .max_notifiers(t["max_publishers"])
+            .max_listeners(t["max_subscribers"])
+            .max_nodes(t["max_nodes"])
             .open_or_create(),
         )
         self._services.append(service)
@@ -376,25 +261,23 @@ class Participant:
         return port
 
     def publisher(self, topic: str) -> "Publisher":
-        """A publisher on `topic` with the notifier of its event service (Rust publishers
-        notify after every send, so blocked or hybrid readers wake up)."""
+        """A publisher on a fixed-size `topic` with the notifier of its event service."""
         service = self._pubsub(topic)
         publisher = self._port(service.publisher_builder().create())
         notifier = self._port(self._event(topic).notifier_builder().create())
-        return Publisher(TOPICS[topic][1], publisher, notifier)
+        return Publisher(MESSAGE_TYPES[TOPICS[topic]["message"]], publisher, notifier)
 
     def subscriber(self, topic: str) -> Any:
         """A subscriber on `topic` with the topic's buffer size."""
         service = self._pubsub(topic)
-        return self._port(service.subscriber_builder().buffer_size(QOS_BUFFER).create())
+        return self._port(service.subscriber_builder().buffer_size(TOPICS[topic]["buffer"]).create())
 
     def listener(self, topic: str) -> Any:
         """A listener on the event service of `topic`, woken by the publisher's notify."""
         return self._port(self._event(topic).listener_builder().create())
 
     def close(self) -> None:
-        """Drops every port, then the node; removes the domain's node counter segment if no
-        other node of the domain is left (what `common::ipc::release_domain` does)."""
+        """Drops every port, then the node."""
         for port in reversed(self._ports):
             port.delete()
         self._ports.clear()
@@ -404,36 +287,6 @@ class Participant:
             # frees it at once; every port and service that kept it alive is gone by now).
             self.node = None
             gc.collect()
-            release_domain(self.config, self.domain)
-
-
-def release_domain(config: Any, domain: str) -> bool:
-    """iceoryx2 keeps one persistent segment per prefix, `{prefix}node.{version}.global_mgmt`
-    in /dev/shm, and never removes it. The Rust side removes it when the last node of a domain
-    leaves; a Python peer may be that last node, so it does the same: dead nodes are cleaned
-    first, and only if no node is left is the file removed. The Python package has no call for
-    it, so the file is unlinked by name (it is a POSIX shared-memory object)."""
-    others = 0
-    for state in iox2.Node.list(iox2.ServiceType.Ipc, config):
-        if isinstance(state, iox2.NodeState.Dead):
-            try:
-                state[0].try_remove_stale_resources()
-            except Exception:  # noqa: BLE001 - another process may be cleaning it
-                others += 1
-        else:
-            others += 1
-    if others:
-        return False
-    removed = False
-    prefix = iceoryx2_prefix(domain)
-    for entry in os.listdir("/dev/shm"):
-        if entry.startswith(prefix) and entry.endswith(".global_mgmt"):
-            try:
-                os.unlink(os.path.join("/dev/shm", entry))
-                removed = True
-            except FileNotFoundError:
-                pass
-    return removed
 
 
 class Publisher:
@@ -459,35 +312,200 @@ class Publisher:
         self._publisher.update_connections()
 
 
-def receive_into(subscriber: Any, buf: ctypes.Structure) -> bool:
-    """Copies the oldest unread sample into `buf` and releases it at once; False if none."""
-    sample = subscriber.receive()
-    if sample is None:
-        return False
-    ctypes.memmove(ctypes.addressof(buf), sample.payload_ptr, ctypes.sizeof(buf))
-    sample.delete()
-    return True
+class Input:
+    """A subscriber with its event listener: what `Node.next` waits on. Fixed-size messages
+    are copied out (and the sample released) at once; camera frames stay in shared memory as
+    `Frame`s until released."""
+
+    def __init__(self, topic: str, subscriber: Any, listener: Any, spin_ns: int) -> None:
+        t = TOPICS[topic]
+        self.topic = topic
+        self.frames = t["payload"] == "u8_slice"
+        self.message = MESSAGE_TYPES[t["message"]]
+        self.publisher_role: str = t["publisher"]
+        self._sub = subscriber
+        self._listener = listener
+        self._spin_ns = spin_ns
+
+    def try_receive(self) -> Any:
+        """The oldest unread item, or None."""
+        sample = self._sub.receive()
+        if sample is None:
+            return None
+        if self.frames:
+            return Frame(sample)
+        msg = self.message()
+        ctypes.memmove(ctypes.addressof(msg), sample.payload_ptr, ctypes.sizeof(msg))
+        sample.delete()
+        return msg
+
+    def newest_within(self, timeout_s: float) -> Any:
+        """The next item within `timeout_s`, drained to the newest; None on timeout. Spins
+        `spin_ns`, then sleeps on the topic's event (no lost wake-up: a notify between the
+        receive and the wait is still pending)."""
+        t0 = monotonic_ns()
+        deadline = t0 + int(timeout_s * 1e9)
+        item = self.try_receive()
+        while item is None:
+            now = monotonic_ns()
+            if now >= deadline:
+                return None
+            if now - t0 >= self._spin_ns:
+                try:
+                    self._listener.timed_wait(iox2.Duration.from_nanos(deadline - now))
+                except iox2.ListenerWaitError:
+                    return None  # interrupted by a signal: the caller's loop decides
+            item = self.try_receive()
+        while True:
+            newer = self.try_receive()
+            if newer is None:
+                return item
+            if isinstance(item, Frame):
+                item.release()
+            item = newer
+
+
+class Frame:
+    """A camera frame held in shared memory: its header and a zero-copy numpy view of the
+    pixels (height x width x 3, uint8), valid until `release()`."""
+
+    def __init__(self, sample: Any) -> None:
+        self._sample = sample
+        self.header = sample.user_header().contents
+
+    def pixels(self) -> Any:
+        """The pixels as a numpy array over the shared memory itself (no copy)."""
+        import numpy as np
+
+        h = self.header
+        view = self._sample.payload().as_memory_view()
+        rows = np.frombuffer(view, dtype=np.uint8).reshape(h.height, h.stride)
+        return rows[:, : 3 * h.width].reshape(h.height, h.width, 3)
+
+    def address(self) -> int:
+        """Where the pixels are: the shared-memory address of the first byte."""
+        return int(self._sample.payload().as_ptr())
+
+    def release(self) -> None:
+        """Returns the sample to the publisher."""
+        if self._sample is not None:
+            self._sample.delete()
+            self._sample = None
+
+
+class Timings:
+    """Latency samples by hop name, summarised like `common::timing` (µs percentiles)."""
+
+    def __init__(self) -> None:
+        self.samples: dict[str, list[int]] = {}
+
+    def record(self, name: str, ns: int) -> None:
+        self.samples.setdefault(name, []).append(max(ns, 1))
+
+    def summaries(self) -> dict[str, dict[str, float]]:
+        out = {}
+        for name, v in sorted(self.samples.items()):
+            s = sorted(v)
+            q = lambda p: s[min(len(s) - 1, int(round(p * (len(s) - 1))))] / 1e3  # noqa: E731
+            out[name] = {
+                "count": len(s),
+                "p50_us": q(0.5),
+                "p90_us": q(0.9),
+                "p99_us": q(0.99),
+                "p999_us": q(0.999),
+                "max_us": s[-1] / 1e3,
+            }
+        return out
+
+    def table(self) -> str:
+        lines = [f"{'µs':<34} {'count':>9} {'p50':>10} {'p90':>10} {'p99':>10} {'max':>10}"]
+        for name, s in self.summaries().items():
+            lines.append(
+                f"{name:<34} {s['count']:>9} {s['p50_us']:>10.2f} {s['p90_us']:>10.2f} "
+                f"{s['p99_us']:>10.2f} {s['max_us']:>10.2f}"
+            )
+        return "\n".join(lines)
+
+
+class Node:
+    """The node runtime of `common::node` for Python: join a domain, open inputs and outputs,
+    `next(input)` for the newest input (None on SIGINT/SIGTERM), `hop` to time each hop, and a
+    note every 2 s while waiting that names the service and the process that publishes it."""
+
+    SLICE_S = 0.1
+    NOTE_EVERY_S = 2.0
+
+    def __init__(self, domain: str, role: str, spin_us: float = 20.0) -> None:
+        self.role = role
+        self.part = Participant(domain, role)
+        self.timings = Timings()
+        self._spin_ns = int(spin_us * 1000)
+        self._stop = False
+        self._last_note = time.monotonic()
+        for s in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(s, self._on_signal)
+
+    def _on_signal(self, _signum: int, _frame: object) -> None:
+        self._stop = True
+
+    @property
+    def stop_requested(self) -> bool:
+        return self._stop
+
+    def input(self, topic: str) -> Input:
+        return Input(topic, self.part.subscriber(topic), self.part.listener(topic), self._spin_ns)
+
+    def output(self, topic: str) -> Publisher:
+        return self.part.publisher(topic)
+
+    def next(self, inp: Input) -> Any:
+        """The newest item of `inp`, waiting as long as it takes; None on a signal."""
+        while not self._stop:
+            item = inp.newest_within(self.SLICE_S)
+            if item is not None:
+                return item
+            if time.monotonic() - self._last_note >= self.NOTE_EVERY_S:
+                print(
+                    f"{self.role}: waiting for the {inp.publisher_role} on "
+                    f"{service_name(self.part.domain, inp.topic)}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                self._last_note = time.monotonic()
+        return None
+
+    def hop(self, name: str, from_ns: int, to_ns: int) -> None:
+        self.timings.record(name, to_ns - from_ns)
+
+    def close(self) -> None:
+        self.part.close()
 
 
 def contract(domain: str) -> dict[str, Any]:
-    """Everything a peer must agree on, for `domain`: message layouts, and per topic the
-    service and event service names and the service settings; plus the iceoryx2 prefix."""
+    """What this module made of the contract, for `domain`: the layouts ctypes gives the
+    message types, and per topic the service names and settings; plus the node name.
+    A Rust test compares it with the Rust side."""
     check_domain(domain)
     return {
-        "messages": {name: layout(t) for name, t in MESSAGE_TYPES.items()},
-        "prefix": iceoryx2_prefix(domain),
+        "version": WIRE_VERSION,
+        "messages": {
+            name: {
+                "type_name": t.type_name(),  # type: ignore[attr-defined]
+                "size": ctypes.sizeof(t),
+                "align": ctypes.alignment(t),
+                "offsets": {f: getattr(t, f).offset for f, _ in t._fields_},
+            }
+            for name, t in MESSAGE_TYPES.items()
+        },
+        "node_name_pattern": CONTRACT["node_name_pattern"],
+        "node_name": node_name(domain, "py"),
         "topics": {
             topic: {
                 "service": service_name(domain, topic),
                 "event_service": event_service_name(domain, topic),
-                "type_name": payload.type_name(),  # type: ignore[attr-defined]
-                "history": history,
-                "buffer": QOS_BUFFER,
-                "max_publishers": QOS_MAX_PUBLISHERS,
-                "max_subscribers": QOS_MAX_SUBSCRIBERS,
-                "max_nodes": QOS_MAX_NODES,
+                **{k: t[k] for k in ("message", "payload", "history", "buffer", "max_publishers", "max_subscribers", "max_nodes")},
             }
-            for topic, (_, payload, history) in TOPICS.items()
+            for topic, t in TOPICS.items()
         },
     }
 

@@ -1,38 +1,27 @@
 #!/usr/bin/env python3
-"""A biped controller in Python: the posture-hold PD law of `controller/src/posture.rs`, speaking
-the real messages over iceoryx2 to the Rust plant.
+"""A biped controller in Python: the posture-hold PD law of `laws/src/posture.rs`, speaking the
+real messages over iceoryx2 to the Rust plant through `biped_ipc.Node`, the same node runtime
+the Rust processes use.
 
-    python examples/python/controller.py --domain biped [--wait hybrid] [--spin-us 200]
+    python examples/python/controller.py --domain biped [--spin-us 200] [--once]
 
 It subscribes to `{domain}/plant/state` and answers every state with a `TorqueCmd` on
-`{domain}/controller/torque` whose `state_seq` is the state's `seq` (what a lockstep plant waits
-for), stamped with CLOCK_MONOTONIC (`stamp_state_received_ns`, `stamp_publish_ns`), the law's
-`compute_ns`, and `controller_id` = this process's pid. After each torque it notifies
-`{domain}/controller/torque/notify`: the lockstep plant spins only 50 us for the answer and
-then sleeps on that event, so without the notify every answer slower than the spin would be
-seen only when the plant's wait times out (`plant.fallback_after`, 50 ms), and the plant would
-run at a few periods per second instead of thousands.
+`{domain}/controller/torque` whose `run_id` and `state_seq` are the state's (what a lockstep
+plant waits for), stamped with CLOCK_MONOTONIC (`stamp_state_received_ns`; `stamp_publish_ns`
+is filled by `Publisher.publish`), the law's `compute_ns`, and `controller_id` = this process's
+pid. After each torque it notifies `{domain}/controller/torque/notify`: the lockstep plant
+spins 50 us for the answer and then sleeps on that event, so without the notify every answer
+slower than the spin would be seen only when the plant's wait times out
+(`plant.fallback_after`).
 
-Waiting for states (`--wait`):
+Waiting for states: spin `--spin-us`, then sleep on `{domain}/plant/state/notify` (the plant
+notifies after every state). In lockstep the next state comes one integration step after the
+torque, within the spin; an idle or real-time plant lets the process sleep.
 
-- `busy`: spin on the subscriber. Lowest latency, but it burns a whole core; on a 2-core
-  machine shared with the plant and vision that starves them.
-- `event`: sleep on `{domain}/plant/state/notify` (the Rust plant notifies after every
-  state). No CPU while idle; each state costs a wake-up (tens of us).
-- `hybrid` (default): spin `--spin-us` (default 200 us), then sleep on the event. In lockstep
-  the next state comes one integration step after the torque, well within the spin, so the
-  round trip is busy-poll fast; an idle or real-time plant lets the process sleep.
-
-Measured on the 2-core dev VM (lockstep `paper`, plant + vision + this process, machine
-otherwise quiet), the plant's round trip p50 is 16-31 us with `hybrid` or `busy` and about
-30 us with `event`. The Rust posture controller gets 17-37 us under the same conditions.
-About 9 us of that is this process: copying the state out, the PD in pure Python (about 5 us)
-and publish + notify. The spread comes from the plant: it catches the torque inside its
-50 us spin, or it has already gone to sleep on the event. With another CPU hog on the
-machine, the spinning modes degrade most and `event` least.
-
-Exits when a state carries the SHUTDOWN flag (the plant ended the run), on SIGTERM or SIGINT;
-in every case it deletes its ports and node (and the domain's last iceoryx2 file if it is the
+A state of a new plant run (another `run_id`) starts the law afresh. With `--once` it exits
+when a state carries the SHUTDOWN flag (the plant ended the run); else it waits for the next
+run. On SIGTERM or SIGINT it sends a last command flagged SHUTDOWN (the plant's fallback takes
+over at once), deletes its ports and node (and the domain's last iceoryx2 file if it is the
 last node), so nothing is left in /dev/shm.
 """
 
@@ -40,12 +29,8 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
-import time
 from typing import Optional
-
-import iceoryx2 as iox2
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import biped_ipc as wire  # noqa: E402
@@ -84,19 +69,11 @@ class PostureHold:
         return tau
 
 
-_stop = False
-
-
-def _on_signal(signum: int, _frame: object) -> None:
-    global _stop
-    _stop = True
-
-
 def main(argv: Optional[list[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--domain", default=wire.DEFAULT_DOMAIN, help="run prefix of the services")
-    ap.add_argument("--wait", choices=["busy", "event", "hybrid"], default="hybrid")
-    ap.add_argument("--spin-us", type=float, default=200.0, help="hybrid: spin this long first")
+    ap.add_argument("--spin-us", type=float, default=200.0, help="spin this long before sleeping")
+    ap.add_argument("--once", action="store_true", help="exit when the plant ends its run")
     ap.add_argument(
         "--no-notify",
         action="store_true",
@@ -108,95 +85,76 @@ def main(argv: Optional[list[str]] = None) -> int:
     except ValueError as e:
         print(f"py-controller: --domain: {e}", file=sys.stderr)
         return 2
-
-    signal.signal(signal.SIGTERM, _on_signal)
-    signal.signal(signal.SIGINT, _on_signal)
-
     pid = os.getpid()
-    part = wire.Participant(args.domain, "py-controller")
     try:
-        return run(part, args, pid)
+        node = wire.Node(args.domain, "py-controller", spin_us=args.spin_us)
+    except wire.IpcError as e:
+        print(f"py-controller {pid}: {e}", file=sys.stderr)
+        return 1
+    try:
+        return run(node, args, pid)
     except wire.IpcError as e:
         print(f"py-controller {pid}: {e}", file=sys.stderr)
         return 1
     finally:
-        part.close()
+        node.close()
 
 
-def run(part: wire.Participant, args: argparse.Namespace, pid: int) -> int:
-    state_sub = part.subscriber("state")
-    torque_pub = part.publisher("torque")
-    listener = part.listener("state") if args.wait != "busy" else None
-    state_name = wire.service_name(args.domain, "state")
+def run(node: wire.Node, args: argparse.Namespace, pid: int) -> int:
+    states = node.input("state")
+    torques = node.output("torque")
     print(
-        f"py-controller {pid}: posture law, {args.wait} wait; "
-        f"waiting for the plant on {state_name}",
+        f"py-controller {pid}: posture law; waiting for the plant on "
+        f"{wire.service_name(args.domain, 'state')}",
         file=sys.stderr,
         flush=True,
     )
-
     law = PostureHold()
-    state = wire.PlantState()
     cmd = wire.TorqueCmd(controller_id=pid, flags=wire.TorqueFlags.POSTURE_HOLD)
-    spin_ns = int(args.spin_us * 1000) if args.wait == "hybrid" else 0
     notify = not args.no_notify
-    receive = state_sub.receive
-    memmove = wire.ctypes.memmove
-    state_addr = wire.ctypes.addressof(state)
-    state_size = wire.ctypes.sizeof(state)
-    clock = time.clock_gettime_ns
-    mono = time.CLOCK_MONOTONIC
-    wait_timeout = iox2.Duration.from_millis(100)
-    last_note = time.monotonic()
+    run_id = None
+    last = None
     seq = 0
     reason = "interrupted"
-
-    while not _stop:
-        # Wait for the next state: spin (busy, or hybrid for spin_ns), then sleep on the event.
-        sample = receive()
-        if sample is None:
-            if spin_ns:
-                t0 = clock(mono)
-                while sample is None and clock(mono) - t0 < spin_ns:
-                    sample = receive()
-            if sample is None:
-                if listener is not None:
-                    try:
-                        # A notify that came between the receive above and this wait is still
-                        # pending, so the wait returns at once: no lost wake-up.
-                        listener.timed_wait(wait_timeout)
-                    except iox2.ListenerWaitError:
-                        pass  # interrupted by a signal: the loop condition decides
-                if time.monotonic() - last_note > 2.0:
-                    print(
-                        f"py-controller {pid}: still waiting for the plant on {state_name}",
-                        file=sys.stderr,
-                        flush=True,
-                    )
-                    last_note = time.monotonic()
-                continue
-        # Answer the newest state only: drain what else is queued.
-        while sample is not None:
-            memmove(state_addr, sample.payload_ptr, state_size)
-            sample.delete()
-            sample = receive()
-        received = clock(mono)
-        if state.flags & wire.StateFlags.SHUTDOWN:
-            reason = "the plant ended the run"
+    while True:
+        state = node.next(states)
+        if state is None:
             break
-        t0 = clock(mono)
+        received = wire.monotonic_ns()
+        if state.run_id != run_id:
+            law, run_id = PostureHold(), state.run_id
+        if state.flags & wire.StateFlags.SHUTDOWN:
+            last = None
+            if args.once:
+                reason = "the plant ended the run"
+                break
+            continue
+        node.hop("state_to_controller", state.stamp_publish_ns, received)
+        t0 = wire.monotonic_ns()
         tau = law.torque(state.q[:], state.qd[:], state.support)
-        compute = clock(mono) - t0
+        compute = wire.monotonic_ns() - t0
+        node.timings.record("controller_compute", compute)
+        cmd.run_id = state.run_id
         cmd.seq = seq
         cmd.state_seq = state.seq
         cmd.stamp_state_received_ns = received
         cmd.compute_ns = compute
         cmd.tau[:] = tau
-        torque_pub.publish(cmd, notify)
+        torques.publish(cmd, notify)
         seq += 1
-        last_note = time.monotonic()
-
+        last = state
+    if last is not None:
+        # Goodbye: the plant's fallback takes over at once instead of after the silence.
+        bye = wire.TorqueCmd(
+            run_id=last.run_id,
+            seq=seq,
+            state_seq=last.seq,
+            controller_id=pid,
+            flags=wire.TorqueFlags.SHUTDOWN,
+        )
+        torques.publish(bye)
     print(f"py-controller {pid}: {reason}; answered {seq} states", file=sys.stderr, flush=True)
+    print(node.timings.table(), file=sys.stderr, flush=True)
     return 0
 
 

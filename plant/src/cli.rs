@@ -13,7 +13,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use common::Side;
 use serde::{Deserialize, Serialize};
 
-use crate::{
+use model::{
     crba, gravity_torques, inverse_dynamics_with_friction, point_jacobian, point_position, Data,
     Humanoid,
 };
@@ -127,7 +127,7 @@ pub fn run(args: Args) -> Result<()> {
             if !urdf {
                 bail!("say which format: `plant model --urdf`");
             }
-            print!("{}", crate::urdf::write(humanoid.fixed(support.into())));
+            print!("{}", model::urdf::write(humanoid.fixed(support.into())));
             Ok(())
         }
         Command::Run(_) => Ok(()),

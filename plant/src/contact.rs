@@ -8,8 +8,8 @@
 //! friction cone |λ_t| ≤ μ λ_n. The rows' velocities after the step are u = J v_free + W λ
 //! with W = J H⁻¹ Jᵀ, H the step's (mass + implicit damping) matrix.
 
-use crate::fd::ltdl_solve;
-use crate::Model;
+use model::fd::ltdl_solve;
+use model::Model;
 
 /// Upper bound on simultaneous rows: 2 feet × 2 sole points × (normal + friction) + joint limits.
 pub const MAX_ROWS: usize = 8 + 24;
@@ -97,7 +97,7 @@ impl Constraints {
     }
 
     /// Solve for the impulses with `iterations` sweeps of projected Gauss–Seidel, given the
-    /// factor of H (from [`crate::fd::ltdl`]) and the free velocity. Adds H⁻¹ Jᵀ λ to `v`.
+    /// factor of H (from [`model::fd::ltdl`]) and the free velocity. Adds H⁻¹ Jᵀ λ to `v`.
     pub fn solve(
         &mut self,
         model: &Model,

@@ -1,39 +1,20 @@
-//! The plant: the paper's 17-link humanoid and its dynamics.
-//!
-//! - [`Model`] / [`Data`]: the immutable kinematic tree loaded from the URDF model file, and
-//!   preallocated scratch (Pinocchio's shape).
-//! - One algorithm per module: [`forward_kinematics`], [`rnea`] (Newton–Euler, Eqs. (1)–(4)),
-//!   [`crba`] (M(q)), [`forward_dynamics`] (Eq. (5) solved for q̈), [`energy`], [`Rk4`].
-//! - [`Humanoid`]: the model rooted at either foot, re-rooting of model and state at a support
-//!   switch, and the planar floating base the contact simulation uses.
+//! The plant: the simulated robot and its world. The time stepper with contact, slipping and
+//! support switching ([`sim`], [`contact`]) on top of the [`model`] crate's dynamics, and the
+//! plant process ([`node`]) that publishes the robot's sensors and applies the torques it
+//! receives.
 //!
 //! Frames: x forward, y left, z up; pitch joints turn about −y (see `model/humanoid.urdf`).
 
 pub mod cli;
+pub mod config;
 pub mod contact;
-pub mod crba;
-pub mod data;
-pub mod energy;
 pub mod error;
-pub mod fd;
-pub mod humanoid;
-pub mod integrate;
-pub mod kinematics;
-pub mod model;
+pub mod eval;
 pub mod node;
-pub mod rnea;
+pub mod record;
 pub mod sim;
-pub mod urdf;
 pub mod wire;
 
-pub use crba::crba;
-pub use data::Data;
-pub use energy::energy;
-pub use error::{DynamicsError, ModelError};
-pub use fd::forward_dynamics;
-pub use humanoid::{Humanoid, DEFAULT_URDF};
-pub use integrate::Rk4;
-pub use kinematics::{forward_kinematics, point_jacobian, point_position, world_velocities};
-pub use model::{JointKind, Model};
-pub use rnea::{gravity_torques, inverse_dynamics_with_friction, rnea};
-pub use sim::{Fall, FootContact, Plant, PlantConfig, PlantState, Push, SimError, StepInfo};
+pub use config::{FallbackPace, PlantConfig, Push};
+pub use error::{Fall, SimError};
+pub use sim::{FootContact, Plant, SimState, StepInfo};

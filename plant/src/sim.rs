@@ -15,244 +15,18 @@
 
 use common::{ContactPhase, Side, N_JOINTS};
 use nalgebra::{Matrix3, Vector3};
-use serde::{Deserialize, Serialize};
-use thiserror::Error;
+use serde::Serialize;
 
+use crate::config::PlantConfig;
 use crate::contact::{Constraints, RowKind};
-use crate::crba::crba_from_poses;
-use crate::fd::{ltdl, ltdl_solve};
-use crate::humanoid::NQ_BASE;
-use crate::kinematics::{point_jacobian, relative_poses, world_poses, world_velocities};
-use crate::rnea::rnea_passes;
-use crate::{Data, DynamicsError, Humanoid};
-
-/// A horizontal or vertical push on a link, for robustness experiments.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Push {
-    /// Link name (e.g. `upper_body`).
-    pub link: String,
-    /// Start time, s.
-    pub start: f64,
-    /// Duration, s.
-    pub duration: f64,
-    /// Force in the world frame, N, applied at the link's centre of mass.
-    pub force: [f64; 3],
-}
-
-/// The plant's configuration (the `[plant]` section of the run config).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PlantConfig {
-    /// Integration step = control period, s.
-    pub dt: f64,
-    /// Coulomb friction coefficient μ between sole and floor (the paper gives none).
-    pub friction: f64,
-    /// Projected Gauss–Seidel sweeps per step.
-    pub solver_iterations: usize,
-    /// Fraction of a penetration removed per step (Baumgarte-style), 0..1.
-    pub stabilization: f64,
-    /// Sole points closer to the floor than this (m) enter the contact solve (speculatively).
-    pub contact_margin: f64,
-    /// A touching sole point sliding faster than this (m/s) is slipping.
-    pub slip_speed: f64,
-    /// The contacting foot must carry at least this normal force (N) to become the support.
-    pub switch_min_force: f64,
-    /// The free foot counts as having left the floor (which arms the next switch) once its
-    /// lowest sole point is this high, m.
-    pub lift_height: f64,
-    /// A fall: the head reference point below this height, m.
-    pub fall_head_height: f64,
-    /// Which foot supports at t = 0.
-    pub initial_support: Side,
-    /// Joint angles q1..q17 at t = 0, rad; the base is placed so the support sole is flat on the floor.
-    pub initial_q: [f64; N_JOINTS],
-    /// Forward speed of the whole body at t = 0, m/s.
-    pub initial_speed: f64,
-    /// Scale of the trunk (upper body) mass, for robustness experiments (1 = Table 1).
-    pub trunk_mass_scale: f64,
-    /// Pushes applied during the run.
-    pub pushes: Vec<Push>,
-    /// Plant process: wall-clock silence of the controller (s) after which the plant applies
-    /// its fallback (a posture-holding PD) instead of waiting.
-    pub fallback_after: f64,
-    /// Scale of the fallback's PD gains (1: 400 N·m/rad, 20 N·m·s/rad on legs, trunk and neck;
-    /// 10 N·m/rad, 0.3 N·m·s/rad on the arms).
-    pub fallback_gain: f64,
-}
-
-impl Default for PlantConfig {
-    fn default() -> Self {
-        // Standing with slightly bent knees, both feet flat side by side (q5..q7 mirror q4..q2).
-        let mut q = [0.0; N_JOINTS];
-        q[1] = -0.1;
-        q[2] = 0.2;
-        q[3] = -0.1;
-        q[4] = 0.1;
-        q[5] = -0.2;
-        q[6] = 0.1;
-        Self {
-            dt: 1e-3,
-            friction: 0.8,
-            solver_iterations: 40,
-            stabilization: 0.2,
-            contact_margin: 0.01,
-            slip_speed: 0.01,
-            switch_min_force: 50.0,
-            lift_height: 0.005,
-            fall_head_height: 1.0,
-            initial_support: Side::Right,
-            initial_q: q,
-            initial_speed: 0.0,
-            trunk_mass_scale: 1.0,
-            pushes: Vec::new(),
-            fallback_after: 0.05,
-            fallback_gain: 1.0,
-        }
-    }
-}
-
-/// A configuration value that cannot be used.
-#[derive(Debug, Error, Clone, PartialEq)]
-#[error("plant config: `{key}` = {value}: {expected}")]
-pub struct ConfigError {
-    /// The key, e.g. `plant.friction`.
-    pub key: String,
-    /// Its value.
-    pub value: String,
-    /// What it must be.
-    pub expected: String,
-}
-
-impl PlantConfig {
-    /// Check every value; the first bad one is named.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |key: &str, value: f64, expected: &str| {
-            Err(ConfigError {
-                key: format!("plant.{key}"),
-                value: value.to_string(),
-                expected: expected.into(),
-            })
-        };
-        let pos = [
-            ("dt", self.dt),
-            ("friction", self.friction),
-            ("contact_margin", self.contact_margin),
-            ("slip_speed", self.slip_speed),
-            ("lift_height", self.lift_height),
-            ("fall_head_height", self.fall_head_height),
-            ("trunk_mass_scale", self.trunk_mass_scale),
-            ("fallback_after", self.fallback_after),
-        ];
-        for (k, v) in pos {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(k, v, "must be a finite number > 0");
-            }
-        }
-        if self.dt > 0.01 {
-            return bad("dt", self.dt, "must be at most 0.01 s");
-        }
-        if !(0.0..=1.0).contains(&self.stabilization) {
-            return bad("stabilization", self.stabilization, "must be within 0..1");
-        }
-        if !(self.switch_min_force.is_finite() && self.switch_min_force >= 0.0) {
-            return bad(
-                "switch_min_force",
-                self.switch_min_force,
-                "must be a finite number >= 0",
-            );
-        }
-        if !self.initial_speed.is_finite() {
-            return bad("initial_speed", self.initial_speed, "must be finite");
-        }
-        if !(self.fallback_gain.is_finite() && self.fallback_gain >= 0.0) {
-            return bad(
-                "fallback_gain",
-                self.fallback_gain,
-                "must be a finite number >= 0",
-            );
-        }
-        if self.solver_iterations == 0 {
-            return bad("solver_iterations", 0.0, "must be at least 1");
-        }
-        if let Some((i, v)) = self
-            .initial_q
-            .iter()
-            .enumerate()
-            .find(|(_, v)| !v.is_finite())
-        {
-            return bad(&format!("initial_q[{i}]"), *v, "must be finite");
-        }
-        for (i, p) in self.pushes.iter().enumerate() {
-            if !(p.start.is_finite()
-                && p.duration.is_finite()
-                && p.duration >= 0.0
-                && p.force.iter().all(|f| f.is_finite()))
-            {
-                return bad(
-                    &format!("pushes[{i}]"),
-                    p.start,
-                    "start, duration >= 0 and force must be finite",
-                );
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Why the simulation stopped.
-#[derive(Debug, Error, Clone, PartialEq)]
-pub enum SimError {
-    /// A torque is NaN or infinite: it is never integrated.
-    #[error("torque for joint {joint} is not finite ({value}); not applied")]
-    NonFiniteTorque {
-        /// 1-based joint number.
-        joint: usize,
-        /// The value.
-        value: f64,
-    },
-    /// The state became NaN, infinite or absurdly fast.
-    #[error("the simulation diverged at t = {t:.4} s: {what}")]
-    Diverged {
-        /// Simulation time, s.
-        t: f64,
-        /// What was found.
-        what: String,
-    },
-    /// The dynamics could not be evaluated.
-    #[error(transparent)]
-    Dynamics(#[from] DynamicsError),
-    /// A configuration problem found at start.
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-    /// The model file.
-    #[error(transparent)]
-    Model(#[from] crate::ModelError),
-}
-
-/// How the robot fell.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub enum Fall {
-    /// The head reference point went below `fall_head_height`.
-    HeadLow {
-        /// Head height, m.
-        height: f64,
-    },
-    /// A link other than a foot touched the floor.
-    LinkOnFloor {
-        /// The link's name.
-        link: String,
-    },
-}
-
-impl std::fmt::Display for Fall {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Fall::HeadLow { height } => write!(f, "head dropped to {height:.3} m"),
-            Fall::LinkOnFloor { link } => write!(f, "link `{link}` touched the floor"),
-        }
-    }
-}
+use crate::error::{Fall, SimError};
+use common::config::BadValue;
+use model::crba::crba_from_poses;
+use model::fd::{ltdl, ltdl_solve};
+use model::humanoid::NQ_BASE;
+use model::kinematics::{point_jacobian, relative_poses, world_poses, world_velocities};
+use model::rnea::bias_passes;
+use model::{Data, Humanoid};
 
 /// Contact of one physical foot with the floor after a step.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
@@ -271,7 +45,7 @@ pub struct FootContact {
 
 /// The plant's state.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlantState {
+pub struct SimState {
     /// Simulation time, s.
     pub t: f64,
     /// Which foot is link 1.
@@ -292,7 +66,7 @@ pub struct PlantState {
     pub fall: Option<Fall>,
 }
 
-impl PlantState {
+impl SimState {
     /// q1..q17, rad.
     pub fn joints(&self) -> [f64; N_JOINTS] {
         let mut out = [0.0; N_JOINTS];
@@ -309,20 +83,12 @@ impl PlantState {
 
     /// Contact of the supporting foot.
     pub fn support_contact(&self) -> &FootContact {
-        &self.contact[side_index(self.support)]
+        &self.contact[self.support.index()]
     }
 
     /// Contact of the free foot.
     pub fn free_contact(&self) -> &FootContact {
-        &self.contact[side_index(self.support.other())]
-    }
-}
-
-/// 0 for the right foot, 1 for the left.
-pub fn side_index(s: Side) -> usize {
-    match s {
-        Side::Right => 0,
-        Side::Left => 1,
+        &self.contact[self.support.other().index()]
     }
 }
 
@@ -335,28 +101,6 @@ pub struct StepInfo {
     pub step_length: f64,
     /// Torques that exceeded their joint's limit and were clamped.
     pub clamped: u32,
-}
-
-/// A PD holding the joint angles `target` (rad): 400 N·m/rad and 20 N·m·s/rad on legs, trunk and
-/// neck, 10 N·m/rad and 0.3 N·m·s/rad on the light arm links (stiffer would be unstable at a
-/// 1 ms period), all times `gain`; zero torque on joint 1. The plant's fallback and the
-/// posture-hold controller both use it.
-pub fn posture_hold(
-    q: &[f64; N_JOINTS],
-    qd: &[f64; N_JOINTS],
-    target: &[f64; N_JOINTS],
-    gain: f64,
-) -> [f64; N_JOINTS] {
-    let mut tau = [0.0; N_JOINTS];
-    for k in 1..N_JOINTS {
-        let (kp, kd) = if (10..16).contains(&k) {
-            (10.0, 0.3)
-        } else {
-            (400.0, 20.0)
-        };
-        tau[k] = gain * (kp * (target[k] - q[k]) - kd * qd[k]);
-    }
-    tau
 }
 
 /// A link's visual box: (link index, centre, rotation, size) in the link frame.
@@ -374,7 +118,7 @@ pub struct Plant {
     data: [Data; 2],
     cons: Constraints,
     /// Current state.
-    pub state: PlantState,
+    pub state: SimState,
     /// Sole points (heel, toe) of each foot link in its frame, for the model rooted at each side:
     /// [side][0 support foot, 1 free foot][heel, toe].
     soles: [[[Vector3<f64>; 2]; 2]; 2],
@@ -399,18 +143,7 @@ impl Plant {
         let n = NQ_BASE;
         let sides = [Side::Right, Side::Left];
         let data = sides.map(|s| Data::new(humanoid.floating(s)));
-        let soles = sides.map(|s| {
-            let m = humanoid.floating(s);
-            [SUPPORT_FOOT, FREE_FOOT].map(|l| {
-                let b = &m.links[l].collision[0];
-                let half = b.rot * b.size * 0.5;
-                let bottom = b.pos.z - half.z.abs();
-                [
-                    Vector3::new(b.pos.x - half.x.abs(), 0.0, bottom),
-                    Vector3::new(b.pos.x + half.x.abs(), 0.0, bottom),
-                ]
-            })
-        });
+        let soles = sides.map(|s| humanoid.sole_edges(s));
         let no_touch = sides.map(|s| {
             let m = humanoid.floating(s);
             let mut v = Vec::new();
@@ -426,7 +159,7 @@ impl Plant {
         });
         for p in &cfg.pushes {
             if humanoid.fixed(Side::Right).link_index(&p.link).is_none() {
-                return Err(ConfigError {
+                return Err(BadValue {
                     key: "plant.pushes.link".into(),
                     value: p.link.clone(),
                     expected: "the name of a link of the model".into(),
@@ -439,7 +172,7 @@ impl Plant {
         let mut qd = [0.0; NQ_BASE];
         qd[0] = cfg.initial_speed;
         let mut plant = Self {
-            state: PlantState {
+            state: SimState {
                 t: 0.0,
                 support: cfg.initial_support,
                 q,
@@ -480,7 +213,7 @@ impl Plant {
     /// Lift or lower the base so the lowest sole point of the support foot is on the floor.
     fn place_on_floor(&mut self) -> Result<(), SimError> {
         self.kinematics()?;
-        let s = side_index(self.state.support);
+        let s = self.state.support.index();
         let d = &self.data[s];
         let low = self.soles[s][0]
             .iter()
@@ -492,16 +225,16 @@ impl Plant {
     }
 
     fn kinematics(&mut self) -> Result<(), SimError> {
-        let s = side_index(self.state.support);
+        let s = self.state.support.index();
         let m = self.humanoid.floating(self.state.support);
-        crate::forward_kinematics(m, &mut self.data[s], &self.state.q)?;
+        model::forward_kinematics(m, &mut self.data[s], &self.state.q)?;
         world_velocities(m, &mut self.data[s], &self.state.qd)?;
         Ok(())
     }
 
     /// World position (m) and rotation of the head reference frame at the current state.
     pub fn head_pose(&self) -> (Vector3<f64>, Matrix3<f64>) {
-        let s = side_index(self.state.support);
+        let s = self.state.support.index();
         let (link, p) = self.humanoid.head_point(self.state.support);
         let d = &self.data[s];
         (
@@ -513,18 +246,7 @@ impl Plant {
     /// Scratch data of the current rooting, with kinematics and world velocities of the
     /// current state filled in.
     pub fn data(&self) -> &Data {
-        &self.data[side_index(self.state.support)]
-    }
-
-    /// The plant's safe fallback while no controller answers: [`posture_hold`] of the joint
-    /// angles `hold` (q1..q17, rad) with the gains scaled by [`PlantConfig::fallback_gain`].
-    pub fn fallback_torque(&self, hold: &[f64; N_JOINTS]) -> [f64; N_JOINTS] {
-        posture_hold(
-            &self.state.joints(),
-            &self.state.joint_rates(),
-            hold,
-            self.cfg.fallback_gain,
-        )
+        &self.data[self.state.support.index()]
     }
 
     /// The torque a step applies for `tau`: τ1 = 0 (joint 1 is unactuated), every other joint
@@ -557,7 +279,7 @@ impl Plant {
         let cfg = &self.cfg;
         let dt = cfg.dt;
         let support = self.state.support;
-        let s = side_index(support);
+        let s = support.index();
         let model = self.humanoid.floating(support);
         let n = NQ_BASE;
         let mut info = StepInfo::default();
@@ -584,9 +306,7 @@ impl Plant {
                 }
             }
         }
-        let zeros = std::mem::take(&mut data.zeros);
-        rnea_passes(model, data, qd, &zeros);
-        data.zeros = zeros;
+        bias_passes(model, data, qd);
         // rhs = M v + dt (τ − h − g); H = M + dt D.
         for i in 0..n {
             let mv: f64 = qd
@@ -609,7 +329,7 @@ impl Plant {
         let mut foot_rows = [[None::<usize>; 2]; 2]; // [physical side][heel, toe] -> normal row
         for (slot, link) in [SUPPORT_FOOT, FREE_FOOT].into_iter().enumerate() {
             let phys = if slot == 0 { support } else { support.other() };
-            let ps = side_index(phys);
+            let ps = phys.index();
             for (pt, local) in self.soles[s][slot].iter().enumerate() {
                 let p = data.world_pos[link] + data.world_rot[link] * local;
                 if p.z > cfg.contact_margin {
@@ -716,13 +436,10 @@ impl Plant {
             });
         }
         self.kinematics()?;
-        let s = side_index(support);
+        let s = support.index();
         {
             let d = &self.data[s];
-            for (ps, slot) in [
-                (side_index(support), 0usize),
-                (side_index(support.other()), 1),
-            ] {
+            for (ps, slot) in [(support.index(), 0usize), (support.other().index(), 1)] {
                 let link = if slot == 0 { SUPPORT_FOOT } else { FREE_FOOT };
                 self.state.contact[ps].lowest = self.soles[s][slot]
                     .iter()
@@ -757,7 +474,7 @@ impl Plant {
     /// over so that every link keeps its world pose and velocity; t2 becomes the current time.
     pub fn switch_support(&mut self) -> Result<(), SimError> {
         let support = self.state.support;
-        let s = side_index(support);
+        let s = support.index();
         let (qs, qds) = (&mut self.q_swap, &mut self.qd_swap);
         self.humanoid.reroot_state(
             support,
@@ -800,8 +517,8 @@ impl Plant {
     /// Total mechanical energy (J) at the current state: kinetic + potential (zero at the floor).
     pub fn energy(&mut self) -> Result<f64, SimError> {
         let support = self.state.support;
-        let s = side_index(support);
-        let (k, u) = crate::energy(
+        let s = support.index();
+        let (k, u) = model::energy(
             self.humanoid.floating(support),
             &mut self.data[s],
             &self.state.q,
@@ -816,7 +533,7 @@ impl Plant {
             self.state.fall = Some(Fall::HeadLow { height: head.z });
             return;
         }
-        let s = side_index(self.state.support);
+        let s = self.state.support.index();
         let d = &self.data[s];
         let model = self.humanoid.floating(self.state.support);
         for (link, pos, rot, size) in &self.no_touch[s] {

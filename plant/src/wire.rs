@@ -1,34 +1,32 @@
-//! The plant's side of the wire contract: its state as a [`common::msg::PlantState`], and the
-//! per-period log record. The plant process and the in-process runner share these.
+//! The plant's side of the wire contract: what its sensors give as a
+//! [`common::msg::PlantState`], and the per-period log record. The plant process and the
+//! in-process runner share these.
 
-use common::msg::{state_flags, PlantState as StateMsg, NO_SEQ};
+use common::msg::{state_flags, PlantState, NO_SEQ};
 use common::N_JOINTS;
-use nalgebra::{Rotation3, UnitQuaternion};
 
-use crate::sim::{side_index, FootContact};
 use crate::Plant;
+use common::ContactPhase;
+use iceoryx2::prelude::ZeroCopySend;
 
-/// The current state of `plant` as message number `seq` (stamps left 0 for the caller).
-pub fn state_message(plant: &Plant, seq: u64) -> StateMsg {
+/// What the robot's sensors read in `plant`'s current state, as message number `seq` of run
+/// `run_id`: encoders, the support foot's IMU pitch, foot switches (stamps left 0 for the
+/// caller).
+pub fn state_message(plant: &Plant, run_id: u64, seq: u64) -> PlantState {
     let s = &plant.state;
-    let (hp, hr) = plant.head_pose();
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(hr));
-    let q = q.quaternion();
-    let mut m = StateMsg {
+    let mut m = PlantState {
+        run_id,
         seq,
         t_sim: s.t,
+        dt: plant.config().dt,
         q: s.joints(),
         qd: s.joint_rates(),
-        base: [s.q[0], s.q[1]],
-        base_vel: [s.qd[0], s.qd[1]],
         t_switch: s.t_switch,
-        head_position: [hp.x, hp.y, hp.z],
-        head_orientation: [q.w, q.i, q.j, q.k],
         torque_seq_applied: NO_SEQ,
         steps: s.switches,
-        support: StateMsg::support_code(s.support),
+        support: s.support.index() as u8,
         contact_phase: [s.contact[0].phase as u8, s.contact[1].phase as u8],
-        ..StateMsg::default()
+        ..PlantState::default()
     };
     if s.fall.is_some() {
         m.flags |= state_flags::FALLEN;
@@ -36,30 +34,44 @@ pub fn state_message(plant: &Plant, seq: u64) -> StateMsg {
     m
 }
 
-/// One row of the plant log (`log.csv`): the state after a period and the torque applied.
-#[derive(Debug, Clone, Copy)]
-pub struct LogRecord {
-    /// Simulation time, s.
-    pub t: f64,
-    /// 0 right foot supports, 1 left.
-    pub support: u8,
-    /// Support switches so far.
-    pub switches: u32,
-    /// Base x, z of joint 1's origin, m.
-    pub base: [f64; 2],
-    /// q1..q17, rad.
-    pub q: [f64; N_JOINTS],
-    /// q̇1..q̇17, rad/s.
-    pub qd: [f64; N_JOINTS],
-    /// Torque applied in the period that starts at this state, N·m (after clamping).
-    pub tau: [f64; N_JOINTS],
-    /// Head reference point, world, m.
-    pub head: [f64; 3],
-    /// Contacts by physical foot (right, left).
-    pub contact: [FootContact; 2],
-    /// The plant applied its fallback instead of a controller's torque.
-    pub fallback: bool,
+common::wire_message! {
+    /// One period of the plant's log: the state after a period and the torque applied in the
+    /// next one, with the contact forces (the `/plant/log` channel of `run.mcap`, exported
+    /// as `log.csv`). The simulator's view, truth included: evaluation only.
+    #[type_name("biped::v2::PlantLog")]
+    pub struct LogRecord {
+        /// Simulation time, s.
+        pub t: f64,
+        /// Base x, z of joint 1's origin, world, m.
+        pub base: [f64; 2],
+        /// q1..q17, rad.
+        pub q: [f64; 17],
+        /// q̇1..q̇17, rad/s.
+        pub qd: [f64; 17],
+        /// Torque applied in the period that starts at this state, N·m (after clamping).
+        pub tau: [f64; 17],
+        /// Head reference point, world, m.
+        pub head: [f64; 3],
+        /// Normal contact forces [right heel, right toe, left heel, left toe], N.
+        pub normal: [f64; 4],
+        /// Friction forces, same order, N.
+        pub friction: [f64; 4],
+        /// Sliding speed of each foot [right, left], m/s.
+        pub slide: [f64; 2],
+        /// Lowest sole height of each foot [right, left], m.
+        pub lowest: [f64; 2],
+        /// Support switches so far.
+        pub switches: u32,
+        /// 0 right foot supports, 1 left.
+        pub support: u8,
+        /// 1 if the plant applied its fallback instead of a controller's torque.
+        pub fallback: u8,
+        /// Contact phase codes of the feet [right, left].
+        pub phase: [u8; 2],
+    }
 }
+
+const _: () = assert!(core::mem::size_of::<LogRecord>() == 560);
 
 impl LogRecord {
     /// The record of `plant`'s current state with the torque about to be applied.
@@ -67,17 +79,32 @@ impl LogRecord {
         let s = &plant.state;
         let (head, _) = plant.head_pose();
         let (applied, _) = plant.clamp_torque(tau);
+        let c = &s.contact;
         Self {
             t: s.t,
-            support: side_index(s.support) as u8,
-            switches: s.switches,
             base: [s.q[0], s.q[1]],
             q: s.joints(),
             qd: s.joint_rates(),
             tau: applied,
             head: [head.x, head.y, head.z],
-            contact: s.contact,
-            fallback,
+            normal: [
+                c[0].normal[0],
+                c[0].normal[1],
+                c[1].normal[0],
+                c[1].normal[1],
+            ],
+            friction: [
+                c[0].friction[0],
+                c[0].friction[1],
+                c[1].friction[0],
+                c[1].friction[1],
+            ],
+            slide: [c[0].slide_speed, c[1].slide_speed],
+            lowest: [c[0].lowest, c[1].lowest],
+            switches: s.switches,
+            support: s.support.index() as u8,
+            fallback: u8::from(fallback),
+            phase: [c[0].phase as u8, c[1].phase as u8],
         }
     }
 }
@@ -121,19 +148,19 @@ impl common::csvlog::CsvRecord for LogRecord {
             write!(w, ",{v}")?;
         }
         write!(w, ",{},{},{}", self.head[0], self.head[1], self.head[2])?;
-        for c in &self.contact {
+        for f in 0..2 {
+            let phase = ContactPhase::try_from(self.phase[f]).map_or("?", |p| p.name());
             write!(
                 w,
-                ",{},{},{},{},{},{},{}",
-                c.phase.name(),
-                c.normal[0],
-                c.normal[1],
-                c.friction[0],
-                c.friction[1],
-                c.slide_speed,
-                c.lowest
+                ",{phase},{},{},{},{},{},{}",
+                self.normal[2 * f],
+                self.normal[2 * f + 1],
+                self.friction[2 * f],
+                self.friction[2 * f + 1],
+                self.slide[f],
+                self.lowest[f]
             )?;
         }
-        write!(w, ",{}", u8::from(self.fallback))
+        write!(w, ",{}", self.fallback)
     }
 }

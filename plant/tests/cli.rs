@@ -124,7 +124,7 @@ fn bad_dynamics_input_is_named() {
 
 #[test]
 fn bad_model_files_are_named() {
-    let good = plant::DEFAULT_URDF;
+    let good = model::DEFAULT_URDF;
     let cases: Vec<(String, &str)> = vec![
         (
             good.replace("<child link=\"r_hand\"/>", "<child link=\"r_hnd\"/>"),

@@ -1,7 +1,8 @@
 //! Physical checks of the contact model on a passive robot (no torques).
 
 use common::{ContactPhase, Side, N_JOINTS};
-use plant::{Humanoid, Plant, PlantConfig};
+use model::Humanoid;
+use plant::{Plant, PlantConfig};
 
 fn plant(cfg: PlantConfig) -> Plant {
     Plant::new(Humanoid::default_model().expect("model"), cfg).expect("plant")

@@ -183,3 +183,114 @@ pub fn domain(tag: &str) -> String {
 pub fn leftovers(domain: &str) -> Vec<PathBuf> {
     common::ipc::domain_files(&common::service::Domain::new(domain).expect("domain"))
 }
+
+/// Waits until `proc`'s stderr contains `needle`; panics with the stderr after `timeout`.
+pub fn wait_for_stderr(proc: &mut Proc, needle: &str, timeout: std::time::Duration) {
+    let t0 = std::time::Instant::now();
+    loop {
+        let err = proc.stderr();
+        if err.contains(needle) {
+            return;
+        }
+        if let Ok(Some(status)) = proc.child.try_wait() {
+            panic!(
+                "{} exited ({status}) before saying {needle:?}; stderr:\n{err}",
+                proc.name
+            );
+        }
+        assert!(
+            t0.elapsed() < timeout,
+            "{} did not say {needle:?} within {timeout:?}; stderr:\n{err}",
+            proc.name
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// Waits for `proc` to exit on its own and asserts success.
+pub fn expect_clean_exit(proc: &mut Proc, timeout: std::time::Duration) {
+    let status = proc.wait_timeout(timeout).unwrap_or_else(|| {
+        panic!(
+            "{} still running after {timeout:?}; stderr:\n{}",
+            proc.name,
+            proc.stderr()
+        )
+    });
+    assert!(
+        status.success(),
+        "{} exited with {status}; stderr:\n{}",
+        proc.name,
+        proc.stderr()
+    );
+}
+
+/// The JSON in `path`; panics naming the file.
+pub fn read_json(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// `v[key]` as an integer; panics naming the key.
+pub fn u64_of(v: &serde_json::Value, key: &str) -> u64 {
+    v[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{key} missing or not an integer in {v}"))
+}
+
+/// Asserts that nothing of `domain` is left in /dev/shm or iceoryx2's directories; the
+/// last process of a domain to leave removes what is left, so allow it a moment.
+pub fn assert_no_leftovers(domain: &str) {
+    let t0 = std::time::Instant::now();
+    loop {
+        let left = leftovers(domain);
+        if left.is_empty() {
+            return;
+        }
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(2),
+            "shared memory left behind in domain {domain}: {left:#?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// The walking config with a run of `max_time` s, edited by `edit`, written to
+/// `dir/config.toml`; returns its path.
+pub fn config_with(
+    dir: &std::path::Path,
+    max_time: f64,
+    edit: impl FnOnce(&mut biped::RunConfig),
+) -> String {
+    let mut cfg = biped::RunConfig::load("walk").expect("preset");
+    cfg.run.max_time = max_time;
+    edit(&mut cfg);
+    let path = dir.join("config.toml");
+    std::fs::write(&path, cfg.to_toml().expect("toml")).expect("write config");
+    path.to_string_lossy().into_owned()
+}
+
+/// Edits a config to take ψ from the camera at 200 Hz.
+pub fn camera(c: &mut biped::RunConfig) {
+    c.vision.source = vision::Source::Vision;
+    c.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
+}
+
+/// The plant's per-period records in `dir/run.mcap` so far (a log still being written, or cut
+/// by a kill, reads up to its last flush); none if there is no readable file yet.
+pub fn plant_log(dir: &Path) -> Vec<plant::wire::LogRecord> {
+    logbook::Recording::read(&dir.join("run.mcap"))
+        .map(|r| {
+            r.messages(plant::record::topic::NAMES[plant::record::topic::LOG])
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The bytes of every per-period record in `dir/run.mcap` (what two runs compare bit for bit).
+pub fn plant_log_bytes(dir: &Path) -> Vec<u8> {
+    plant_log(dir)
+        .iter()
+        .flat_map(|r| common::contract::as_bytes(r).to_vec())
+        .collect()
+}

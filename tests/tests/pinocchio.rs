@@ -1,8 +1,8 @@
-//! Agreement with Pinocchio, the independent reference (issue 2, "Must show").
+//! Agreement with Pinocchio, the independent reference.
 //!
 //! The real `plant dynamics` binary and `scripts/pin_reference.py` (Pinocchio loading the URDF
 //! that `plant model --urdf` prints) evaluate the same random states; tau (with the viscous
-//! friction D q̇), M, g, the head position and the head Jacobian must agree to 1e-9 (absolute),
+//! friction D q̇), M, g, the head position and the head Jacobian must agree to 2e-12 (absolute),
 //! for the tree rooted at either foot. A third test feeds Pinocchio the shipped model file
 //! itself, so an error in our URDF writer cannot hide a matching error in our loader.
 
@@ -14,10 +14,11 @@ use biped_tests::{bin, python, workspace_root};
 use common::SplitMix64;
 use serde_json::{json, Value};
 
-/// Random states per support foot (the issue asks for at least 100).
+/// Random states per support foot (at least 100).
 const STATES: usize = 128;
 /// Largest absolute error allowed for every quantity.
-const TOLERANCE: f64 = 1e-9;
+/// Within 2× of the agreement claimed in the README (about 1e-12; measured up to 6.8e-13).
+const TOLERANCE: f64 = 2e-12;
 const N: usize = 17;
 
 /// The compared quantities and their shapes: (key, rows, columns); vectors have one row.

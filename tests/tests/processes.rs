@@ -1,34 +1,26 @@
-//! The three real processes over iceoryx2: any start order, the lockstep log identical to the
-//! in-process runner's, a controller killed mid-walk and replaced, and nothing left in shared
-//! memory afterwards.
+//! The real processes over iceoryx2: with ψ from the camera (plant, vision, controller) in all
+//! six start orders and with the motion capture (plant, controller) in both, the lockstep log
+//! identical to the in-process runner's; a controller or the vision process killed mid-walk
+//! and replaced; bad input refused; and nothing left in shared memory afterwards.
 
 use std::path::Path;
 use std::time::Duration;
 
-use biped_tests::{bin, domain, leftovers, test_dir, Proc};
-
-/// The walking config with a shorter run, edited by `edit`, written to `dir/config.toml`;
-/// returns its path.
-fn config_with(dir: &Path, max_time: f64, edit: impl FnOnce(&mut biped::RunConfig)) -> String {
-    let mut cfg = biped::RunConfig::load("walk").expect("preset");
-    cfg.run.max_time = max_time;
-    edit(&mut cfg);
-    let path = dir.join("config.toml");
-    std::fs::write(&path, cfg.to_toml().expect("toml")).expect("write config");
-    path.to_string_lossy().into_owned()
-}
+use biped_tests::{
+    bin, camera, config_with, domain, leftovers, plant_log, plant_log_bytes, test_dir, Proc,
+};
 
 /// The walking config with a shorter run.
 fn config(dir: &Path, max_time: f64) -> String {
     config_with(dir, max_time, |_| {})
 }
 
-/// Start the three processes in `order` (`pause` between starts) on `dom`, wait up to
-/// `timeout` for the plant to end its run, then stop the others: every exit must be clean.
+/// Start the processes in `order` (`pause` between starts) on `dom`, wait up to `timeout` for
+/// the plant to end its run, then stop the others by PID: every exit must be clean (0).
 /// Returns the processes (their stderr kept).
-fn run_three(
+fn run_all(
     tag: &str,
-    order: [&str; 3],
+    order: &[&str],
     cfg: &str,
     dom: &str,
     dir: &Path,
@@ -38,7 +30,7 @@ fn run_three(
     let mut procs: Vec<Proc> = vec![];
     for (k, p) in order.iter().enumerate() {
         procs.push(start(p, cfg, dom, dir, &[]));
-        if k < 2 {
+        if k + 1 < order.len() {
             std::thread::sleep(pause);
         }
     }
@@ -62,7 +54,8 @@ fn run_three(
 /// The lockstep log in `dir` is `reference` byte for byte, and `dom` left nothing in shared
 /// memory.
 fn assert_same_log_and_nothing_left(tag: &str, dir: &Path, reference: &[u8], dom: &str) {
-    let log = std::fs::read(dir.join("log.csv")).expect("log");
+    let log = plant_log_bytes(dir);
+    assert!(!log.is_empty(), "{tag}: no plant log");
     assert!(
         log == reference,
         "{tag}: the lockstep log differs from the in-process runner's"
@@ -82,6 +75,7 @@ fn start(which: &str, cfg: &str, dom: &str, dir: &Path, extra: &[&str]) -> Proc 
         "plant" => args.extend(["--mode", "lockstep", "--out", &out]),
         "controller" if own_out => args.extend(["--psi-wait-ms", "200"]),
         "controller" => args.extend(["--psi-wait-ms", "200", "--out", &out]),
+        "vision" if !own_out => args.extend(["--out", &out]),
         _ => {}
     }
     args.extend_from_slice(extra);
@@ -101,26 +95,78 @@ fn in_process_log(cfg: &str, dir: &Path) -> Vec<u8> {
         .expect("runner")
         .run(Some(&d), |_, _| {})
         .expect("run");
-    std::fs::read(d.join("log.csv")).expect("log")
+    plant_log_bytes(&d)
+}
+
+/// Every permutation of `names`.
+fn orders<'a>(names: &[&'a str]) -> Vec<Vec<&'a str>> {
+    if names.len() <= 1 {
+        return vec![names.to_vec()];
+    }
+    let mut all = vec![];
+    for (i, first) in names.iter().enumerate() {
+        let mut rest = names.to_vec();
+        rest.remove(i);
+        for mut o in orders(&rest) {
+            o.insert(0, first);
+            all.push(o);
+        }
+    }
+    all
 }
 
 #[test]
-fn any_start_order_gives_the_in_process_log_and_leaves_nothing_behind() {
-    let base = test_dir("orders");
-    let cfg = config(&base, 1.0);
+fn with_the_camera_every_start_order_gives_the_in_process_log() {
+    let base = test_dir("orders-camera");
+    let cfg = config_with(&base, 0.6, camera);
     let reference = in_process_log(&cfg, &base);
-    for order in [
-        ["plant", "vision", "controller"],
-        ["controller", "vision", "plant"],
-        ["vision", "controller", "plant"],
-    ] {
-        let tag = order.join("-");
+    let all = orders(&["plant", "vision", "controller"]);
+    assert_eq!(all.len(), 6);
+    for order in all {
+        let tag = order.iter().map(|n| &n[..1]).collect::<String>();
         let dir = base.join(&tag);
         std::fs::create_dir_all(&dir).expect("dir");
-        let dom = domain(&tag[..8]);
-        run_three(
+        let dom = domain(&format!("cam-{tag}"));
+        let procs = run_all(
             &tag,
-            order,
+            &order,
+            &cfg,
+            &dom,
+            &dir,
+            Duration::from_millis(200),
+            Duration::from_secs(120),
+        );
+        assert_same_log_and_nothing_left(&tag, &dir, &reference, &dom);
+        // Every 5th state (200 Hz) became a frame, and every frame a ψ.
+        let plant: serde_json::Value = summary(&dir);
+        assert_eq!(plant["camera_frames"].as_u64(), Some(120), "{tag}: {plant}");
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join("summary_vision.json")).expect("vision summary"),
+        )
+        .expect("json");
+        assert_eq!(v["published"].as_u64(), Some(120), "{tag}: {v}");
+        assert_eq!(v["stale_frames"].as_u64(), Some(0), "{tag}");
+        let vision = procs.iter().find(|p| p.name == "vision").expect("vision");
+        assert!(
+            !vision.stderr().contains("truth"),
+            "{tag}: the vision process must not touch the truth"
+        );
+    }
+}
+
+#[test]
+fn with_the_motion_capture_both_start_orders_give_the_in_process_log() {
+    let base = test_dir("orders-mocap");
+    let cfg = config(&base, 1.0);
+    let reference = in_process_log(&cfg, &base);
+    for order in orders(&["plant", "controller"]) {
+        let tag = order.iter().map(|n| &n[..1]).collect::<String>();
+        let dir = base.join(&tag);
+        std::fs::create_dir_all(&dir).expect("dir");
+        let dom = domain(&format!("mocap-{tag}"));
+        run_all(
+            &tag,
+            &order,
             &cfg,
             &dom,
             &dir,
@@ -128,51 +174,97 @@ fn any_start_order_gives_the_in_process_log_and_leaves_nothing_behind() {
             Duration::from_secs(60),
         );
         assert_same_log_and_nothing_left(&tag, &dir, &reference, &dom);
+        let s = summary(&dir);
+        assert_eq!(s["mocap_poses"].as_u64(), Some(1000), "{tag}: {s}");
+        assert_eq!(s["camera_frames"].as_u64(), Some(0), "{tag}: {s}");
     }
 }
 
 #[test]
-fn with_psi_from_the_camera_the_three_processes_give_the_in_process_log() {
-    let dir = test_dir("vision-source");
-    let cfg = config_with(&dir, 1.5, |c| {
-        c.vision.source = vision::Source::Vision;
-        c.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
-    });
-    let reference = in_process_log(&cfg, &dir);
-    let dom = domain("visn");
-    let procs = run_three(
-        "vision",
-        ["vision", "controller", "plant"],
-        &cfg,
-        &dom,
-        &dir,
-        Duration::ZERO,
-        Duration::from_secs(120),
-    );
-    // The vision process rendered and estimated every 5th state (200 Hz), as the runner did.
-    let vision = &procs[0];
+fn the_vision_process_refuses_the_truth_source() {
+    let dir = test_dir("vision-truth");
+    let cfg = config(&dir, 1.0);
+    let mut v = start("vision", &cfg, &domain("vtruth"), &dir, &[]);
+    let st = v.wait_timeout(Duration::from_secs(10)).expect("exits");
+    assert_eq!(st.code(), Some(1));
     assert!(
-        vision.stderr().contains("ψ from the camera: 300 frames"),
+        v.stderr().contains("motion capture") && v.stderr().contains("vision.source"),
         "{}",
-        vision.stderr()
+        v.stderr()
     );
-    assert_same_log_and_nothing_left("vision", &dir, &reference, &dom);
+}
+
+#[test]
+fn the_vision_process_killed_mid_walk_is_replaced_and_the_walk_goes_on() {
+    let dir = test_dir("vision-swap");
+    let cfg = config_with(&dir, 4.0, camera);
+    let dom = domain("vswap");
+    let mut plant = start("plant", &cfg, &dom, &dir, &[]);
+    let first_dir = dir.join("vision1");
+    std::fs::create_dir_all(&first_dir).expect("dir");
+    let out1 = first_dir.to_string_lossy().into_owned();
+    let mut first = start("vision", &cfg, &dom, &dir, &["--out", &out1]);
+    let mut ctl = start("controller", &cfg, &dom, &dir, &[]);
+    let rows = || plant_log(&dir).len();
+    let t0 = std::time::Instant::now();
+    while rows() < 2000 && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        rows() >= 2000,
+        "the walk did not get going: {}",
+        plant.stderr()
+    );
+    first.signal(libc::SIGKILL);
+    let _ = first.wait_timeout(Duration::from_secs(5));
+    std::thread::sleep(Duration::from_millis(300));
+    let second_dir = dir.join("vision2");
+    std::fs::create_dir_all(&second_dir).expect("dir");
+    let out2 = second_dir.to_string_lossy().into_owned();
+    let mut second = start("vision", &cfg, &dom, &dir, &["--out", &out2]);
+    let status = plant
+        .wait_timeout(Duration::from_secs(180))
+        .expect("the plant should finish");
+    assert!(status.success(), "plant failed: {}", plant.stderr());
+    let _ = second.stop();
+    let _ = ctl.stop();
+    let s = summary(&dir);
+    assert!(
+        s["fall"].is_null(),
+        "the robot fell across the vision swap: {s}"
+    );
+    assert!(s["sim_time_s"].as_f64().unwrap_or(0.0) >= 4.0 - 1e-6, "{s}");
+    // The new vision process served the rest of the walk with valid ψ.
+    let v2: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(second_dir.join("summary_vision.json")).expect("summary"),
+    )
+    .expect("json");
+    assert!(v2["valid"].as_u64().unwrap_or(0) >= 100, "{v2}");
+    // The controller bridged the gap on held ψ (its gate), not on a fallback.
+    let psi: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("psi_controller.json")).expect("psi use"),
+    )
+    .expect("json");
+    assert!(psi["held"].as_u64().unwrap_or(0) > 0, "{psi}");
+    assert_eq!(s["fallback_periods"].as_u64(), Some(0), "{s}");
+    assert!(
+        leftovers(&dom).is_empty() || {
+            std::thread::sleep(Duration::from_millis(500));
+            leftovers(&dom).is_empty()
+        }
+    );
 }
 
 #[test]
 fn a_killed_controller_is_replaced_mid_walk_and_the_plant_lives_on() {
     let dir = test_dir("swap");
-    let cfg = config(&dir, 8.0);
+    // Long enough that the kill lands mid-walk however fast the lockstep runs.
+    let cfg = config(&dir, 20.0);
     let dom = domain("swap");
     let mut plant = start("plant", &cfg, &dom, &dir, &[]);
-    let _vision = start("vision", &cfg, &dom, &dir, &[]);
     let mut first = start("controller", &cfg, &dom, &dir, &[]);
-    // Let it walk a while (the log is flushed every 1000 rows).
-    let rows = || {
-        std::fs::read_to_string(dir.join("log.csv"))
-            .map(|s| s.lines().count())
-            .unwrap_or(0)
-    };
+    // Let it walk a while (the log reaches the file at least every 250 ms).
+    let rows = || plant_log(&dir).len();
     let t0 = std::time::Instant::now();
     while rows() < 3000 && t0.elapsed() < Duration::from_secs(30) {
         std::thread::sleep(Duration::from_millis(20));
@@ -184,7 +276,10 @@ fn a_killed_controller_is_replaced_mid_walk_and_the_plant_lives_on() {
     );
     first.signal(libc::SIGKILL);
     let _ = first.wait_timeout(Duration::from_secs(5));
-    std::thread::sleep(Duration::from_millis(400));
+    // Longer than `plant.lockstep_patience` (1 s): the fallback holds the robot until the new
+    // controller answers, and its walk starts from standing (a new walk taking over mid-step
+    // with no fallback between does not always keep its feet: docs/fallback.md, the 0 s gaps).
+    std::thread::sleep(Duration::from_millis(1500));
     assert!(
         plant.child.try_wait().expect("poll").is_none(),
         "the plant died with its controller: {}",
@@ -208,13 +303,13 @@ fn a_killed_controller_is_replaced_mid_walk_and_the_plant_lives_on() {
     );
     assert!(s["fallback_periods"].as_u64().unwrap_or(0) >= 2, "{s}");
     assert!(
-        s["sim_time_s"].as_f64().unwrap_or(0.0) >= 8.0 - 1e-6,
+        s["sim_time_s"].as_f64().unwrap_or(0.0) >= 20.0 - 1e-6,
         "the run should go on to the end: {s}"
     );
     assert!(s["fall"].is_null(), "the robot fell after the swap: {s}");
     let stderr = plant.stderr();
     assert!(
-        stderr.contains("took over") && stderr.contains("holding the posture"),
+        stderr.contains("took over") && stderr.contains("the fallback holds the robot"),
         "{stderr}"
     );
 }
@@ -225,7 +320,6 @@ fn the_posture_controller_can_take_over() {
     let cfg = config(&dir, 1.0);
     let dom = domain("posture");
     let mut plant = start("plant", &cfg, &dom, &dir, &[]);
-    let _vision = start("vision", &cfg, &dom, &dir, &[]);
     let mut ctl = start("controller", &cfg, &dom, &dir, &["--law", "posture"]);
     let status = plant.wait_timeout(Duration::from_secs(60)).expect("finish");
     assert!(status.success(), "{}", plant.stderr());
@@ -283,7 +377,7 @@ fn torques_with_nan_or_inf_are_rejected_counted_and_never_integrated() {
         })
         .expect("sub");
     let torques = part.publisher::<TorqueCmd>().expect("pub");
-    let (mut sent, mut poisoned) = (0u64, 0u64);
+    let (mut sent, mut poisoned, mut flagged) = (0u64, 0u64, 0u64);
     let t0 = std::time::Instant::now();
     while t0.elapsed() < Duration::from_secs(60) {
         let Some(s) = states.wait(Duration::from_millis(100)).expect("wait") else {
@@ -295,7 +389,11 @@ fn torques_with_nan_or_inf_are_rejected_counted_and_never_integrated() {
         if s.flags & state_flags::SHUTDOWN != 0 {
             break;
         }
+        if s.flags & state_flags::TORQUE_REJECTED != 0 {
+            flagged += 1;
+        }
         let mut cmd = TorqueCmd {
+            run_id: s.run_id,
             seq: sent,
             state_seq: s.seq,
             controller_id: 4242,
@@ -320,16 +418,131 @@ fn torques_with_nan_or_inf_are_rejected_counted_and_never_integrated() {
     let s = summary(&dir);
     assert!(poisoned >= 20, "only {poisoned} poisoned torques were sent");
     assert_eq!(s["rejected_torques"].as_u64(), Some(poisoned), "{s}");
+    // The state after each rejected torque says so (the last one's state may be the
+    // SHUTDOWN state, which the loop above stops at).
+    assert!(
+        flagged + 1 >= poisoned && flagged <= poisoned,
+        "{flagged} flagged of {poisoned}"
+    );
     assert!(
         plant.stderr().contains("not finite") || plant.stderr().contains("non-finite"),
         "{}",
         plant.stderr()
     );
     // The log never shows a non-finite torque: rejected ones were replaced by the fallback.
-    let log = std::fs::read_to_string(dir.join("log.csv")).expect("log");
+    let log = plant_log(&dir);
+    assert!(!log.is_empty(), "no plant log");
     assert!(
-        !log.contains("NaN") && !log.contains("inf"),
+        log.iter().all(|r| r.tau.iter().all(|t| t.is_finite())),
         "a rejected torque reached the log"
     );
     assert!(leftovers(&dom).is_empty());
+}
+
+#[test]
+fn every_process_stops_cleanly_on_sigterm_while_it_waits_for_its_peers() {
+    let dir = test_dir("sigterm-waiting");
+    let cfg = config_with(&dir, 1.0, camera);
+    for which in ["plant", "vision", "controller"] {
+        let dom = domain(&format!("term-{which}"));
+        let mut p = start(which, &cfg, &dom, &dir, &[]);
+        // Each says what it waits for (its peers are not there).
+        let t0 = std::time::Instant::now();
+        while !p.stderr().contains("waiting for") && t0.elapsed() < Duration::from_secs(20) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(
+            p.stderr().contains("waiting for"),
+            "{which}: {}",
+            p.stderr()
+        );
+        p.signal(libc::SIGTERM);
+        let st = p
+            .wait_timeout(Duration::from_secs(5))
+            .unwrap_or_else(|| panic!("{which} ignored SIGTERM: {}", p.stderr()));
+        assert_eq!(st.code(), Some(0), "{which}: {}", p.stderr());
+        assert!(!p.stderr().contains("error"), "{which}: {}", p.stderr());
+        let t0 = std::time::Instant::now();
+        while !leftovers(&dom).is_empty() && t0.elapsed() < Duration::from_secs(2) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(leftovers(&dom).is_empty(), "{which}: {:?}", leftovers(&dom));
+    }
+}
+
+#[test]
+fn controller_and_vision_outlive_a_killed_plant_and_serve_the_next_run() {
+    let dir = test_dir("plant-restart");
+    let cfg = config_with(&dir, 0.6, camera);
+    let dom = domain("prestart");
+    let vision_dir = dir.join("vision");
+    let ctl_dir = dir.join("controller");
+    for d in [&vision_dir, &ctl_dir] {
+        std::fs::create_dir_all(d).expect("dir");
+    }
+    let (vo, co) = (
+        vision_dir.to_string_lossy().into_owned(),
+        ctl_dir.to_string_lossy().into_owned(),
+    );
+    let mut vision = start("vision", &cfg, &dom, &dir, &["--out", &vo]);
+    let mut ctl = start("controller", &cfg, &dom, &dir, &["--out", &co]);
+    // The first plant run is killed mid-walk.
+    let first = dir.join("first");
+    std::fs::create_dir_all(&first).expect("dir");
+    let mut plant = start("plant", &cfg, &dom, &first, &[]);
+    let rows = || plant_log(&first).len();
+    let t0 = std::time::Instant::now();
+    while rows() < 200 && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        rows() >= 200,
+        "the first run did not get going: {}",
+        plant.stderr()
+    );
+    plant.signal(libc::SIGKILL);
+    let _ = plant.wait_timeout(Duration::from_secs(5));
+    std::thread::sleep(Duration::from_millis(500));
+    for p in [&mut vision, &mut ctl] {
+        assert!(
+            p.child.try_wait().expect("poll").is_none(),
+            "{} died with the plant: {}",
+            p.name,
+            p.stderr()
+        );
+    }
+    // A second plant run on the same domain, served by the same processes.
+    let second = dir.join("second");
+    std::fs::create_dir_all(&second).expect("dir");
+    let mut plant2 = start("plant", &cfg, &dom, &second, &[]);
+    let st = plant2
+        .wait_timeout(Duration::from_secs(120))
+        .expect("the second run should finish");
+    assert!(st.success(), "{}", plant2.stderr());
+    let s = summary(&second);
+    assert!(s["fall"].is_null(), "{s}");
+    assert_eq!(s["fallback_periods"].as_u64(), Some(0), "{s}");
+    assert_eq!(s["camera_frames"].as_u64(), Some(120), "{s}");
+    assert!(ctl.stderr().contains("a new plant run"), "{}", ctl.stderr());
+    assert!(
+        vision.stderr().contains("a new plant run"),
+        "{}",
+        vision.stderr()
+    );
+    for p in [&mut vision, &mut ctl] {
+        let st = p.stop().expect("stopped");
+        assert_eq!(st.code(), Some(0), "{}: {}", p.name, p.stderr());
+    }
+    let v: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(vision_dir.join("summary_vision.json")).expect("summary"),
+    )
+    .expect("json");
+    assert_eq!(v["runs"].as_u64(), Some(2), "{v}");
+    // The killed plant's nodes were cleaned up by whoever joined next (the second plant, or
+    // any other process: dead nodes are cleaned machine-wide), and the rest left cleanly.
+    let t0 = std::time::Instant::now();
+    while !leftovers(&dom).is_empty() && t0.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(leftovers(&dom).is_empty(), "{:?}", leftovers(&dom));
 }

@@ -3,7 +3,7 @@
 //!
 //! - the Python side's wire contract (layouts, type names, service names and settings,
 //!   iceoryx2 prefix) equals the Rust one, field by field;
-//! - plant + vision + the Python controller run a lockstep `paper` run to the end: the plant
+//! - the plant and the Python controller run a lockstep `paper` run to the end: the plant
 //!   saw only the Python controller, applied its torques (no rejection, next to no
 //!   fallback), logged every period, and nothing is left in shared memory;
 //! - a Python peer with a wrong type name, a wrong size or wrong service settings for the
@@ -14,13 +14,16 @@
 //! Needs `BIPED_PYTHON` (the venv of `scripts/pyenv.sh`, which installs `iceoryx2`): the
 //! tests fail, never skip, without it.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use biped_tests::{bin, domain, leftovers, python, test_dir, workspace_root, Proc};
+use biped_tests::{
+    assert_no_leftovers, bin, domain, expect_clean_exit, leftovers, plant_log, python, read_json,
+    test_dir, u64_of, wait_for_stderr, workspace_root, Proc,
+};
 use common::ipc::Qos;
-use common::msg::{HeadPoseMsg, PlantState, TorqueCmd};
+use common::msg::{HeadPose, PlantState, TorqueCmd};
 use common::service::{Domain, Topic};
 use core::mem::{align_of, offset_of, size_of};
 use serde_json::Value;
@@ -39,75 +42,6 @@ fn examples() -> PathBuf {
 
 fn controller_py() -> String {
     examples().join("controller.py").display().to_string()
-}
-
-/// Waits until `proc`'s stderr contains `needle`; panics with the stderr after `timeout`.
-fn wait_for_stderr(proc: &mut Proc, needle: &str, timeout: Duration) {
-    let t0 = Instant::now();
-    loop {
-        let err = proc.stderr();
-        if err.contains(needle) {
-            return;
-        }
-        if let Ok(Some(status)) = proc.child.try_wait() {
-            panic!(
-                "{} exited ({status}) before saying {needle:?}; stderr:\n{err}",
-                proc.name
-            );
-        }
-        assert!(
-            t0.elapsed() < timeout,
-            "{} did not say {needle:?} within {timeout:?}; stderr:\n{err}",
-            proc.name
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-/// Waits for `proc` to exit on its own and asserts success.
-fn expect_clean_exit(proc: &mut Proc, timeout: Duration) {
-    let status = proc.wait_timeout(timeout).unwrap_or_else(|| {
-        panic!(
-            "{} still running after {timeout:?}; stderr:\n{}",
-            proc.name,
-            proc.stderr()
-        )
-    });
-    assert!(
-        status.success(),
-        "{} exited with {status}; stderr:\n{}",
-        proc.name,
-        proc.stderr()
-    );
-}
-
-fn read_json(path: &Path) -> Value {
-    let text = std::fs::read_to_string(path)
-        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn u64_of(v: &Value, key: &str) -> u64 {
-    v[key]
-        .as_u64()
-        .unwrap_or_else(|| panic!("{key} missing or not an integer in {v}"))
-}
-
-/// Asserts that nothing of `domain` is left in /dev/shm or iceoryx2's directories; the
-/// last process of a domain to leave removes what is left, so allow it a moment.
-fn assert_no_leftovers(domain: &str) {
-    let t0 = Instant::now();
-    loop {
-        let left = leftovers(domain);
-        if left.is_empty() {
-            return;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(2),
-            "shared memory left behind in domain {domain}: {left:#?}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// Most fallback periods a healthy Python controller may cost in the 1000-period run.
@@ -163,105 +97,85 @@ fn python_contract_matches_rust() {
         out.status,
         String::from_utf8_lossy(&out.stderr)
     );
-    let c: Value = serde_json::from_slice(&out.stdout).expect("contract JSON");
-
-    macro_rules! layout {
-        ($t:ty, $name:literal, [$($f:ident),* $(,)?]) => {{
-            let m = &c["messages"][stringify!($t)];
-            assert_eq!(m["type_name"], $name, "type name of {}", stringify!($t));
-            assert_eq!(m["size"], size_of::<$t>(), "size of {}", stringify!($t));
-            assert_eq!(m["align"], align_of::<$t>(), "align of {}", stringify!($t));
-            let offsets = m["offsets"].as_object().expect("offsets");
-            let rust: Vec<(&str, usize)> = vec![$((stringify!($f), offset_of!($t, $f))),*];
-            assert_eq!(
-                offsets.len(),
-                rust.len(),
-                "{}: Python fields {:?}",
-                stringify!($t),
-                offsets.keys().collect::<Vec<_>>()
-            );
-            for (field, off) in rust {
-                assert_eq!(offsets[field], off, "offset of {}.{field}", stringify!($t));
-            }
-        }};
+    let py: Value = serde_json::from_slice(&out.stdout).expect("contract JSON");
+    let rust = biped::cli::contract();
+    assert_eq!(py["version"], rust.version);
+    assert_eq!(
+        py["messages"].as_object().map(|m| m.len()),
+        Some(rust.messages.len()),
+        "Python messages {:?}",
+        py["messages"]
+    );
+    for (name, m) in &rust.messages {
+        let p = &py["messages"][name];
+        assert_eq!(p["type_name"], m.type_name, "type name of {name}");
+        assert_eq!(p["size"], m.size, "size of {name} as ctypes lays it out");
+        assert_eq!(p["align"], m.align, "align of {name}");
+        let offsets = p["offsets"].as_object().expect("offsets");
+        assert_eq!(
+            offsets.len(),
+            m.fields.len(),
+            "{name}: Python fields {offsets:?}"
+        );
+        for f in &m.fields {
+            assert_eq!(offsets[f.name], f.offset, "offset of {name}.{}", f.name);
+        }
     }
-    layout!(
-        PlantState,
-        "biped::PlantState",
-        [
-            seq,
-            t_sim,
-            stamp_publish_ns,
-            q,
-            qd,
-            base,
-            base_vel,
-            t_switch,
-            head_position,
-            head_orientation,
-            torque_seq_applied,
-            stamp_torque_applied_ns,
-            steps,
-            flags,
-            support,
-            contact_phase,
-            _reserved,
-        ]
+    // The layouts the Rust side declares are the ones the compiler lays out.
+    assert_eq!(rust.messages["PlantState"].size, size_of::<PlantState>());
+    assert_eq!(rust.messages["TorqueCmd"].align, align_of::<TorqueCmd>());
+    assert_eq!(
+        rust.messages["HeadPose"].fields.last().map(|f| f.offset),
+        Some(offset_of!(HeadPose, _reserved))
     );
-    layout!(
-        TorqueCmd,
-        "biped::TorqueCmd",
-        [
-            seq,
-            state_seq,
-            stamp_state_received_ns,
-            stamp_publish_ns,
-            compute_ns,
-            tau,
-            controller_id,
-            flags,
-        ]
+    assert_eq!(py["node_name_pattern"], rust.node_name_pattern);
+    let name = py["node_name"].as_str().expect("node name");
+    assert!(
+        dom.owns_node(name) && name.starts_with(&format!("{dom}.py-")),
+        "{name}"
     );
-    layout!(
-        HeadPoseMsg,
-        "biped::HeadPoseMsg",
-        [
-            seq,
-            state_seq,
-            stamp_capture_ns,
-            stamp_publish_ns,
-            t_sim_capture,
-            position,
-            orientation,
-            truth_position,
-            truth_orientation,
-            quality,
-            valid,
-            invalid_reason,
-            source,
-            _reserved,
-        ]
-    );
-
-    assert_eq!(c["prefix"], dom.iceoryx2_prefix());
-    for (key, topic) in [
-        ("state", Topic::PlantState),
-        ("torque", Topic::Torque),
-        ("psi", Topic::HeadPose),
-    ] {
-        let t = &c["topics"][key];
+    for topic in Topic::ALL {
+        let key = topic.short_name();
+        let t = &py["topics"][key];
         let q = Qos::of(topic);
         assert_eq!(t["service"], dom.service_name(topic), "{key}");
         assert_eq!(t["event_service"], dom.event_service_name(topic), "{key}");
+        assert_eq!(t["message"], topic.message_name(), "{key}");
         assert_eq!(t["history"], q.history, "{key} history");
         assert_eq!(t["buffer"], q.buffer, "{key} buffer");
         assert_eq!(t["max_publishers"], q.max_publishers, "{key}");
         assert_eq!(t["max_subscribers"], q.max_subscribers, "{key}");
         assert_eq!(t["max_nodes"], q.max_nodes, "{key}");
     }
-    assert_eq!(c["topics"]["state"]["type_name"], "biped::PlantState");
-    assert_eq!(c["topics"]["torque"]["type_name"], "biped::TorqueCmd");
-    assert_eq!(c["topics"]["psi"]["type_name"], "biped::HeadPoseMsg");
+}
+
+#[test]
+fn generated_contract_files_are_current() {
+    // The Python mirror loads examples/python/wire.json and C peers include
+    // examples/c/biped_wire.h: both must be what `biped contract` makes of the code now.
+    let root = workspace_root();
+    let json = std::fs::read_to_string(root.join("examples/python/wire.json")).expect("wire.json");
+    assert!(
+        json == biped::cli::contract_json().expect("contract"),
+        "examples/python/wire.json is stale: run `target/release/biped contract --json-out \
+         examples/python/wire.json --header-out examples/c/biped_wire.h`"
+    );
+    let header = std::fs::read_to_string(root.join("examples/c/biped_wire.h")).expect("header");
+    assert!(
+        header == common::contract::c_header(&biped::cli::contract()),
+        "examples/c/biped_wire.h is stale (same command)"
+    );
+    // A C compiler agrees with every size and offset (the header's _Static_asserts).
+    let cc = std::process::Command::new("cc")
+        .args(["-fsyntax-only", "-std=c11", "-x", "c"])
+        .arg(root.join("examples/c/biped_wire.h"))
+        .output()
+        .expect("cannot run cc");
+    assert!(
+        cc.status.success(),
+        "the C header does not compile:\n{}",
+        String::from_utf8_lossy(&cc.stderr)
+    );
 }
 
 #[test]
@@ -273,13 +187,7 @@ fn python_controller_drives_the_lockstep_plant() {
     let out = dir.join("plant");
     let out_s = out.display().to_string();
     let mut plant = start_plant(&dir, &dom, "1.0", &out_s);
-    let mut vision = Proc::start(
-        "vision",
-        &bin("vision"),
-        &["run", "--config", "paper", "--domain", &dom],
-        &dir,
-    );
-    let mut py = start_python_controller(&dir, &dom, &[]);
+    let mut py = start_python_controller(&dir, &dom, &["--once"]);
     let py_pid = py.pid();
 
     let status = plant
@@ -297,9 +205,8 @@ fn python_controller_drives_the_lockstep_plant() {
         plant.stderr(),
         py.stderr()
     );
-    // Both peers leave on the plant's SHUTDOWN state.
+    // With --once the controller leaves on the plant's SHUTDOWN state.
     expect_clean_exit(&mut py, Duration::from_secs(5));
-    expect_clean_exit(&mut vision, Duration::from_secs(5));
     assert!(
         py.stderr().contains("the plant ended the run; answered"),
         "python:\n{}",
@@ -325,9 +232,8 @@ fn python_controller_drives_the_lockstep_plant() {
     assert_eq!(summary["interrupted"], false);
     assert!(summary["error"].is_null(), "{summary}");
 
-    // One log row per period (run.log_every = 1 in `paper`) plus the header.
-    let log = std::fs::read_to_string(out.join("log.csv")).expect("log.csv");
-    assert_eq!(log.lines().count() as u64, periods + 1, "log.csv rows");
+    // One log record per period (run.log_every = 1 in `paper`).
+    assert_eq!(plant_log(&out).len() as u64, periods, "plant log records");
 
     let timing = read_json(&out.join("timing_plant.json"));
     let rt = &timing["round_trip"];
@@ -362,22 +268,22 @@ sys.path.insert(0, sys.argv[1])
 import biped_ipc as w
 
 domain, variant = sys.argv[2], sys.argv[3]
-path, _, history = w.TOPICS["torque"]
-if variant == "name":      # same layout, another type name
+if variant == "name":      # same layout, another type name (an older wire version)
     class Wrong(ctypes.Structure):
         _fields_ = list(w.TorqueCmd._fields_)
         @staticmethod
         def type_name():
-            return "biped::TorqueCommand"
+            return "biped::v1::TorqueCmd"
+    w.MESSAGE_TYPES["TorqueCmd"] = Wrong
 elif variant == "size":    # the right name, one field more
     class Wrong(ctypes.Structure):
         _fields_ = list(w.TorqueCmd._fields_) + [("extra", ctypes.c_double)]
         @staticmethod
         def type_name():
-            return "biped::TorqueCmd"
+            return w.TorqueCmd.type_name()
+    w.MESSAGE_TYPES["TorqueCmd"] = Wrong
 else:                      # the right type, a history the service does not offer
-    Wrong, history = w.TorqueCmd, 2
-w.TOPICS["torque"] = (path, Wrong, history)
+    w.TOPICS["torque"]["history"] = 2
 part = w.Participant(domain, "wrong-peer")
 try:
     part.publisher("torque")
@@ -439,7 +345,7 @@ fn python_peer_with_a_wrong_torque_type_is_refused_and_the_plant_goes_on() {
     }
 
     // The plant is unaffected: a correct Python controller now runs it to the end.
-    let mut py = start_python_controller(&dir, &dom, &[]);
+    let mut py = start_python_controller(&dir, &dom, &["--once"]);
     let py_pid = py.pid();
     let status = plant
         .wait_timeout(Duration::from_secs(15))
@@ -464,7 +370,7 @@ fn python_controller_stops_cleanly_on_sigterm() {
     let _serial = serial();
     let dir = test_dir("python-sigterm");
     let dom = domain("pyterm");
-    let mut py = start_python_controller(&dir, &dom, &["--wait", "event"]);
+    let mut py = start_python_controller(&dir, &dom, &[]);
     wait_for_stderr(&mut py, "waiting for the plant", Duration::from_secs(10));
     assert!(
         !leftovers(&dom).is_empty(),

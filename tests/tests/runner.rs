@@ -5,9 +5,9 @@ use std::process::Command;
 use biped::cli::stand_config;
 use biped::{RunConfig, Runner};
 use common::N_JOINTS;
-use controller::{ControlLaw, Observation};
+use laws::{ControlLaw, Observation};
 
-use biped_tests::{bin, test_dir as tmp};
+use biped_tests::{bin, plant_log, plant_log_bytes, test_dir as tmp};
 
 #[test]
 fn head_lifting_alone_stands_for_30_seconds() {
@@ -52,14 +52,23 @@ fn the_same_config_gives_a_byte_identical_log() {
             .expect("runner")
             .run(Some(&d), |_, _| {})
             .expect("run");
+        let terms = logbook::Recording::read(&d.join("controller.mcap")).expect("controller log");
         (
-            std::fs::read(d.join("log.csv")).expect("log"),
-            std::fs::read(d.join("controller.csv")).expect("log"),
+            plant_log_bytes(&d),
+            terms
+                .topic(controller::log::TERMS)
+                .flat_map(|(_, b)| b.to_vec())
+                .collect::<Vec<u8>>(),
         )
     };
     let (a, ca) = run(&cfg, "a");
     let (b, cb) = run(&cfg, "b");
     assert!(a.len() > 100_000, "log too short: {} bytes", a.len());
+    assert!(
+        ca.len() > 100_000,
+        "controller log too short: {} bytes",
+        ca.len()
+    );
     assert!(
         a == b,
         "two runs of the same config wrote different plant logs"
@@ -179,13 +188,36 @@ fn a_fall_stops_with_a_message_and_keeps_the_log_and_pictures() {
     ] {
         assert!(report.get(key).is_some(), "report.json lacks {key}");
     }
-    let log = std::fs::read_to_string(dir.join("log.csv")).expect("log");
-    let rows = log.lines().count();
+    let rows = plant_log(&dir).len();
     let t = report["sim_time_s"].as_f64().expect("time");
     assert!(
-        (rows as f64 - 1.0 - t / 0.001).abs() < 2.0,
+        (rows as f64 - t / 0.001).abs() < 2.0,
         "{rows} rows for {t} s"
     );
+    // The CSV export: one row per record under a header, the controller's terms beside.
+    let csv = dir.join("csv");
+    let exported = Command::new(bin("biped"))
+        .arg("export")
+        .arg(dir.join("run.mcap"))
+        .arg(dir.join("controller.mcap"))
+        .args(["--csv", "--out"])
+        .arg(&csv)
+        .output()
+        .expect("biped export");
+    assert!(
+        exported.status.success(),
+        "{}",
+        String::from_utf8_lossy(&exported.stderr)
+    );
+    let log = std::fs::read_to_string(csv.join("log.csv")).expect("log.csv");
+    assert_eq!(
+        log.lines().count(),
+        rows + 1,
+        "log.csv: a header and a row per record"
+    );
+    assert!(log.lines().next().is_some_and(|h| h.contains("head_x")));
+    let terms = std::fs::read_to_string(csv.join("controller.csv")).expect("controller.csv");
+    assert!(terms.lines().count() > rows / 2, "controller.csv rows");
     for f in [
         "phase_waist.svg",
         "phase_shoulder_right.svg",
@@ -220,16 +252,11 @@ fn a_nan_torque_stops_the_run_with_a_clear_message_and_keeps_the_log() {
     let out = r
         .run(Some(&dir), |_, _| {})
         .expect("run returns the outcome");
-    let path = dir.join("log.csv");
     let err = out.error.expect("the run should stop on the NaN");
     assert!(
         err.contains("joint 8") && err.contains("not finite"),
         "{err}"
     );
-    let rows = std::fs::read_to_string(&path).expect("log").lines().count();
-    assert_eq!(
-        rows,
-        1 + 200,
-        "the log should hold every period before the NaN"
-    );
+    let rows = plant_log(&dir).len();
+    assert_eq!(rows, 200, "the log should hold every period before the NaN");
 }

@@ -7,13 +7,13 @@
 //! one core with `taskset -c 0` for steadier numbers.
 //!
 //! Two settings:
-//! - **one marker about 1 m away** (the accuracy targets): the standard marker 1 m
+//! - **one marker about 1 m away** (the accuracy targets: ≤ 5 mm / 0.5° still, ≤ 10 mm walking): the standard marker 1 m
 //!   ahead of the walking head. The recorded head's mean forward progression (a straight-line
 //!   fit of x over time) is taken out, so the target stays about 1 m away; the bob, sway,
 //!   pitch, roll and the ±30–40° yaw of the trunk's twist are the walk's own. "still" holds
 //!   the recorded pose at t = 0. The first 400 frames (4 s, about nine steps).
 //! - **the course** (what runs in the loop): the raw recorded head walking past the marker
-//!   course of `VisionConfig::default()`, through [`vision::CameraSource`] (render + estimate
+//!   course of `VisionConfig::default()`, through [`vision::InProcessCamera`] (render + estimate
 //!   + relocalisation after a loss), all 1000 frames. Errors are of ψ (head in Σ_R).
 //!
 //! Frames have σ = 3 grey-level noise. Errors are over the valid estimates after the first
@@ -28,13 +28,12 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use common::msg::PlantState;
 use nalgebra::{Isometry3, Translation3};
 use vision::estimate::{position_error, rotation_error};
 use vision::pipeline::psi_error;
 use vision::{
-    Camera, CameraSource, Estimator, EstimatorConfig, Image, Mount, Noise, Renderer, Scene, Source,
-    VisionConfig,
+    Camera, Estimator, EstimatorConfig, EstimatorSettings, Image, InProcessCamera, Mount, Noise,
+    Renderer, Source, Stage, VisionConfig,
 };
 
 const FRAMES: usize = 400;
@@ -92,9 +91,25 @@ fn thread_cpu_ns() -> Option<u64> {
     s.split_whitespace().next()?.parse().ok()
 }
 
+/// CPU time this thread has run, ms (`CLOCK_THREAD_CPUTIME_ID`; cheap enough to read per
+/// frame).
+fn thread_cpu_ms() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid timespec for the call to write.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    ts.tv_sec as f64 * 1e3 + ts.tv_nsec as f64 * 1e-6
+}
+
 struct Stats {
     median: f64,
     p90: f64,
+    p99: f64,
 }
 
 fn stats_of(mut ms: Vec<f64>) -> Stats {
@@ -103,11 +118,17 @@ fn stats_of(mut ms: Vec<f64>) -> Stats {
     Stats {
         median: at(0.5),
         p90: at(0.9),
+        p99: at(0.99),
     }
 }
 
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    // `--course`: the course rows only (for profiling the loop's configuration).
+    let course_only = args.iter().any(|a| a == "--course");
+    // `--baseline`: the course also with the full effort on every frame, for ratios.
+    let baseline = args.iter().any(|a| a == "--baseline");
     let repeats = if quick { 1 } else { 3 };
     let walk = recorded_walk();
     let spot = on_the_spot(&walk[..FRAMES.min(walk.len())]);
@@ -118,7 +139,7 @@ fn main() {
         .map(|h| h.translation.vector)
         .sum::<nalgebra::Vector3<f64>>()
         / n;
-    let scene = Scene::ahead(mean.x + 1.0, mean.z);
+    let scene = Stage::ahead(mean.x + 1.0, mean.z);
     let mount = Mount::default();
     let trajectories: [(&str, Vec<Isometry3<f64>>); 2] = [
         ("still", vec![spot[0]; spot.len()]),
@@ -132,7 +153,10 @@ fn main() {
     println!();
     println!("| resolution | head    | render ms (med/p90) | estimate ms (med/p90) | both ms (med/p90) | both CPU ms | est / render | pos err mean/max mm | rot err mean/max ° | valid |");
     println!("|------------|---------|---------------------|-----------------------|-------------------|-------------|--------------|---------------------|--------------------|-------|");
-    for (w, h) in [(320u32, 240u32), (640, 480)] {
+    for (w, h) in [(320u32, 240u32), (640, 480)]
+        .into_iter()
+        .filter(|_| !course_only)
+    {
         let camera = Camera::with_hfov(w, h, 60.0);
         let config = EstimatorConfig::new(camera, scene.target.clone());
         for (name, head) in &trajectories {
@@ -144,15 +168,17 @@ fn main() {
                 .enumerate()
                 .map(|(f, cam)| {
                     let mut img = Image::new(w, h);
-                    renderer.render(
-                        &scene,
-                        cam,
-                        Some(Noise {
-                            sigma: 3.0,
-                            seed: f as u64,
-                        }),
-                        &mut img,
-                    );
+                    renderer
+                        .render(
+                            &scene,
+                            cam,
+                            Some(Noise {
+                                sigma: 3.0,
+                                seed: f as u64,
+                            }),
+                            &mut img.view_mut(),
+                        )
+                        .expect("image of the camera's size");
                     img
                 })
                 .collect();
@@ -162,7 +188,7 @@ fn main() {
             let mut est = fresh.clone();
             let (mut pe, mut re, mut valid) = (Vec::new(), Vec::new(), 0);
             for (f, (img, cam)) in images.iter().zip(&cams).enumerate() {
-                let e = est.estimate(img);
+                let e = est.estimate(&img.view());
                 valid += usize::from(e.is_valid());
                 // Accuracy of the estimates that are given out as valid.
                 if f >= WARMUP && e.is_valid() {
@@ -181,38 +207,42 @@ fn main() {
             for _ in 0..repeats {
                 for (f, cam) in cams.iter().enumerate() {
                     let t0 = Instant::now();
-                    renderer.render(
-                        &scene,
-                        cam,
-                        Some(Noise {
-                            sigma: 3.0,
-                            seed: f as u64,
-                        }),
-                        &mut img,
-                    );
+                    renderer
+                        .render(
+                            &scene,
+                            cam,
+                            Some(Noise {
+                                sigma: 3.0,
+                                seed: f as u64,
+                            }),
+                            &mut img.view_mut(),
+                        )
+                        .expect("image of the camera's size");
                     t_render.push(t0.elapsed().as_secs_f64() * 1e3);
                     black_box(&img);
                 }
                 let mut est = fresh.clone();
                 for img in &images {
                     let t0 = Instant::now();
-                    black_box(est.estimate(black_box(img)));
+                    black_box(est.estimate(black_box(&img.view())));
                     t_est.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
                 let mut est = fresh.clone();
                 let cpu0 = thread_cpu_ns();
                 for (f, cam) in cams.iter().enumerate() {
                     let t0 = Instant::now();
-                    renderer.render(
-                        &scene,
-                        cam,
-                        Some(Noise {
-                            sigma: 3.0,
-                            seed: f as u64,
-                        }),
-                        &mut img,
-                    );
-                    black_box(est.estimate(&img));
+                    renderer
+                        .render(
+                            &scene,
+                            cam,
+                            Some(Noise {
+                                sigma: 3.0,
+                                seed: f as u64,
+                            }),
+                            &mut img.view_mut(),
+                        )
+                        .expect("image of the camera's size");
+                    black_box(est.estimate(&img.view()));
                     t_both.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
                 if let (Some(a), Some(b)) = (cpu0, thread_cpu_ns()) {
@@ -240,61 +270,119 @@ fn main() {
 
     println!();
     println!(
-        "course (the loop's configuration), the raw recorded walk, {} frames:",
-        walk.len()
+        "course (the loop's configuration), the raw recorded walk, {} frames{}:",
+        walk.len(),
+        if baseline {
+            "; baseline = the estimator's full effort on every frame (EstimatorSettings::full_effort), measured in this run"
+        } else {
+            ""
+        }
     );
     println!();
-    println!("| resolution | both ms (med/p90) | both CPU ms | pos err mean/p95/max mm | rot err mean/max ° | valid |");
-    println!("|------------|-------------------|-------------|-------------------------|--------------------|-------|");
+    println!("| resolution | settings | render ms (med/p90/p99) | render CPU ms (med) | both ms (med/p90/p99) | both CPU ms (med/p99) | × baseline (both med) | pos err mean/p95/max mm | rot err mean/max ° | valid |");
+    println!("|------------|----------|-------------------------|---------------------|-----------------------|-----------------------|-----------------------|-------------------------|--------------------|-------|");
     for (w, h) in [(320u32, 240u32), (640, 480)] {
-        let mut cfg = VisionConfig {
-            source: Source::Vision,
-            rate_hz: 100.0,
-            ..VisionConfig::default()
-        };
-        cfg.camera.width = w;
-        cfg.camera.height = h;
-        // The same angular size threshold at either resolution.
-        cfg.estimator.min_radius_px *= f64::from(w) / 320.0;
-        let scene = common::Scene::default();
-        let mut cam = CameraSource::new(&cfg, &scene).expect("camera source");
-        let mut stats = vision::PsiErrorStats::default();
-        let mut times = Vec::new();
-        let cpu0 = thread_cpu_ns();
-        for (k, (t, head)) in walk.iter().enumerate() {
-            let q = head.rotation.quaternion();
-            let state = PlantState {
-                seq: 10 * k as u64,
-                t_sim: *t,
-                head_position: head.translation.vector.into(),
-                head_orientation: [q.w, q.i, q.j, q.k],
-                ..PlantState::default()
-            };
-            let t0 = Instant::now();
-            let m = black_box(cam.capture(&state));
-            times.push(t0.elapsed().as_secs_f64() * 1e3);
-            if k >= WARMUP {
-                stats.add(&m);
-            }
-            black_box(psi_error(&m));
+        let tuned = EstimatorSettings::default();
+        let full = EstimatorSettings::full_effort();
+        // The baseline first, so that a machine warming up does not favour it.
+        let base = baseline.then(|| course(&walk, w, h, &full));
+        let row = course(&walk, w, h, &tuned);
+        for (name, r) in base
+            .iter()
+            .map(|b| ("baseline", b))
+            .chain([("default", &row)])
+        {
+            let ratio = base.as_ref().map_or("".to_string(), |b| {
+                format!("{:.2}", r.both.median / b.both.median)
+            });
+            let st = &r.errors;
+            println!(
+                "| {w}x{h:<6} | {name:<8} | {:>6.3} / {:.3} / {:<6.3} | {:>8.3} | {:>6.3} / {:.3} / {:<6.3} | {:>6.3} / {:<6.3} | {ratio:>9} | {:>6.2} / {:>6.2} / {:<6.2} | {:>7.3} / {:<8.3} | {}/{} |",
+                r.render.median,
+                r.render.p90,
+                r.render.p99,
+                r.render_cpu.median,
+                r.both.median,
+                r.both.p90,
+                r.both.p99,
+                r.cpu.median,
+                r.cpu.p99,
+                st.position_mean_mm,
+                st.position_p95_mm,
+                st.position_max_mm,
+                st.rotation_mean_deg,
+                st.rotation_max_deg,
+                st.valid,
+                st.frames
+            );
         }
-        let cpu = match (cpu0, thread_cpu_ns()) {
-            (Some(a), Some(b)) => (b - a) as f64 * 1e-6 / walk.len() as f64,
-            _ => f64::NAN,
-        };
-        stats.finish();
-        let b = stats_of(times);
-        println!(
-            "| {w}x{h:<6} | {:>7.3} / {:<7.3} | {cpu:>8.3} | {:>6.2} / {:>6.2} / {:<6.2} | {:>7.3} / {:<8.3} | {}/{} |",
-            b.median,
-            b.p90,
-            stats.position_mean_mm,
-            stats.position_p95_mm,
-            stats.position_max_mm,
-            stats.rotation_mean_deg,
-            stats.rotation_max_deg,
-            stats.valid,
-            stats.frames
-        );
+    }
+}
+
+/// One course row: timings per frame and the ψ errors.
+struct CourseRow {
+    /// Render alone, wall-clock ms.
+    render: Stats,
+    /// Render alone, this thread's CPU ms.
+    render_cpu: Stats,
+    /// Render + estimate ([`vision::InProcessCamera::capture`]), wall-clock ms.
+    both: Stats,
+    /// Render + estimate, this thread's CPU ms.
+    cpu: Stats,
+    errors: vision::PsiErrorStats,
+}
+
+/// The course of `VisionConfig::default()` at `w × h` with the estimator `settings`, seen
+/// along the recorded walk: render alone, then render + estimate.
+fn course(
+    walk: &[(f64, Isometry3<f64>)],
+    w: u32,
+    h: u32,
+    settings: &EstimatorSettings,
+) -> CourseRow {
+    let mut cfg = VisionConfig {
+        source: Source::Vision,
+        rate_hz: 100.0,
+        estimator: settings.clone(),
+        ..VisionConfig::default()
+    };
+    cfg.camera.width = w;
+    cfg.camera.height = h;
+    // The same angular size threshold at either resolution.
+    cfg.estimator.min_radius_px *= f64::from(w) / 320.0;
+    let scene = common::Scene::default();
+    // Render alone: the world's head camera, as the plant renders with it.
+    let mut head_camera =
+        camera::HeadCamera::new(&cfg.camera, &cfg.course, &scene.target_pose(), cfg.seed);
+    let (mut t_render, mut c_render) = (Vec::new(), Vec::new());
+    for (k, (_, head)) in walk.iter().enumerate() {
+        let (t0, c0) = (Instant::now(), thread_cpu_ms());
+        black_box(head_camera.render(head, 10 * k as u64));
+        c_render.push(thread_cpu_ms() - c0);
+        t_render.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+
+    let mut cam = InProcessCamera::new(&cfg, &scene).expect("camera");
+    let target_inv = scene.target_pose().inverse();
+    let mut errors = vision::PsiErrorStats::default();
+    let (mut t_both, mut t_cpu) = (Vec::new(), Vec::new());
+    for (k, (t, head)) in walk.iter().enumerate() {
+        let (t0, c0) = (Instant::now(), thread_cpu_ms());
+        let m = black_box(cam.capture(head, 10 * k as u64, *t));
+        t_cpu.push(thread_cpu_ms() - c0);
+        t_both.push(t0.elapsed().as_secs_f64() * 1e3);
+        let truth = target_inv * head;
+        if k >= WARMUP {
+            errors.add(&m, &truth);
+        }
+        black_box(psi_error(&m, &truth));
+    }
+    errors.finish();
+    CourseRow {
+        render: stats_of(t_render),
+        render_cpu: stats_of(c_render),
+        both: stats_of(t_both),
+        cpu: stats_of(t_cpu),
+        errors,
     }
 }

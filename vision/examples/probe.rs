@@ -18,7 +18,7 @@ fn main() {
         g(5, 3.0),
     );
     let cam = Camera::with_hfov(w, h, 60.0);
-    let scene = Scene::ahead(1.0, trajectory::HEAD_HEIGHT);
+    let scene = Stage::ahead(1.0, trajectory::HEAD_HEIGHT);
     let mount = Mount::default();
     let mut r = Renderer::new(cam);
     let mut img = Image::new(w, h);
@@ -55,10 +55,11 @@ fn main() {
                 sigma,
                 seed: f as u64,
             }),
-            &mut img,
-        );
+            &mut img.view_mut(),
+        )
+        .expect("image of the camera's size");
         let t1 = std::time::Instant::now();
-        let e = est.estimate(&img);
+        let e = est.estimate(&img.view());
         let t2 = std::time::Instant::now();
         let truth = cw.inverse() * scene.target_in_world;
         let (pe, re) = (

@@ -5,14 +5,14 @@ use clap::Parser;
 #[derive(Debug, Parser)]
 #[command(name = "vision", version, about)]
 enum Cli {
-    /// Publish ψ for the plant's states over iceoryx2.
+    /// Estimate ψ from the plant's camera frames over iceoryx2.
     Run(vision::node::RunArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let Cli::Run(args) = Cli::parse();
     match vision::node::run(&args) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+        Ok(_) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("vision: error: {e:#}");
             std::process::ExitCode::FAILURE

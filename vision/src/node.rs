@@ -1,18 +1,29 @@
-//! The vision process: subscribes to the plant's state and publishes ψ (the head's pose in the
-//! target frame) with its capture time. `--source truth` copies the true head pose (no
-//! rendering); `--source vision` renders the head camera's view and estimates ψ from the image
-//! ([`crate::pipeline`], the same code as the in-process runner's).
+//! The vision process: camera frames in (`{domain}/camera/image`, read in place in shared
+//! memory), ψ out (`{domain}/vision/psi`), by the [`Tracker`]. It knows the camera model, the
+//! marker model and the surveyed course map from the config, and nothing of the plant but the
+//! frames: it never receives the true head pose.
+//!
+//! The estimator reads each frame's pixels in the shared-memory sample itself (no copy).
+//! Frames are taken newest first (a frame that arrives while the estimator works on the
+//! previous one replaces any older unread one). A frame older than the one before, or one of
+//! the wrong size or encoding, is dropped, counted and reported. A frame of a new plant run
+//! (another `run_id`) restarts the tracker; the run's last frame (`SHUTDOWN`) ends the process
+//! with `--once`, else it waits for the next run.
 
-use std::time::{Duration, Instant};
+use std::path::PathBuf;
+use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
+use camera::image::ImageView;
+use camera::{Source, VisionConfig};
 use common::config::ConfigFile;
-use common::ipc::{monotonic_ns, Participant, WaitStrategy};
-use common::msg::{state_flags, HeadPoseMsg, PlantState as StateMsg};
+use common::ipc::monotonic_ns;
+use common::msg::{frame_flags, HeadPose};
+use common::node::{Next, Node};
 use common::service::{Domain, Topic};
+use serde::Serialize;
 
-use crate::config::{Source, VisionConfig};
-use crate::pipeline::{frame_every, PsiErrorStats, PsiSource};
+use crate::pipeline::Tracker;
 
 /// `vision run`.
 #[derive(Debug, Clone, clap::Args)]
@@ -20,80 +31,185 @@ pub struct RunArgs {
     /// The config and the domain.
     #[command(flatten)]
     pub peer: common::cli::PeerArgs,
-    /// Override `vision.source`.
-    #[arg(long, value_enum)]
-    pub source: Option<SourceArg>,
+    /// Where to write vision.mcap (each ψ published), timing_vision.json and
+    /// summary_vision.json (nothing if absent).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Exit when the plant ends its run (else wait for the next run on the domain).
+    #[arg(long)]
+    pub once: bool,
+    /// Ask for SCHED_FIFO at this priority (1..99; 0 = stay SCHED_OTHER), for real-time
+    /// runs on a loaded machine. Needs root or CAP_SYS_NICE; without it the process says so.
+    #[arg(long, default_value_t = 0)]
+    pub rt_priority: i32,
 }
 
-/// `--source`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum SourceArg {
-    /// The plant's true head pose.
-    Truth,
-    /// The head camera and the estimator.
-    Vision,
+/// What the vision process did (`summary_vision.json`).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Summary {
+    /// Frames received.
+    pub frames: u64,
+    /// ψ published.
+    pub published: u64,
+    /// Valid ψ among them.
+    pub valid: u64,
+    /// Frames older than the one before, dropped.
+    pub stale_frames: u64,
+    /// Frames of the wrong size or encoding, refused.
+    pub refused_frames: u64,
+    /// Plant runs served.
+    pub runs: u64,
+    /// Stopped by SIGINT/SIGTERM.
+    pub interrupted: bool,
 }
 
-impl From<SourceArg> for Source {
-    fn from(s: SourceArg) -> Self {
-        match s {
-            SourceArg::Truth => Source::Truth,
-            SourceArg::Vision => Source::Vision,
-        }
-    }
-}
-
-/// Run until the plant ends the run, or SIGINT/SIGTERM.
-pub fn run(args: &RunArgs) -> Result<()> {
+/// Run until SIGINT/SIGTERM (or, with `--once`, the end of the plant's run).
+pub fn run(args: &RunArgs) -> Result<Summary> {
     let file = ConfigFile::load(&args.peer.config)?;
     let mut cfg: VisionConfig = file.section("vision")?;
-    if let Some(s) = args.source {
-        cfg.source = s.into();
-        cfg.fill_camera_rate();
+    if cfg.source == Source::Truth {
+        bail!(
+            "`vision.source` = \"truth\": ψ comes from the plant's motion capture and no camera \
+             frames are rendered; the vision process runs with `vision.source = \"vision\"` \
+             (`biped run --source vision`)"
+        );
     }
+    cfg.fill_camera_rate();
     cfg.validate().map_err(anyhow::Error::msg)?;
-    let mut source = PsiSource::new(&cfg, &file.scene).map_err(anyhow::Error::msg)?;
-    let mut errors = PsiErrorStats::default();
-    let dt: f64 = file
-        .plant
-        .get("dt")
-        .and_then(|v| v.as_float())
-        .unwrap_or(1e-3);
-    let every = frame_every(cfg.rate_hz, dt);
+    let new_tracker = || Tracker::new(&cfg, &file.scene).map_err(anyhow::Error::msg);
+    let mut tracker = new_tracker()?;
     let domain =
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
-    let part = Participant::new(&domain, "vision")?;
-    let state_sub = part.subscriber::<StateMsg>(WaitStrategy::Hybrid {
-        spin: Duration::from_micros(20),
-    })?;
-    let psi_pub = part.publisher::<HeadPoseMsg>()?;
-    eprintln!(
-        "vision: source {:?}, one ψ every {every} state(s); waiting for the plant on {}",
-        cfg.source,
-        domain.service_name(Topic::PlantState)
-    );
-    let mut seq = 0u64;
-    let mut last_note = Instant::now();
-    while let Some(state) = state_sub.wait_newest(&part, "vision", &mut last_note)? {
-        if state.flags & state_flags::SHUTDOWN != 0 {
-            break;
+    let log = match &args.out {
+        Some(d) => {
+            std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
+            let spec = logbook::LogbookSpec {
+                raw: vec![logbook::RawTopic::of::<HeadPose>("/vision/psi")],
+                ..Default::default()
+            };
+            Some(
+                logbook::Logbook::create(&d.join("vision.mcap"), spec)
+                    .context("cannot create vision.mcap")?,
+            )
         }
-        if state.seq % every != 0 {
+        None => None,
+    };
+    if args.rt_priority > 0 {
+        let got = common::node::realtime_scheduling(args.rt_priority);
+        eprintln!("vision: real-time scheduling: {got}");
+    }
+    let mut node = Node::join(&domain, "vision")?;
+    let frames = node.frame_input()?;
+    let psi_out = node.output::<HeadPose>()?;
+    eprintln!(
+        "vision: estimating ψ from {} into {}",
+        domain.service_name(Topic::CameraImage),
+        domain.service_name(Topic::HeadPose)
+    );
+    let mut summary = Summary::default();
+    let mut run: Option<u64> = None;
+    let mut last_seq: Option<u64> = None;
+    let mut refused_note = Instant::now();
+    loop {
+        let frame = match node.next(&frames)? {
+            Next::Stop => {
+                summary.interrupted = true;
+                break;
+            }
+            Next::Input(f) => f,
+        };
+        let received = monotonic_ns();
+        let h = *frame.header();
+        if run != Some(h.run_id) {
+            if run.is_some() {
+                eprintln!("vision: a new plant run: the tracker starts again");
+                tracker = new_tracker()?;
+            }
+            run = Some(h.run_id);
+            last_seq = None;
+            summary.runs += 1;
+        }
+        if h.flags & frame_flags::SHUTDOWN != 0 {
+            eprintln!("vision: the plant ended its run");
+            if args.once {
+                break;
+            }
+            eprintln!("vision: waiting for the next plant run");
             continue;
         }
-        let capture = monotonic_ns();
-        let mut psi = source.capture(&state);
-        errors.add(&psi);
-        psi.seq = seq;
-        psi.stamp_capture_ns = capture;
-        psi.stamp_publish_ns = monotonic_ns();
-        psi_pub.publish(&psi)?;
-        seq += 1;
+        summary.frames += 1;
+        node.hop("frame_published_to_vision", h.stamp_publish_ns, received);
+        if last_seq.is_some_and(|s| h.seq <= s) {
+            summary.stale_frames += 1;
+            continue;
+        }
+        last_seq = Some(h.seq);
+        if let Err(e) = tracker.check_frame(&h, frame.pixels().len()) {
+            summary.refused_frames += 1;
+            if summary.refused_frames <= 3 || refused_note.elapsed().as_secs() >= 2 {
+                eprintln!(
+                    "vision: refused: {e} ({} refused so far)",
+                    summary.refused_frames
+                );
+                refused_note = Instant::now();
+            }
+            continue;
+        }
+        // The estimator reads the pixels in the shared-memory sample itself: no copy.
+        let t0 = monotonic_ns();
+        let view = ImageView::new(frame.pixels(), h.width, h.height, h.stride as usize);
+        let mut psi = match view {
+            Ok(v) => tracker.track(&v, &h),
+            Err(e) => {
+                // check_frame above makes this unreachable; refuse rather than guess.
+                summary.refused_frames += 1;
+                eprintln!("vision: refused frame {}: {e}", h.seq);
+                continue;
+            }
+        };
+        drop(frame);
+        node.hop_to_now("estimate", t0);
+        psi.run_id = h.run_id;
+        psi.seq = summary.published;
+        psi_out.publish_stamped(&mut psi)?;
+        node.hop(
+            "capture_to_psi_published",
+            h.stamp_capture_ns,
+            psi.stamp_publish_ns,
+        );
+        node.hop(
+            "frame_published_to_psi_published",
+            h.stamp_publish_ns,
+            psi.stamp_publish_ns,
+        );
+        summary.published += 1;
+        summary.valid += u64::from(psi.valid != 0);
+        if let Some(l) = &log {
+            l.message(0, logbook::time_ns(psi.t_sim_capture), &psi)?;
+        }
     }
-    eprintln!("vision: published {seq} ψ");
-    if source.is_camera() {
-        errors.finish();
-        eprintln!("vision: ψ from the camera: {}", errors.line());
+    if let Some(l) = log {
+        l.finish().context("cannot write vision.mcap")?;
     }
-    Ok(())
+    eprintln!(
+        "vision: {} frames, {} ψ published ({} valid), {} stale and {} refused frames dropped",
+        summary.frames,
+        summary.published,
+        summary.valid,
+        summary.stale_frames,
+        summary.refused_frames
+    );
+    if let Some(d) = &args.out {
+        std::fs::write(
+            d.join("summary_vision.json"),
+            serde_json::to_string_pretty(&summary)? + "\n",
+        )?;
+    }
+    node.write_timings(
+        args.out
+            .as_ref()
+            .map(|d| d.join("timing_vision.json"))
+            .as_deref(),
+    )?;
+    Ok(summary)
 }

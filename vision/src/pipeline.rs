@@ -1,26 +1,23 @@
-//! ψ from the image alone (`vision.source = "vision"`): render the view of the head camera at
-//! the plant's **true** head pose (the world the camera lives in), estimate the pose of the
-//! course (all its markers as one model in Σ_R) in the camera from that image, and invert it
-//! into the head's pose in Σ_R. The vision process and the in-process runner both use
-//! [`CameraSource`], so both produce the same ψ for the same states.
+//! ψ from the image alone: the [`Tracker`] estimates the pose of the course (all its markers as
+//! one model in Σ_R) in the camera from each frame, and inverts it into the head's pose in
+//! Σ_R. The vision process and the in-process runner both use it, so both produce the same
+//! ψ for the same frames.
 //!
-//! The true head pose is used for two things only: to place the camera when rendering, and
-//! to fill the message's `truth_*` fields for evaluation. The estimate itself sees the image,
-//! the camera model, the marker model and the course map — and, for the very first frame,
-//! the configured starting place `vision.start_head`.
+//! What the tracker knows: the image and its header (time, sequence numbers), the camera
+//! model and nominal mount, the marker model and the surveyed course map, and, for the very
+//! first frame, the configured starting place `vision.start_head`. It never sees the true
+//! head pose: rendering is the simulated world's ([`camera::HeadCamera`], in the plant).
 
-use common::msg::{HeadPoseMsg, InvalidReason as WireReason, PlantState, PoseSource};
+use common::msg::{FrameHeader, HeadPose, PoseSource, PsiInvalid, NO_SEQ};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-use crate::camera::{Camera, Mount};
-use crate::config::VisionConfig;
-use crate::course::Course;
+use camera::course::Course;
+use camera::image::ImageView;
+use camera::pinhole::{Camera, Mount};
+use camera::VisionConfig;
+
+use crate::estimate::acquire::find_markers;
 use crate::estimate::{Estimator, EstimatorConfig, InvalidReason};
-use crate::image::Image;
-use crate::relocate::find_markers;
-use crate::render::{Noise, Renderer};
-use crate::scene::Scene;
-use crate::truth::{head_in_world, truth_psi};
 
 /// A valid ψ farther than this from the previous valid one (plus the head's travel at
 /// `max_head_speed`) is implausible, m.
@@ -45,22 +42,40 @@ const RESEED_SHIFTS: [f64; 3] = [0.0, -0.06, 0.06];
 /// bounding the cost of a lost frame to about this many tracked ones.
 const RESEEDS_PER_FRAME: usize = 3;
 
-/// Render + estimate, frame after frame. Deterministic: the same states give the same
-/// messages, bit for bit.
+/// What the tracker has spent, counted since it was made (diagnosis and benchmarks; the counts
+/// do not change ψ). Evaluations are of the estimator's fitness, each over the frame's
+/// active spheres.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct TrackerWork {
+    /// Frames tracked.
+    pub frames: u64,
+    /// Fitness evaluations of the tracking estimate (every frame's first search).
+    pub evaluations: u64,
+    /// Of the tracking estimates: frames that ran further GA rounds, and the rounds.
+    pub retried_frames: u64,
+    /// See `retried_frames`.
+    pub retry_rounds: u64,
+    /// Relocalisations: the image searched for markers by colour after a lost frame.
+    pub relocations: u64,
+    /// Estimates from a relocalised marker (at most two per relocalisation).
+    pub relocation_tries: u64,
+    /// Estimates from a re-seed around the prediction (the first frame, lost frames).
+    pub reseed_tries: u64,
+    /// Fitness evaluations of the relocalisation and re-seed estimates.
+    pub extra_evaluations: u64,
+}
+
+/// ψ from frame after frame. Deterministic: the same frames give the same messages, bit for
+/// bit.
 #[derive(Debug, Clone)]
-pub struct CameraSource {
+pub struct Tracker {
     camera: Camera,
+    /// The mount the estimator assumes.
     mount: Mount,
-    noise_sigma: f64,
-    seed: u64,
     max_head_speed: f64,
     course: Course,
-    scene: Scene,
-    reference: common::Scene,
-    renderer: Renderer,
     /// The estimator, matching the whole course ([`Course::model`]) as one rigid model in Σ_R.
     estimator: Estimator,
-    image: Image,
     /// The last frame's estimate.
     estimate: Option<crate::Estimate>,
     /// Last valid ψ (R_T_H) and its capture time, s.
@@ -76,26 +91,30 @@ pub struct CameraSource {
     /// Frames since the last valid one (0 while tracking); picks the re-seed yaws.
     lost_frames: usize,
     started: bool,
+    work: TrackerWork,
 }
 
-impl CameraSource {
-    /// A camera source for `cfg`, the reference target frame Σ_R of `scene`.
+impl Tracker {
+    /// A tracker for the camera, course and estimator of `cfg`, with the course surveyed in
+    /// the reference target frame Σ_R of `scene` (for the starting place only).
     pub fn new(cfg: &VisionConfig, scene: &common::Scene) -> Result<Self, String> {
         cfg.validate()?;
         let c = &cfg.camera;
         let camera = Camera::with_hfov(c.width, c.height, c.hfov_deg);
-        let mount = Mount::new(Vector3::from(c.offset), c.tilt_down_deg.to_radians());
+        let mount = c.nominal_mount();
         let course = Course::new(&cfg.course);
         let w_t_r = scene.target_pose();
-        let render_scene = course.scene(&w_t_r);
         let mut e = EstimatorConfig::new(camera, course.model());
         // A lone marker may be searched for over the whole image; on a course the blobs of
         // several markers would merge, so re-acquisition goes by the prediction instead.
         e.acquire = course.markers.len() == 1;
+        // A marker knocked over or hidden whole is left out of the quality.
+        e.group_size = course.targets.first().map_or(0, |t| t.spheres.len());
         let x = &cfg.estimator;
         e.population = x.population;
         e.generations = x.generations;
         e.refine_sweeps = x.refine_sweeps;
+        e.refine_halvings = x.refine_halvings;
         e.retries = x.retries;
         e.retry_below = x.retry_below;
         e.polish = x.polish;
@@ -111,15 +130,9 @@ impl CameraSource {
         Ok(Self {
             camera,
             mount,
-            noise_sigma: c.noise_sigma,
-            seed: cfg.seed,
             max_head_speed: cfg.max_head_speed,
             course,
-            scene: render_scene,
-            reference: scene.clone(),
-            renderer: Renderer::new(camera),
             estimator: Estimator::new(e, cfg.seed),
-            image: Image::new(c.width, c.height),
             estimate: None,
             last: None,
             track: std::collections::VecDeque::new(),
@@ -128,7 +141,22 @@ impl CameraSource {
             pending: None,
             lost_frames: 0,
             started: false,
+            work: TrackerWork::default(),
         })
+    }
+
+    /// What the tracker has spent so far.
+    pub fn work(&self) -> TrackerWork {
+        self.work
+    }
+
+    /// `e`'s estimate of `image`, its fitness evaluations counted as extra work (a
+    /// relocalisation or re-seed).
+    fn extra_estimate(&mut self, e: &mut Estimator, image: &ImageView) -> crate::Estimate {
+        let before = e.work().evaluations;
+        let r = e.estimate(image);
+        self.work.extra_evaluations += e.work().evaluations - before;
+        r
     }
 
     /// The estimate of the last frame (pose of Σ_R in the camera), for diagnosis.
@@ -136,19 +164,36 @@ impl CameraSource {
         self.estimate.as_ref()
     }
 
-    /// The last rendered image.
-    pub fn image(&self) -> &Image {
-        &self.image
+    /// The camera model the tracker assumes (from `vision.camera`).
+    pub fn camera(&self) -> &Camera {
+        &self.camera
     }
 
-    /// The rendered world.
-    pub fn scene(&self) -> &Scene {
-        &self.scene
-    }
-
-    /// The rendered world, to change it (e.g. add occluders in tests).
-    pub fn scene_mut(&mut self) -> &mut Scene {
-        &mut self.scene
+    /// Checks that a frame is what this tracker expects: RGB8 of the configured size, rows
+    /// packed or padded, and `len` pixel bytes enough for them. The error names both sides.
+    pub fn check_frame(&self, header: &FrameHeader, len: usize) -> Result<(), String> {
+        let c = &self.camera;
+        if header.encoding != common::msg::encoding::RGB8 {
+            return Err(format!(
+                "frame {} is {}, but the estimator takes rgb8",
+                header.seq,
+                common::msg::encoding::name(header.encoding)
+            ));
+        }
+        if (header.width, header.height) != (c.width, c.height) {
+            return Err(format!(
+                "frame {} is {}×{}, but `vision.camera` is {}×{}",
+                header.seq, header.width, header.height, c.width, c.height
+            ));
+        }
+        let need = header.stride as usize * (header.height as usize - 1) + 3 * c.width as usize;
+        if (header.stride as usize) < 3 * c.width as usize || len < need {
+            return Err(format!(
+                "frame {} has {len} bytes with a stride of {} for {}×{} rgb8 (needs {need})",
+                header.seq, header.stride, c.width, c.height
+            ));
+        }
+        Ok(())
     }
 
     /// The head pose in Σ_R expected at time `t` s: the last valid ψ moved on at the mean
@@ -175,22 +220,24 @@ impl CameraSource {
     /// After a lost frame: find markers in the image by their colours, take each (best
     /// first, at most two) as the course marker of its code nearest the prediction (within
     /// 2 m), and track from there. The estimate if one is valid.
-    fn relocate(&mut self, t: f64) -> Option<crate::Estimate> {
+    fn relocate(&mut self, image: &ImageView, t: f64) -> Option<crate::Estimate> {
         let cfg = self.estimator.config();
         let codes = &self.course.targets[..self.course.targets.len().min(6)];
         let found = find_markers(
-            &self.image,
+            image,
             &self.camera,
             codes,
             cfg.chroma_threshold,
             cfg.chroma_ramp,
         );
+        self.work.relocations += 1;
+        let n_codes = codes.len();
         let predicted = self.predict(t).translation.vector;
         let cam_in_head = self.mount.camera_in_head;
         for sight in found.iter().take(2) {
             // C_T_R = C_T_Mk · (R_T_Mk)⁻¹ for the marker k of this code nearest the prediction.
             let best = (sight.code..self.course.markers.len())
-                .step_by(codes.len())
+                .step_by(n_codes)
                 .map(|k| {
                     let c_t_r = sight.marker_in_camera * self.course.markers[k].inverse();
                     let head = c_t_r.inverse() * cam_in_head.inverse();
@@ -203,7 +250,8 @@ impl CameraSource {
             let _ = dist;
             let mut e = self.estimator.clone();
             e.track_from(&c_t_r, 0.01, 0.02);
-            let r = e.estimate(&self.image);
+            self.work.relocation_tries += 1;
+            let r = self.extra_estimate(&mut e, image);
             if r.is_valid() {
                 self.estimator = e;
                 return Some(r);
@@ -215,7 +263,7 @@ impl CameraSource {
     /// Re-seed from the prediction at time `t`: the head may have turned a lot since the last
     /// valid ψ, so straight from the prediction first, then two of the turned and shifted
     /// ones (a different two each lost frame); the best fit is kept.
-    fn reseed(&mut self, t: f64) -> crate::Estimate {
+    fn reseed(&mut self, image: &ImageView, t: f64) -> crate::Estimate {
         let predicted = self.predict(t);
         let turns = RESEED_YAWS.len() * RESEED_SHIFTS.len() - 1;
         let first = (self.lost_frames * (RESEEDS_PER_FRAME - 1)) % turns;
@@ -233,7 +281,8 @@ impl CameraSource {
                 * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
             let mut e = self.estimator.clone();
             e.track_from(&self.reference_in_camera(&turned), 0.02, 0.02);
-            let r = e.estimate(&self.image);
+            self.work.reseed_tries += 1;
+            let r = self.extra_estimate(&mut e, image);
             if best.as_ref().is_none_or(|(_, b)| r.quality > b.quality) {
                 best = Some((e, r));
             }
@@ -251,37 +300,34 @@ impl CameraSource {
         (head * self.mount.camera_in_head).inverse()
     }
 
-    /// Capture the frame of `state` and estimate ψ from it. The message has `state_seq`,
-    /// `t_sim_capture`, the estimate, quality, validity and reason, `source = Vision`, and the
-    /// true pose in the `truth_*` fields (evaluation only); `seq` and the wall-clock stamps
+    /// ψ from one frame: `image` with its `header` (which must pass [`Tracker::check_frame`]).
+    /// The message has `frame_seq`, `state_seq`, `stamp_capture_ns`, `t_sim_capture`, the
+    /// estimate, quality, validity and reason, `source = Vision`; `seq` and the publish stamp
     /// are the caller's.
-    pub fn capture(&mut self, state: &PlantState) -> HeadPoseMsg {
-        let truth = truth_psi(state, &self.reference);
-        let cam_in_world = self.mount.camera_in_world(&head_in_world(state));
-        let noise = (self.noise_sigma > 0.0).then(|| Noise {
-            sigma: self.noise_sigma,
-            seed: self.seed ^ state.seq.wrapping_mul(0x9E37_79B9_7F4A_7C15),
-        });
-        self.renderer
-            .render(&self.scene, &cam_in_world, noise, &mut self.image);
-
-        let t = state.t_sim;
+    pub fn track(&mut self, image: &ImageView, header: &FrameHeader) -> HeadPose {
+        let t = header.t_sim;
+        self.work.frames += 1;
         let lost = self.last.is_none_or(|(t0, _)| t - t0 > 1e-9 + self.period);
         let est = if !self.started {
-            let e = self.reseed(t);
+            let e = self.reseed(image, t);
             self.started = true;
             e
         } else {
             // Go on tracking; after a lost frame, if that fails, look for markers from
             // scratch, then try seeds around the prediction.
-            let own = self.estimator.estimate(&self.image);
+            let before = self.estimator.work();
+            let own = self.estimator.estimate(image);
+            let after = self.estimator.work();
+            self.work.evaluations += after.evaluations - before.evaluations;
+            self.work.retried_frames += after.retried_frames - before.retried_frames;
+            self.work.retry_rounds += after.retry_rounds - before.retry_rounds;
             if own.is_valid() || !lost {
                 own
-            } else if let Some(found) = self.relocate(t) {
+            } else if let Some(found) = self.relocate(image, t) {
                 found
             } else {
                 let kept = self.estimator.clone();
-                let r = self.reseed(t);
+                let r = self.reseed(image, t);
                 if r.quality >= own.quality {
                     r
                 } else {
@@ -294,9 +340,9 @@ impl CameraSource {
         // ψ = R_T_H = (C_T_R)⁻¹ · (H_T_C)⁻¹.
         let psi = est.pose.inverse() * self.mount.camera_in_head.inverse();
         let mut valid = est.valid.map_err(|r| match r {
-            InvalidReason::OutOfView { .. } => WireReason::TargetNotVisible,
-            InvalidReason::Occluded { .. } => WireReason::Occluded,
-            InvalidReason::LowFitness { .. } => WireReason::NotConverged,
+            InvalidReason::OutOfView { .. } => PsiInvalid::TargetNotVisible,
+            InvalidReason::Occluded { .. } => PsiInvalid::Occluded,
+            InvalidReason::LowFitness { .. } | InvalidReason::Image(_) => PsiInvalid::NotConverged,
         });
         if valid.is_ok() {
             // Against the last valid ψ; an implausible one that the next frame confirms
@@ -310,7 +356,7 @@ impl CameraSource {
             };
             let confirmed = self.pending.is_some() && near(self.pending);
             if !near(self.last) && !confirmed {
-                valid = Err(WireReason::Implausible);
+                valid = Err(PsiInvalid::Implausible);
                 self.pending = Some((t, psi));
             } else {
                 self.pending = None;
@@ -331,62 +377,113 @@ impl CameraSource {
             self.lost_frames += 1;
         }
         let q = psi.rotation.quaternion();
-        HeadPoseMsg {
+        HeadPose {
+            frame_seq: header.seq,
+            state_seq: header.state_seq,
+            stamp_capture_ns: header.stamp_capture_ns,
+            t_sim_capture: header.t_sim,
             position: psi.translation.vector.into(),
             orientation: [q.w, q.i, q.j, q.k],
             quality: est.quality as f32,
             valid: u8::from(valid.is_ok()),
-            invalid_reason: valid.err().map_or(WireReason::None, |r| r) as u8,
+            invalid_reason: valid.err().map_or(PsiInvalid::None, |r| r) as u8,
             source: PoseSource::Vision as u8,
-            ..truth
+            ..HeadPose::default()
         }
     }
 }
 
-/// Position error (m) and rotation error (rad) of a message's estimate against its truth
-/// fields (evaluation only).
-pub fn psi_error(msg: &HeadPoseMsg) -> (f64, f64) {
-    let q = |o: [f64; 4]| {
-        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o[0], o[1], o[2], o[3]))
-    };
-    let dp = Vector3::from(msg.position) - Vector3::from(msg.truth_position);
-    (
-        dp.norm(),
-        q(msg.orientation).angle_to(&q(msg.truth_orientation)),
+/// Render and track in one process: the simulated world's head camera
+/// ([`camera::HeadCamera`]) and a [`Tracker`], for the in-process runner, tests and benchmarks.
+/// The true head pose goes to the renderer only; the tracker sees the image and its header, as
+/// in the vision process.
+#[derive(Debug, Clone)]
+pub struct InProcessCamera {
+    /// The world's camera (what the plant process renders with).
+    pub head: camera::HeadCamera,
+    /// The estimator's side.
+    pub tracker: Tracker,
+    frames: u64,
+}
+
+impl InProcessCamera {
+    /// The camera, course and estimator of `cfg` in the world of `scene`.
+    pub fn new(cfg: &VisionConfig, scene: &common::Scene) -> Result<Self, String> {
+        Ok(Self {
+            head: camera::HeadCamera::new(&cfg.camera, &cfg.course, &scene.target_pose(), cfg.seed),
+            tracker: Tracker::new(cfg, scene)?,
+            frames: 0,
+        })
+    }
+
+    /// Renders the view from the head at `head_in_world` (W_T_H) for state `state_seq` at
+    /// `t_sim` and estimates ψ from it (`seq`, `run_id` and the stamps are the caller's).
+    pub fn capture(
+        &mut self,
+        head_in_world: &Isometry3<f64>,
+        state_seq: u64,
+        t_sim: f64,
+    ) -> HeadPose {
+        let header = FrameHeader {
+            seq: self.frames,
+            state_seq,
+            t_sim,
+            ..self.head.header()
+        };
+        self.frames += 1;
+        let image = self.head.render(head_in_world, state_seq);
+        self.tracker.track(&image.view(), &header)
+    }
+}
+
+/// ψ of a message as an isometry R_T_H (the head's pose in Σ_R).
+pub fn pose_of(msg: &HeadPose) -> Isometry3<f64> {
+    let [w, x, y, z] = msg.orientation;
+    let p = msg.position;
+    Isometry3::from_parts(
+        Translation3::new(p[0], p[1], p[2]),
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)),
     )
 }
 
-/// One row of `psi.csv`: a camera frame's ψ (in Σ_R), its validity, and the truth beside it
-/// (evaluation only).
+/// Position error (m) and rotation error (rad) of a message's estimate against the true head
+/// pose in Σ_R, `truth` = R_T_H (evaluation only).
+pub fn psi_error(msg: &HeadPose, truth: &Isometry3<f64>) -> (f64, f64) {
+    let est = pose_of(msg);
+    (
+        (est.translation.vector - truth.translation.vector).norm(),
+        est.rotation.angle_to(&truth.rotation),
+    )
+}
+
+/// One row of `psi.csv`: a frame's ψ (in Σ_R) and its validity, as the estimator published it.
 #[derive(Debug, Clone, Copy)]
-pub struct PsiRecord(pub HeadPoseMsg);
+pub struct PsiRecord(pub HeadPose);
 
 impl common::csvlog::CsvRecord for PsiRecord {
     fn header() -> String {
-        "t,valid,reason,quality,x,y,z,qw,qx,qy,qz,truth_x,truth_y,truth_z,truth_qw,truth_qx,truth_qy,truth_qz,position_error_mm,rotation_error_deg".into()
+        "t,state_seq,frame_seq,valid,reason,quality,x,y,z,qw,qx,qy,qz".into()
     }
 
     fn write_row(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
         let m = &self.0;
-        let (pe, re) = psi_error(m);
         let [x, y, z] = m.position;
         let [qw, qx, qy, qz] = m.orientation;
-        let [tx, ty, tz] = m.truth_position;
-        let [tw, ti, tj, tk] = m.truth_orientation;
+        let frame = if m.frame_seq == NO_SEQ {
+            String::new()
+        } else {
+            m.frame_seq.to_string()
+        };
         write!(
             w,
-            "{},{},{},{},{x},{y},{z},{qw},{qx},{qy},{qz},{tx},{ty},{tz},{tw},{ti},{tj},{tk},{},{}",
-            m.t_sim_capture,
-            m.valid,
-            m.invalid_reason,
-            m.quality,
-            pe * 1e3,
-            re.to_degrees()
+            "{},{},{frame},{},{},{},{x},{y},{z},{qw},{qx},{qy},{qz}",
+            m.t_sim_capture, m.state_seq, m.valid, m.invalid_reason, m.quality,
         )
     }
 }
 
-/// Error statistics of ψ against the truth over a run (evaluation only).
+/// Error statistics of ψ against the truth over a run (evaluation only: the caller supplies
+/// the truth of each message).
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct PsiErrorStats {
     /// Frames captured.
@@ -418,24 +515,21 @@ pub struct PsiErrorStats {
 }
 
 impl PsiErrorStats {
-    /// Add one message.
-    pub fn add(&mut self, msg: &HeadPoseMsg) {
-        self.frames += 1;
+    /// Add one message with the true head pose in Σ_R at its capture (R_T_H).
+    pub fn add(&mut self, msg: &HeadPose, truth: &Isometry3<f64>) {
         if msg.valid != 0 {
-            self.valid += 1;
-            let (p, r) = psi_error(msg);
-            self.pos.push(p * 1e3);
-            self.rot.push(r.to_degrees());
+            let (p, r) = psi_error(msg, truth);
+            self.add_error(p, r);
             return;
         }
-        match WireReason::try_from(msg.invalid_reason) {
-            Ok(WireReason::Occluded) => self.invalid_occluded += 1,
-            Ok(WireReason::NotConverged) => self.invalid_not_converged += 1,
-            Ok(WireReason::Implausible) => self.invalid_implausible += 1,
+        self.frames += 1;
+        match PsiInvalid::try_from(msg.invalid_reason) {
+            Ok(PsiInvalid::Occluded) => self.invalid_occluded += 1,
+            Ok(PsiInvalid::NotConverged) => self.invalid_not_converged += 1,
+            Ok(PsiInvalid::Implausible) => self.invalid_implausible += 1,
             _ => self.invalid_not_visible += 1,
         }
     }
-
     /// Add one error sample of a valid ψ: position error (m) and rotation error (rad).
     pub fn add_error(&mut self, position_m: f64, rotation_rad: f64) {
         self.frames += 1;
@@ -490,62 +584,5 @@ impl PsiErrorStats {
             self.rotation_mean_deg,
             self.rotation_max_deg
         )
-    }
-}
-
-/// Where ψ comes from, for the vision process and the in-process runner alike.
-#[derive(Debug, Clone)]
-pub enum PsiSource {
-    /// The true head pose (`vision.source = "truth"`), in the scene's Σ_R, with optional
-    /// white noise on the position: (σ per axis in m, seed) from `vision.truth_noise_mm`.
-    Truth(common::Scene, Option<(f64, u64)>),
-    /// The head camera and the estimator (`vision.source = "vision"`).
-    Camera(Box<CameraSource>),
-}
-
-impl PsiSource {
-    /// The source `cfg` asks for, with the reference target frame of `scene`.
-    pub fn new(cfg: &VisionConfig, scene: &common::Scene) -> Result<Self, String> {
-        Ok(match cfg.source {
-            crate::Source::Truth => Self::Truth(
-                scene.clone(),
-                (cfg.truth_noise_mm > 0.0).then_some((cfg.truth_noise_mm * 1e-3, cfg.seed)),
-            ),
-            crate::Source::Vision => Self::Camera(Box::new(CameraSource::new(cfg, scene)?)),
-        })
-    }
-
-    /// ψ for `state` (`seq` and wall-clock stamps are the caller's).
-    pub fn capture(&mut self, state: &PlantState) -> HeadPoseMsg {
-        match self {
-            Self::Truth(scene, noise) => {
-                let mut m = truth_psi(state, scene);
-                if let Some((sigma, seed)) = *noise {
-                    let mut r = common::SplitMix64::new(
-                        seed ^ state.seq.wrapping_mul(0x9E37_79B9_7F4A_7C15),
-                    );
-                    for p in &mut m.position {
-                        *p += r.normal() * sigma;
-                    }
-                }
-                m
-            }
-            Self::Camera(c) => c.capture(state),
-        }
-    }
-
-    /// Whether ψ comes from images (its errors are worth reporting).
-    pub fn is_camera(&self) -> bool {
-        matches!(self, Self::Camera(_))
-    }
-}
-
-/// One ψ every this many plant states: the camera period `1 / rate_hz` in control periods
-/// `dt` (s), at least 1; every state when `rate_hz` is 0.
-pub fn frame_every(rate_hz: f64, dt: f64) -> u64 {
-    if rate_hz > 0.0 && dt > 0.0 {
-        (1.0 / (rate_hz * dt)).round().max(1.0) as u64
-    } else {
-        1
     }
 }

@@ -6,13 +6,13 @@ use vision::estimate::{position_error, rotation_error};
 use vision::trajectory::{still_head, Walk};
 use vision::{
     Camera, Estimate, Estimator, EstimatorConfig, Image, InvalidReason, Mount, Noise, Renderer,
-    Scene, Sphere,
+    Sphere, Stage,
 };
 
 const RATE_HZ: f64 = 100.0;
 
 struct Rig {
-    scene: Scene,
+    scene: Stage,
     mount: Mount,
     renderer: Renderer,
     image: Image,
@@ -20,7 +20,7 @@ struct Rig {
 }
 
 impl Rig {
-    fn new(scene: Scene, width: u32, height: u32, seed: u64) -> Self {
+    fn new(scene: Stage, width: u32, height: u32, seed: u64) -> Self {
         let camera = Camera::with_hfov(width, height, 60.0);
         let estimator = Estimator::new(EstimatorConfig::new(camera, scene.target.clone()), seed);
         Self {
@@ -36,17 +36,19 @@ impl Rig {
     /// (target in the camera frame).
     fn frame(&mut self, head: &Isometry3<f64>, frame: u64) -> (Estimate, Isometry3<f64>) {
         let cam = self.mount.camera_in_world(head);
-        self.renderer.render(
-            &self.scene,
-            &cam,
-            Some(Noise {
-                sigma: 3.0,
-                seed: frame,
-            }),
-            &mut self.image,
-        );
+        self.renderer
+            .render(
+                &self.scene,
+                &cam,
+                Some(Noise {
+                    sigma: 3.0,
+                    seed: frame,
+                }),
+                &mut self.image.view_mut(),
+            )
+            .expect("image of the camera's size");
         (
-            self.estimator.estimate(&self.image),
+            self.estimator.estimate(&self.image.view()),
             cam.inverse() * self.scene.target_in_world,
         )
     }
@@ -73,7 +75,7 @@ fn known_poses_are_recovered_from_a_cold_start() {
             Translation3::new(x, y, 1.55 + z),
             UnitQuaternion::from_euler_angles(0.0, f64::to_radians(pitch), f64::to_radians(yaw)),
         );
-        let mut rig = Rig::new(Scene::standard(target), 320, 240, 11 + k as u64);
+        let mut rig = Rig::new(Stage::standard(target), 320, 240, 11 + k as u64);
         // A few frames of the same still view: acquisition, then convergence.
         let mut last = None;
         for f in 0..8 {
@@ -93,7 +95,7 @@ fn known_poses_are_recovered_from_a_cold_start() {
 #[test]
 fn walking_head_is_tracked() {
     for (w, h) in [(320, 240), (640, 480)] {
-        let mut rig = Rig::new(Scene::ahead(1.0, 1.55), w, h, 3);
+        let mut rig = Rig::new(Stage::ahead(1.0, 1.55), w, h, 3);
         let walk = Walk::default();
         let (mut sum_p, mut sum_r, mut max_p, mut n) = (0.0, 0.0, 0.0f64, 0);
         for f in 0..120 {
@@ -114,7 +116,7 @@ fn walking_head_is_tracked() {
 
 #[test]
 fn target_leaving_the_view_is_invalid_then_reacquired() {
-    let mut rig = Rig::new(Scene::ahead(1.0, 1.55), 320, 240, 5);
+    let mut rig = Rig::new(Stage::ahead(1.0, 1.55), 320, 240, 5);
     // Turn the head left by up to 55° (the half field of view is 30°), hold, turn back.
     let yaw = |f: u64| -> f64 {
         let f = f as f64;
@@ -167,7 +169,7 @@ fn target_leaving_the_view_is_invalid_then_reacquired() {
 
 #[test]
 fn occluded_target_is_invalid() {
-    let mut scene = Scene::ahead(1.0, 1.55);
+    let mut scene = Stage::ahead(1.0, 1.55);
     let mut rig = Rig::new(scene.clone(), 320, 240, 9);
     for f in 0..5 {
         assert!(rig.frame(&still_head(0.0), f).0.is_valid());
@@ -192,7 +194,7 @@ fn occluded_target_is_invalid() {
 #[test]
 fn same_seed_same_images_give_bit_identical_estimates() {
     let run = |seed| {
-        let mut rig = Rig::new(Scene::ahead(1.0, 1.55), 320, 240, seed);
+        let mut rig = Rig::new(Stage::ahead(1.0, 1.55), 320, 240, seed);
         let walk = Walk::default();
         (0..40)
             .map(|f| {

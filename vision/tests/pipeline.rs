@@ -1,32 +1,35 @@
-//! The camera source: a valid ψ near the truth for a still head at the start, and a target
-//! out of view (head turned away) or hidden (an occluder) marked invalid with a reason, no
-//! panic.
+//! The camera (the world's renderer and the tracker in one process): a valid ψ near the truth
+//! for a still head at the start, and a target out of view (head turned away) or hidden (an
+//! occluder) marked invalid with a reason, no panic.
 
-use common::msg::{InvalidReason, PlantState};
-use nalgebra::{UnitQuaternion, Vector3};
+use common::msg::{HeadPose, PsiInvalid};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use vision::pipeline::psi_error;
-use vision::{CameraSource, Source, Sphere, VisionConfig};
+use vision::{InProcessCamera, Source, Sphere, VisionConfig};
 
-fn state(seq: u64, yaw_deg: f64) -> PlantState {
-    let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_deg.to_radians());
-    let q = q.quaternion();
-    PlantState {
-        seq,
-        t_sim: seq as f64 * 1e-3,
-        head_position: [0.0, 0.0, 1.57],
-        head_orientation: [q.w, q.i, q.j, q.k],
-        ..PlantState::default()
-    }
+/// A head at `x` m along the path, 1.57 m high, turned by `yaw_deg` (world, W_T_H).
+fn head_at(x: f64, yaw_deg: f64) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(x, 0.0, 1.57),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_deg.to_radians()),
+    )
 }
 
-fn source(count: usize) -> CameraSource {
+/// Frame `seq` (a state every 1 ms) of a head at `x` turned by `yaw_deg`, and its truth in Σ_R.
+fn capture(s: &mut InProcessCamera, seq: u64, x: f64, yaw_deg: f64) -> (HeadPose, Isometry3<f64>) {
+    let head = head_at(x, yaw_deg);
+    let truth = common::Scene::default().target_pose().inverse() * head;
+    (s.capture(&head, seq, seq as f64 * 1e-3), truth)
+}
+
+fn source(count: usize) -> InProcessCamera {
     let mut cfg = VisionConfig {
         source: Source::Vision,
         rate_hz: 100.0,
         ..VisionConfig::default()
     };
     cfg.course.count = count;
-    CameraSource::new(&cfg, &common::Scene::default()).expect("source")
+    InProcessCamera::new(&cfg, &common::Scene::default()).expect("source")
 }
 
 #[test]
@@ -34,29 +37,32 @@ fn still_head_gives_a_valid_psi_near_the_truth() {
     let mut s = source(16);
     let mut last = None;
     for k in 0..20 {
-        last = Some(s.capture(&state(10 * k, 0.0)));
+        last = Some(capture(&mut s, 10 * k, 0.0, 0.0));
     }
-    let m = last.expect("captured");
+    let (m, truth) = last.expect("captured");
     assert_eq!(m.valid, 1, "reason {}", m.invalid_reason);
-    let (p, r) = psi_error(&m);
-    assert!(p < 0.03 && r.to_degrees() < 1.0, "{p} m {r} rad");
+    let (p, r) = psi_error(&m, &truth);
+    // Within 2× of the estimator's accuracy on the course (`cargo bench -p vision`: about
+    // 2.3 mm and 0.17° mean on a recorded walk).
+    assert!(
+        p < 0.005 && r.to_degrees() < 0.35,
+        "{p} m {} deg",
+        r.to_degrees()
+    );
 }
 
 #[test]
 fn target_out_of_view_is_invalid_with_a_reason() {
     let mut s = source(1);
     for k in 0..5 {
-        s.capture(&state(10 * k, 0.0));
+        capture(&mut s, 10 * k, 0.0, 0.0);
     }
     for k in 5..15 {
-        let m = s.capture(&state(10 * k, 150.0));
+        let (m, _) = capture(&mut s, 10 * k, 0.0, 150.0);
         assert_eq!(m.valid, 0);
-        let why = InvalidReason::try_from(m.invalid_reason).expect("code");
+        let why = PsiInvalid::try_from(m.invalid_reason).expect("code");
         assert!(
-            matches!(
-                why,
-                InvalidReason::TargetNotVisible | InvalidReason::Occluded
-            ),
+            matches!(why, PsiInvalid::TargetNotVisible | PsiInvalid::Occluded),
             "{why:?}"
         );
     }
@@ -66,7 +72,7 @@ fn target_out_of_view_is_invalid_with_a_reason() {
 fn occluded_target_is_invalid_with_a_reason() {
     let mut s = source(1);
     for k in 0..5 {
-        s.capture(&state(10 * k, 0.0));
+        capture(&mut s, 10 * k, 0.0, 0.0);
     }
     // A grey ball in front of the marker, 0.5 m from the head.
     let wall = Sphere {
@@ -74,18 +80,11 @@ fn occluded_target_is_invalid_with_a_reason() {
         radius: 0.25,
         colour: [0.5, 0.5, 0.5],
     };
-    s.scene_mut().occluders.push(wall);
+    s.head.scene_mut().occluders.push(wall);
     for k in 5..15 {
-        let m = s.capture(&state(10 * k, 0.0));
+        let (m, _) = capture(&mut s, 10 * k, 0.0, 0.0);
         assert_eq!(m.valid, 0, "frame {k}");
         assert_ne!(m.invalid_reason, 0);
-    }
-}
-
-fn state_at(seq: u64, x: f64, yaw_deg: f64) -> PlantState {
-    PlantState {
-        head_position: [x, 0.0, 1.57],
-        ..state(seq, yaw_deg)
     }
 }
 
@@ -93,20 +92,103 @@ fn state_at(seq: u64, x: f64, yaw_deg: f64) -> PlantState {
 fn a_course_lost_by_a_jump_is_reacquired_from_the_colours() {
     let mut s = source(32);
     for k in 0..5 {
-        assert_eq!(s.capture(&state_at(10 * k, 0.0, 0.0)).valid, 1, "frame {k}");
+        assert_eq!(capture(&mut s, 10 * k, 0.0, 0.0).0.valid, 1, "frame {k}");
     }
     // The head jumps 1.2 m ahead and turns 20° between two frames: far beyond the tracker's
     // search around its prediction. Markers found by colour bring it back.
     let mut first_valid = None;
     for k in 5..15 {
-        let m = s.capture(&state_at(10 * k, 1.2, 20.0));
+        let (m, truth) = capture(&mut s, 10 * k, 1.2, 20.0);
         if m.valid == 1 {
             first_valid.get_or_insert(k);
-            let (p, r) = psi_error(&m);
+            let (p, r) = psi_error(&m, &truth);
             assert!(p < 0.02 && r.to_degrees() < 1.0, "frame {k}: {p} m {r} rad");
         }
     }
     // The first re-found ψ is 1.2 m from the last one: implausible until the next frame
     // confirms it.
     assert!(first_valid.is_some_and(|k| k <= 8), "{first_valid:?}");
+}
+
+#[test]
+fn markers_knocked_over_still_give_a_valid_psi_near_the_truth() {
+    // The two markers of the nearest station ahead absent from the world, still in the map.
+    let mut cfg = VisionConfig {
+        source: Source::Vision,
+        rate_hz: 100.0,
+        ..VisionConfig::default()
+    };
+    cfg.course.count = 16;
+    cfg.course.missing = vec![2, 3];
+    let mut s = InProcessCamera::new(&cfg, &common::Scene::default()).expect("source");
+    assert_eq!(s.head.scene().placements().count(), 14, "rendered markers");
+    let mut valid = 0;
+    let mut last = None;
+    for k in 0..20 {
+        let c = capture(&mut s, 10 * k, 0.0, 0.0);
+        valid += usize::from(c.0.valid == 1);
+        last = Some(c);
+    }
+    let (m, truth) = last.expect("captured");
+    assert!(valid >= 15, "{valid} of 20 valid");
+    let (pe, re) = psi_error(&m, &truth);
+    assert!(
+        m.valid == 1 && pe < 0.01 && re.to_degrees() < 0.5,
+        "valid {} reason {}: {:.1} mm, {:.2}°",
+        m.valid,
+        m.invalid_reason,
+        pe * 1e3,
+        re.to_degrees()
+    );
+}
+
+#[test]
+fn a_mount_error_moves_the_rendered_camera_only() {
+    let mut cfg = VisionConfig::default();
+    cfg.camera.mount_error_offset = [0.0, 0.005, 0.0];
+    cfg.camera.mount_error_deg = [0.0, 0.5, 0.0];
+    let (truth, nominal) = (cfg.camera.true_mount(), cfg.camera.nominal_mount());
+    let d = truth.camera_in_head.translation.vector - nominal.camera_in_head.translation.vector;
+    assert!((d - Vector3::new(0.0, 0.005, 0.0)).norm() < 1e-12);
+    let angle = truth
+        .camera_in_head
+        .rotation
+        .angle_to(&nominal.camera_in_head.rotation);
+    assert!((angle.to_degrees() - 0.5).abs() < 1e-9, "{angle}");
+    assert_eq!(
+        VisionConfig::default().camera.true_mount(),
+        VisionConfig::default().camera.nominal_mount()
+    );
+    // The frames' headers carry the nominal mount (the robot's calibration), not the true one.
+    let head = camera::HeadCamera::new(&cfg.camera, &cfg.course, &Isometry3::identity(), 1);
+    let h = head.header();
+    let n = nominal.camera_in_head.translation.vector;
+    assert_eq!(h.mount_position, [n.x, n.y, n.z]);
+}
+
+#[test]
+fn a_jump_is_implausible_until_the_next_frame_confirms_it() {
+    let mut s = source(16);
+    for k in 0..20 {
+        let (m, _) = capture(&mut s, 10 * k, 0.0, 0.0);
+        assert!(
+            k < 5 || m.valid == 1,
+            "frame {k}: reason {}",
+            m.invalid_reason
+        );
+    }
+    // 8 cm in 10 ms: beyond 2 cm + 2 m/s · 10 ms.
+    let (jump, truth) = capture(&mut s, 200, 0.08, 0.0);
+    let (p, _) = psi_error(&jump, &truth);
+    assert_eq!(
+        jump.invalid_reason,
+        PsiInvalid::Implausible as u8,
+        "the jump should be implausible (found {p} m from the truth)"
+    );
+    assert_eq!(jump.valid, 0);
+    // The next frame in the same place confirms it.
+    let (next, truth) = capture(&mut s, 210, 0.08, 0.0);
+    assert_eq!(next.valid, 1, "reason {}", next.invalid_reason);
+    let (p, _) = psi_error(&next, &truth);
+    assert!(p < 0.01, "the confirmed ψ is {p} m off");
 }

@@ -1,0 +1,612 @@
+//! A controller gap in-process: the walk (`laws::Vla`) goes silent at `start`, the balance law
+//! ([`laws::Balance`], the plant's fallback) holds the robot for `length` seconds of simulated
+//! time, then a fresh `Vla` takes over and walks on. Torques are handed over by
+//! [`laws::Handover`] ramps, as the plant does; the largest torque step per period at each
+//! handover is measured. The table of `biped fallback-table` and the fallback tests run this.
+//!
+//! Every law sees only its observation ([`crate::observe`]: the plant's state message, and
+//! for the walk ψ from the true head pose); the balance law gets no ψ.
+
+use anyhow::{Context, Result};
+use common::{ContactPhase, Side, N_JOINTS};
+use laws::{Balance, BalanceConfig, ControlLaw, Handover, Observation, Vla};
+use model::Humanoid;
+use plant::Plant;
+
+use crate::config::RunConfig;
+
+/// One gap.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gap {
+    /// When the walking controller goes silent, s of simulated time.
+    pub start: f64,
+    /// How long the fallback runs, s.
+    pub length: f64,
+    /// Simulated time the silent controller's last torque stays in force before the fallback
+    /// takes over, s: 0 in lockstep (the plant waits for the answer, simulated time stands
+    /// still), about `plant.fallback_after` in real time.
+    pub hold: f64,
+    /// Handover ramp when the fallback takes over, s.
+    pub ramp: f64,
+    /// Handover ramp when the new controller takes over, s.
+    pub ramp_out: f64,
+    /// The walk after the gap stops after this many forward steps.
+    pub steps_after: u32,
+    /// ... or after this much simulated time, s.
+    pub max_after: f64,
+    /// The fallback's gains.
+    pub balance: BalanceConfig,
+    /// How long after each handover the largest torque step is taken, s (`None`: the ramp +
+    /// 50 ms).
+    pub window: Option<f64>,
+}
+
+impl Gap {
+    /// A gap starting at `start` lasting `length`, in lockstep (no hold), with a 0.1 s ramp,
+    /// then 20 steps within 30 s.
+    pub fn new(start: f64, length: f64) -> Self {
+        Self {
+            start,
+            length,
+            hold: 0.0,
+            ramp: 0.1,
+            ramp_out: 0.1,
+            steps_after: 20,
+            max_after: 30.0,
+            balance: BalanceConfig::default(),
+            window: None,
+        }
+    }
+}
+
+/// Which law drove the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Part {
+    /// The walk before the gap.
+    Before,
+    /// The gap: the silent controller's torque held, then the fallback.
+    Fallback,
+    /// The new controller after the gap.
+    After,
+}
+
+impl Part {
+    /// Lower-case name for tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Part::Before => "before",
+            Part::Fallback => "fallback",
+            Part::After => "after",
+        }
+    }
+}
+
+/// What a gap did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GapOutcome {
+    /// The fall (time s, which part, how), if any.
+    pub fall: Option<(f64, Part, String)>,
+    /// A simulation error that stopped the run, if any.
+    pub error: Option<String>,
+    /// At the gap's start: which foot supported, the free foot's phase and the time since the
+    /// last switch (s).
+    pub at_start: (Side, ContactPhase, f64),
+    /// Forward steps walked before the gap.
+    pub steps_before: u32,
+    /// Support switches during the fallback (steps it took to land and settle).
+    pub switches_during: u32,
+    /// Forward steps walked by the new controller.
+    pub steps_after: u32,
+    /// Time from the new controller's start to its first support switch, s.
+    pub first_switch_after: Option<f64>,
+    /// Simulated time at the end, s.
+    pub end: f64,
+    /// Largest torque change from one period to the next, per joint (N·m), over the walk
+    /// before the gap (for comparison), and over the ramp (+ 50 ms) after each handover.
+    pub step_walk: [f64; N_JOINTS],
+    /// See `step_walk`: the fallback taking over.
+    pub step_in: [f64; N_JOINTS],
+    /// See `step_walk`: the new controller taking over.
+    pub step_out: [f64; N_JOINTS],
+    /// Whether a support switch fell inside the window of `step_in`, and of `step_out` (the
+    /// walk's own torque jumps at a switch then count too).
+    pub switch_in_window: [bool; 2],
+    /// Centre-of-mass speed (m/s, the balance law's estimate) when the fallback ended.
+    pub com_speed_at_end: f64,
+}
+
+/// Largest entry.
+pub fn max_of(v: &[f64; N_JOINTS]) -> f64 {
+    v.iter().copied().fold(0.0, f64::max)
+}
+
+/// The walk's configuration `cfg` at `d`, a gap, and a run through it.
+pub fn run_gap(cfg: &RunConfig, d: f64, gap: &Gap) -> Result<GapOutcome> {
+    run_gap_traced(cfg, d, gap, &mut |_, _, _, _| {})
+}
+
+/// Called every period after the plant's step with the part, the plant, the torque applied and
+/// the fallback (its state is its last call's).
+pub type Trace<'a> = dyn FnMut(Part, &Plant, &[f64; N_JOINTS], &Balance) + 'a;
+
+/// [`run_gap`], calling `trace` every period.
+pub fn run_gap_traced(cfg: &RunConfig, d: f64, gap: &Gap, trace: &mut Trace) -> Result<GapOutcome> {
+    let mut cfg = cfg.clone();
+    cfg.controller.d = d;
+    cfg.validate()?;
+    let humanoid = Humanoid::default_model().context("model")?;
+    let mut plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
+    let walk = |h: &Humanoid| Vla::new(h.clone(), cfg.controller.clone(), &cfg.scene);
+    let mut before = walk(&humanoid).context("controller")?;
+    let mut fallback = Balance::new(humanoid.clone(), gap.balance.clone())?;
+    let mut after = walk(&humanoid).context("controller")?;
+    let mut hand = Handover::new(gap.ramp)?;
+    Handover::new(gap.ramp_out)?; // checked before the run
+    let dt = plant.config().dt;
+    let periods = |t: f64| (t / dt).round() as u64;
+    let (k_silent, k_fallback) = (periods(gap.start), periods(gap.start + gap.hold));
+    let k_after = periods(gap.start + gap.hold + gap.length);
+    let k_end = k_after + periods(gap.max_after);
+    let mut out = GapOutcome {
+        fall: None,
+        error: None,
+        at_start: (Side::Right, ContactPhase::Flat, 0.0),
+        steps_before: 0,
+        switches_during: 0,
+        steps_after: 0,
+        first_switch_after: None,
+        end: 0.0,
+        step_walk: [0.0; N_JOINTS],
+        step_in: [0.0; N_JOINTS],
+        step_out: [0.0; N_JOINTS],
+        switch_in_window: [false; 2],
+        com_speed_at_end: 0.0,
+    };
+    let windows = [
+        periods(gap.window.unwrap_or(gap.ramp + 0.05)),
+        periods(gap.window.unwrap_or(gap.ramp_out + 0.05)),
+    ];
+    let mut prev: Option<([f64; N_JOINTS], Side)> = None;
+    let mut held = [0.0; N_JOINTS];
+    for k in 0..k_end {
+        let obs = crate::observe(&plant, &cfg.scene, k);
+        let part = if k < k_silent {
+            Part::Before
+        } else if k < k_after {
+            Part::Fallback
+        } else {
+            Part::After
+        };
+        if k == k_silent {
+            out.at_start = (obs.support, obs.free_foot, obs.t - obs.t_switch);
+        }
+        let tau = match part {
+            Part::Before => {
+                let t = before.torque(&obs);
+                held = hand.torque(obs.t, obs.support, &t);
+                held
+            }
+            Part::Fallback if k < k_fallback => {
+                // The silent controller's last torque, still in force (real time only).
+                hand.torque(obs.t, obs.support, &held)
+            }
+            Part::Fallback => {
+                if k == k_fallback {
+                    hand.begin(obs.t);
+                }
+                let t = fallback.torque(&blind(&obs));
+                hand.torque(obs.t, obs.support, &t)
+            }
+            Part::After => {
+                if k == k_after {
+                    hand.set_ramp(gap.ramp_out)?;
+                    hand.begin(obs.t);
+                    out.com_speed_at_end =
+                        fallback.state.com_velocity[0].hypot(fallback.state.com_velocity[1]);
+                }
+                let t = after.torque(&obs);
+                hand.torque(obs.t, obs.support, &t)
+            }
+        };
+        let (applied, _) = plant.clamp_torque(&tau);
+        let in_window = [
+            k >= k_fallback && k < k_fallback + windows[0],
+            k >= k_after && k < k_after + windows[1],
+        ];
+        if let Some((mut p, side)) = prev {
+            if side != obs.support {
+                common::joints::swap_leg_roles(&mut p);
+                for (w, inside) in out.switch_in_window.iter_mut().zip(in_window) {
+                    *w |= inside;
+                }
+            }
+            let slot = if k < k_silent {
+                (k > 0).then_some(&mut out.step_walk)
+            } else if in_window[0] {
+                Some(&mut out.step_in)
+            } else if in_window[1] {
+                Some(&mut out.step_out)
+            } else {
+                None
+            };
+            if let Some(s) = slot {
+                for j in 0..N_JOINTS {
+                    s[j] = s[j].max((applied[j] - p[j]).abs());
+                }
+            }
+        }
+        prev = Some((applied, obs.support));
+        let info = match plant.step(&tau) {
+            Ok(i) => i,
+            Err(e) => {
+                out.error = Some(e.to_string());
+                break;
+            }
+        };
+        trace(part, &plant, &applied, &fallback);
+        if info.switched {
+            match part {
+                Part::Before if info.step_length > 0.0 => out.steps_before += 1,
+                Part::Fallback => out.switches_during += 1,
+                Part::After if info.step_length > 0.0 => out.steps_after += 1,
+                _ => {}
+            }
+            if part == Part::After && out.first_switch_after.is_none() {
+                out.first_switch_after = Some(plant.state.t - (k_after as f64) * dt);
+            }
+        }
+        if let Some(f) = &plant.state.fall {
+            out.fall = Some((plant.state.t, part, f.to_string()));
+            break;
+        }
+        if part == Part::After && out.steps_after >= gap.steps_after {
+            break;
+        }
+    }
+    out.end = plant.state.t;
+    Ok(out)
+}
+
+/// What the fallback sees: the observation without ψ (it must not depend on vision).
+pub fn blind(obs: &Observation) -> Observation {
+    Observation {
+        psi: None,
+        psi_captured: f64::NAN,
+        ..*obs
+    }
+}
+
+/// An instant of the walk to start a gap at, with where it falls in the gait.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Instant {
+    /// Simulated time, s.
+    pub t: f64,
+    /// The support foot, the free foot's phase and the time since the last switch, e.g.
+    /// `right, free swing, 0.21 s`.
+    pub label: String,
+    /// The fraction of the step (time since the last switch over the step's duration).
+    pub fraction: f64,
+}
+
+/// Instants of the walk `cfg` at `d` from support switch `first` on, over `steps` steps: every
+/// `every` seconds, and the named ones of each step — double support just after the switch,
+/// toe-off (the free foot on its toe), the free foot's lift-off, mid-swing, and 5 ms before
+/// touchdown. Both lists are in time order.
+pub fn gait_instants(
+    cfg: &RunConfig,
+    d: f64,
+    first: u32,
+    steps: u32,
+    every: f64,
+) -> Result<(Vec<Instant>, Vec<Instant>)> {
+    let mut cfg = cfg.clone();
+    cfg.controller.d = d;
+    cfg.validate()?;
+    let humanoid = Humanoid::default_model().context("model")?;
+    let mut plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
+    let mut law = Vla::new(humanoid, cfg.controller.clone(), &cfg.scene)?;
+    // (t, support, free phase) of every period of the steps asked for, and the switch times.
+    let mut rows: Vec<(f64, Side, ContactPhase)> = Vec::new();
+    let mut switches: Vec<f64> = Vec::new();
+    let last = first + steps;
+    let mut k = 0u64;
+    while plant.state.switches < last {
+        let obs = crate::observe(&plant, &cfg.scene, k);
+        if plant.state.switches >= first {
+            rows.push((obs.t, obs.support, obs.free_foot));
+        }
+        let info = plant.step(&law.torque(&obs))?;
+        if info.switched {
+            switches.push(plant.state.t);
+        }
+        if plant.state.fall.is_some() || obs.t > cfg.run.max_time {
+            anyhow::bail!("the walk did not reach switch {last} (D = {d})");
+        }
+        k += 1;
+    }
+    let step_of = |t: f64| {
+        let i = switches.partition_point(|s| *s <= t);
+        (
+            switches[i - 1],
+            switches.get(i).copied().unwrap_or(f64::INFINITY),
+        )
+    };
+    let instant = |t: f64, support: Side, phase: ContactPhase| {
+        let (t0, t1) = step_of(t);
+        Instant {
+            t,
+            label: format!("{}, free {}, {:.2} s", support.name(), phase.name(), t - t0),
+            fraction: (t - t0) / (t1 - t0),
+        }
+    };
+    let t_first = rows.first().map_or(0.0, |r| r.0);
+    let mut periodic = Vec::new();
+    let mut next = t_first;
+    let mut named = Vec::new();
+    for (i, &(t, support, phase)) in rows.iter().enumerate() {
+        if t + 1e-9 >= next {
+            periodic.push(instant(t, support, phase));
+            next += every;
+        }
+        let prev = i.checked_sub(1).map(|j| rows[j]);
+        let (t0, t1) = step_of(t);
+        let after_switch = prev.is_none_or(|p| p.1 != support);
+        if after_switch {
+            named.push(instant(t, support, phase)); // double support, just after the switch
+        }
+        if phase == ContactPhase::Toe && prev.is_some_and(|p| p.2 != ContactPhase::Toe) {
+            named.push(instant(t, support, phase)); // toe-off
+        }
+        if phase == ContactPhase::Swing && prev.is_some_and(|p| p.2.touching()) {
+            named.push(instant(t, support, phase)); // lift-off
+        }
+        let mid = 0.5 * (t0 + t1);
+        if t <= mid && mid < t + 1e-3 {
+            named.push(instant(t, support, phase)); // mid-step
+        }
+        if t1.is_finite() && t <= t1 - 0.005 && t1 - 0.005 < t + 1e-3 {
+            named.push(instant(t, support, phase)); // just before touchdown
+        }
+    }
+    named.sort_by(|a, b| a.t.total_cmp(&b.t));
+    named.dedup_by(|a, b| (a.t - b.t).abs() < 1e-9);
+    Ok((periodic, named))
+}
+
+/// One cell of the table: how a gap ended.
+pub fn cell(o: &GapOutcome, steps_after: u32) -> String {
+    let mark = |s: bool| if s { "‡" } else { "" };
+    let dtau = format!(
+        "Δτ {:.0}{} / {:.0}{}",
+        max_of(&o.step_in),
+        mark(o.switch_in_window[0]),
+        max_of(&o.step_out),
+        mark(o.switch_in_window[1])
+    );
+    match (&o.fall, &o.error) {
+        (Some((t, Part::Fallback, why)), _) => format!("**fell** in the gap at {t:.1} s ({why})"),
+        (Some((_, Part::After, _)), _) => format!("{} steps, then fell; {dtau}", o.steps_after),
+        (Some((_, Part::Before, why)), _) => format!("fell before the gap ({why})"),
+        (None, Some(e)) => format!("error: {e}"),
+        (None, None) if o.steps_after >= steps_after => format!("{} steps; {dtau}", o.steps_after),
+        (None, None) => format!("{} steps (time limit); {dtau}", o.steps_after),
+    }
+}
+
+/// What a table measured, for its summary line and for tests.
+#[derive(Debug, Clone, Default)]
+pub struct Summary {
+    /// Gaps run.
+    pub runs: usize,
+    /// Gaps the fallback held without a fall.
+    pub held: usize,
+    /// Gaps after which the new controller walked the steps asked for.
+    pub walked_on: usize,
+    /// Largest torque step per period over the ramp after the fallback took over, and after the
+    /// new controller did, N·m (any joint, any gap).
+    pub step_in: f64,
+    /// See `step_in`.
+    pub step_out: f64,
+    /// The same, over the gaps with no support switch inside the window.
+    pub step_in_no_switch: f64,
+    /// See `step_in_no_switch`.
+    pub step_out_no_switch: f64,
+    /// Largest torque step per period of the walks before the gaps, N·m.
+    pub step_walk: f64,
+}
+
+/// The Markdown table of gaps of each length in `lengths` (s) starting at each of `instants`,
+/// at `d`, with `base` the gap's other settings; and its summary. `progress` is called after
+/// each gap.
+pub fn table(
+    cfg: &RunConfig,
+    d: f64,
+    instants: &[Instant],
+    lengths: &[f64],
+    base: &Gap,
+    mut progress: impl FnMut(&GapOutcome),
+) -> Result<(String, Summary)> {
+    let mut md = "| gap starts at t [s] | support, free foot, since switch |".to_string();
+    let mut rule = "|---|---|".to_string();
+    for l in lengths {
+        md += &format!(" {l} s gap |");
+        rule += "---|";
+    }
+    md += &format!("\n{rule}\n");
+    let mut sum = Summary::default();
+    for i in instants {
+        md += &format!("| {:.3} | {} |", i.t, i.label);
+        for &length in lengths {
+            let gap = Gap {
+                start: i.t,
+                length,
+                ..base.clone()
+            };
+            let o = run_gap(cfg, d, &gap)?;
+            progress(&o);
+            sum.runs += 1;
+            let held =
+                !matches!(o.fall, Some((_, Part::Fallback | Part::Before, _))) && o.error.is_none();
+            sum.held += usize::from(held);
+            sum.walked_on +=
+                usize::from(held && o.fall.is_none() && o.steps_after >= gap.steps_after);
+            sum.step_in = sum.step_in.max(max_of(&o.step_in));
+            sum.step_out = sum.step_out.max(max_of(&o.step_out));
+            if !o.switch_in_window[0] {
+                sum.step_in_no_switch = sum.step_in_no_switch.max(max_of(&o.step_in));
+            }
+            if !o.switch_in_window[1] {
+                sum.step_out_no_switch = sum.step_out_no_switch.max(max_of(&o.step_out));
+            }
+            sum.step_walk = sum.step_walk.max(max_of(&o.step_walk));
+            md += &format!(" {} |", cell(&o, gap.steps_after));
+        }
+        md += "\n";
+    }
+    Ok((md, sum))
+}
+
+/// How a law did standing from t = 0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StandOutcome {
+    /// When and how it fell, if it did.
+    pub fall: Option<(f64, String)>,
+    /// When the support foot first rolled onto its toe or heel (tilted by more than 0.01 rad),
+    /// s.
+    pub rolled: Option<(f64, ContactPhase)>,
+    /// The centre of mass ahead of the support ankle then (m; the true state, for evaluation).
+    pub com_ahead_at_roll: f64,
+    /// Support switches (steps taken).
+    pub switches: u32,
+}
+
+/// Stand from the configured initial state with `law` (given the observation without ψ) for
+/// `seconds` of simulated time.
+pub fn stand_from_start(
+    cfg: &RunConfig,
+    law: &mut dyn ControlLaw,
+    seconds: f64,
+) -> Result<StandOutcome> {
+    let humanoid = Humanoid::default_model().context("model")?;
+    let mut plant = Plant::new(humanoid, cfg.plant.clone()).context("plant")?;
+    let mut out = StandOutcome {
+        fall: None,
+        rolled: None,
+        com_ahead_at_roll: 0.0,
+        switches: 0,
+    };
+    for k in 0..(seconds / cfg.plant.dt).round() as u64 {
+        let obs = blind(&crate::observe(&plant, &cfg.scene, k));
+        let info = plant.step(&law.torque(&obs))?;
+        out.switches += u32::from(info.switched);
+        let phase = plant.state.support_contact().phase;
+        if out.rolled.is_none()
+            && plant.state.joints()[0].abs() > 0.01
+            && matches!(phase, ContactPhase::Toe | ContactPhase::Heel)
+        {
+            out.rolled = Some((plant.state.t, phase));
+            let links = plant.link_states();
+            let m: f64 = plant.humanoid().fixed(Side::Right).total_mass();
+            let c = links
+                .iter()
+                .zip(&plant.humanoid().floating(plant.state.support).links[2..]);
+            let com = c.map(|((_, p, _), l)| l.mass * p.x).sum::<f64>() / m;
+            out.com_ahead_at_roll = com - plant.data().world_pos[3].x;
+        }
+        if let Some(f) = &plant.state.fall {
+            out.fall = Some((plant.state.t, f.to_string()));
+            break;
+        }
+    }
+    Ok(out)
+}
+
+/// A named change to the fallback's gains.
+pub struct BalanceVariant {
+    /// Its name, as a table row label.
+    pub name: String,
+    /// The change.
+    pub apply: Box<dyn Fn(&mut BalanceConfig)>,
+}
+
+fn variant(name: &str, f: impl Fn(&mut BalanceConfig) + 'static) -> BalanceVariant {
+    BalanceVariant {
+        name: name.into(),
+        apply: Box::new(f),
+    }
+}
+
+/// Every PD gain and damping of `c` times `s`.
+pub fn scale_gains(c: &mut BalanceConfig, s: f64) {
+    for g in [
+        &mut c.com_kp,
+        &mut c.com_kd,
+        &mut c.height_kd,
+        &mut c.knee_kp,
+        &mut c.knee_kd,
+        &mut c.pelvis_kp,
+        &mut c.pelvis_kd,
+        &mut c.trunk_kp,
+        &mut c.trunk_kd,
+        &mut c.spine_kp,
+        &mut c.spine_kd,
+        &mut c.neck_kp,
+        &mut c.neck_kd,
+        &mut c.arm_kp,
+        &mut c.arm_kd,
+        &mut c.swing_hip_kp,
+        &mut c.swing_hip_kd,
+        &mut c.swing_knee_kp,
+        &mut c.swing_knee_kd,
+        &mut c.free_leg_kd,
+        &mut c.foot_kp,
+        &mut c.foot_kd,
+        &mut c.support_foot_kp,
+        &mut c.support_foot_kd,
+    ] {
+        *g *= s;
+    }
+}
+
+/// The fallback's gains and set-points changed one at a time (how much it depends on them).
+pub fn balance_variants() -> Vec<BalanceVariant> {
+    vec![
+        variant("defaults", |_| {}),
+        variant("all gains × 0.7", |c| scale_gains(c, 0.7)),
+        variant("all gains × 1.4", |c| scale_gains(c, 1.4)),
+        variant("centre-of-mass spring × 0.5 (com_kp, com_kd)", |c| {
+            c.com_kp *= 0.5;
+            c.com_kd *= 0.5;
+        }),
+        variant("centre-of-mass spring × 2", |c| {
+            c.com_kp *= 2.0;
+            c.com_kd *= 2.0;
+        }),
+        variant("swing leg gains × 0.5", |c| {
+            c.swing_hip_kp *= 0.5;
+            c.swing_hip_kd *= 0.5;
+            c.swing_knee_kp *= 0.5;
+            c.swing_knee_kd *= 0.5;
+        }),
+        variant("swing leg gains × 2", |c| {
+            c.swing_hip_kp *= 2.0;
+            c.swing_hip_kd *= 2.0;
+            c.swing_knee_kp *= 2.0;
+            c.swing_knee_kd *= 2.0;
+        }),
+        variant("free leg damping 0 (free_leg_kd)", |c| c.free_leg_kd = 0.0),
+        variant("free leg damping 40", |c| c.free_leg_kd = 40.0),
+        variant("step lead 0 (the sole centre on ξ)", |c| c.step_lead = 0.0),
+        variant("step lead 0.06 m", |c| c.step_lead = 0.06),
+        variant("capture margin 0.01 m", |c| c.capture_margin = 0.01),
+        variant("capture margin 0.05 m", |c| c.capture_margin = 0.05),
+        variant("stepping knee 0.35 rad", |c| c.step_knee = 0.35),
+        variant("stepping knee 0.65 rad", |c| c.step_knee = 0.65),
+        variant("standing knee 0.1 rad", |c| c.stand_knee = 0.1),
+        variant("standing knee 0.35 rad", |c| c.stand_knee = 0.35),
+        variant("no torque slew limit", |c| c.slew_rate = 0.0),
+        variant("least share 0 (min_share)", |c| c.min_share = 0.0),
+        variant("least share 0.3", |c| c.min_share = 0.3),
+        variant("no closing step", |c| c.feet_apart = f64::MAX),
+    ]
+}

@@ -1,0 +1,526 @@
+//! `biped sweep`: the walk over many estimator seeds at each D, in-process
+//! ([`crate::Runner`]), and a table of how far each run got and, where it fell, what ψ was
+//! doing: frames lost by the estimator (not visible, occluded, not converged), frames marked
+//! implausible by the camera source, and carried motions the controller refused (its
+//! prediction, [`controller::PsiStats::implausible`]), with the control periods spent on a
+//! held ψ or with τh = 0.
+//!
+//! Conditions ([`Condition`]) make the seeing harder, each on top of the config: more sensor
+//! noise, a camera mount error the estimator is not told about (rendered side only), markers
+//! knocked over (absent from the rendered world, still in the estimator's map).
+//!
+//! `vision.seed` seeds both the estimator and the camera noise, so a seed is one
+//! deterministic run of the (chaotic) walk.
+
+use std::ops::RangeInclusive;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+
+use crate::config::RunConfig;
+use crate::runner::Runner;
+
+/// `biped sweep`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SweepArgs {
+    /// Estimator seeds: a range `1-12`, a list `1,3,5`, or both `1-6,101-106`.
+    #[arg(long, default_value = "1-12")]
+    pub seeds: String,
+    /// D values, N·m.
+    #[arg(long = "d", default_values_t = vec![25.0, 50.0])]
+    pub d: Vec<f64>,
+    /// Steps per run.
+    #[arg(long, default_value_t = 100)]
+    pub steps: u32,
+    /// `vision` (the head camera; the camera rate is `vision.rate_hz`, 200 Hz if 0) or
+    /// `truth`.
+    #[arg(long, value_enum, default_value = "vision")]
+    pub source: crate::cli::SourceArg,
+    /// Conditions to run, each a table: `nominal`, `noise6`, `mount`, `missing`, or `all`.
+    #[arg(long, value_delimiter = ',', default_value = "nominal")]
+    pub condition: Vec<String>,
+    /// A preset name or a TOML config.
+    #[arg(long, default_value = "walk")]
+    pub config: String,
+    /// Runs at once (threads).
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Output directory: `<condition>.md` and `<condition>.json` per condition.
+    #[arg(long, default_value = "out/sweep")]
+    pub out: PathBuf,
+}
+
+/// A way of making the seeing harder, applied on top of the config.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Condition {
+    /// The config as it is.
+    Nominal,
+    /// Sensor noise σ = 6 grey levels.
+    Noise6,
+    /// The camera mount off by 5 mm (along y_H) and 0.5° (pitch), unknown to the estimator.
+    Mount,
+    /// Two markers of the course knocked over (rendered world without them, map with them).
+    Missing,
+}
+
+/// Markers knocked over by [`Condition::Missing`]: the left one of the third station and the
+/// right one of the seventh, both passed early in a 100-step walk.
+pub const MISSING_MARKERS: [usize; 2] = [4, 13];
+
+impl Condition {
+    /// All conditions, in table order.
+    pub const ALL: [Condition; 4] = [
+        Condition::Nominal,
+        Condition::Noise6,
+        Condition::Mount,
+        Condition::Missing,
+    ];
+
+    /// The name used on the command line and for the output files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Condition::Nominal => "nominal",
+            Condition::Noise6 => "noise6",
+            Condition::Mount => "mount",
+            Condition::Missing => "missing",
+        }
+    }
+
+    /// What it changes, for the table's title.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Condition::Nominal => "the config as it is",
+            Condition::Noise6 => "camera noise σ = 6 grey levels",
+            Condition::Mount => {
+                "camera mount off by 5 mm (y_H) and 0.5° (pitch), not known to the estimator"
+            }
+            Condition::Missing => "markers 4 and 13 knocked over (not rendered, still in the map)",
+        }
+    }
+
+    /// `cfg` with this condition.
+    pub fn apply(self, cfg: &mut RunConfig) {
+        let v = &mut cfg.vision;
+        match self {
+            Condition::Nominal => {}
+            Condition::Noise6 => v.camera.noise_sigma = 6.0,
+            Condition::Mount => {
+                v.camera.mount_error_offset = [0.0, 0.005, 0.0];
+                v.camera.mount_error_deg = [0.0, 0.5, 0.0];
+            }
+            Condition::Missing => v.course.missing = MISSING_MARKERS.to_vec(),
+        }
+    }
+
+    /// Parse a command-line list (`all` for every condition).
+    pub fn parse_list(names: &[String]) -> Result<Vec<Condition>> {
+        let mut out = Vec::new();
+        for n in names {
+            if n == "all" {
+                out.extend(Self::ALL);
+                continue;
+            }
+            match Self::ALL.iter().find(|c| c.name() == n) {
+                Some(c) => out.push(*c),
+                None => bail!("--condition {n}: must be nominal, noise6, mount, missing or all"),
+            }
+        }
+        out.dedup();
+        Ok(out)
+    }
+}
+
+/// Parse `1-12`, `1,3,5`, `1-6,101-106` into the seeds, in order, without repeats.
+pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
+    let mut seeds = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let range: RangeInclusive<u64> = match part.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (a.trim().parse::<u64>(), b.trim().parse::<u64>());
+                match (a, b) {
+                    (Ok(a), Ok(b)) if a <= b => a..=b,
+                    _ => bail!("--seeds {s}: `{part}` is not a range a-b with a <= b"),
+                }
+            }
+            None => {
+                let a = part
+                    .parse::<u64>()
+                    .with_context(|| format!("--seeds {s}: `{part}` is not a seed"))?;
+                a..=a
+            }
+        };
+        if range.clone().count() > 10_000 {
+            bail!("--seeds {s}: more than 10000 seeds");
+        }
+        for k in range {
+            if !seeds.contains(&k) {
+                seeds.push(k);
+            }
+        }
+    }
+    if seeds.is_empty() {
+        bail!("--seeds {s}: no seed");
+    }
+    Ok(seeds)
+}
+
+/// One run of a sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepRun {
+    /// Estimator (and camera noise) seed.
+    pub seed: u64,
+    /// D, N·m.
+    pub d: f64,
+    /// Forward steps reached.
+    pub steps: u32,
+    /// Why it stopped before the steps asked for (a fall or a simulation error), if it did.
+    pub stopped: Option<String>,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time of the run, s.
+    pub wall_time_s: f64,
+    /// Camera frames.
+    pub frames: u64,
+    /// Frames with a valid ψ.
+    pub valid: u64,
+    /// Frames the estimator lost: not visible + occluded + not converged.
+    pub lost: u64,
+    /// Of `lost`: target not visible.
+    pub not_visible: u64,
+    /// Of `lost`: occluded.
+    pub occluded: u64,
+    /// Of `lost`: not converged.
+    pub not_converged: u64,
+    /// Frames the camera source marked implausible (a jump from the last valid ψ).
+    pub implausible: u64,
+    /// Carried motions the controller's prediction refused as too fast.
+    pub refused: u64,
+    /// Control periods on a held ψ.
+    pub held: u64,
+    /// Control periods with τh = 0 (no valid ψ recent enough).
+    pub dropped: u64,
+    /// Mean and 95th-percentile position error of the valid ψ, mm.
+    pub error_mean_mm: f64,
+    /// See `error_mean_mm`.
+    pub error_p95_mm: f64,
+}
+
+impl SweepRun {
+    /// Whether it reached the steps asked for.
+    pub fn reached(&self, steps: u32) -> bool {
+        self.stopped.is_none() && self.steps >= steps
+    }
+
+    /// What ψ was doing, in words, for a run that stopped early.
+    pub fn why(&self) -> String {
+        let mut parts = Vec::new();
+        if self.lost > 0 {
+            parts.push(format!(
+                "ψ lost in {} frames ({} not visible, {} occluded, {} not converged)",
+                self.lost, self.not_visible, self.occluded, self.not_converged
+            ));
+        }
+        if self.implausible > 0 {
+            parts.push(format!("{} implausible", self.implausible));
+        }
+        if self.refused > 0 {
+            parts.push(format!("{} predictions refused", self.refused));
+        }
+        if self.held + self.dropped > 0 {
+            parts.push(format!(
+                "{} periods held, {} with τh = 0",
+                self.held, self.dropped
+            ));
+        }
+        if parts.is_empty() {
+            "ψ valid throughout".into()
+        } else {
+            parts.join("; ")
+        }
+    }
+}
+
+/// A sweep's result for one condition.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepTable {
+    /// The condition.
+    pub condition: Condition,
+    /// The config's name.
+    pub config: String,
+    /// Steps asked for.
+    pub steps: u32,
+    /// ψ source.
+    pub source: String,
+    /// Camera rate, Hz (0 for truth at every period).
+    pub rate_hz: f64,
+    /// The runs, by D then seed.
+    pub runs: Vec<SweepRun>,
+}
+
+impl SweepTable {
+    /// Runs that reached the steps asked for, of all.
+    pub fn reached(&self) -> (usize, usize) {
+        (
+            self.runs.iter().filter(|r| r.reached(self.steps)).count(),
+            self.runs.len(),
+        )
+    }
+
+    /// Simulated over wall-clock time, all runs together.
+    pub fn speed_x_real_time(&self) -> f64 {
+        let sim: f64 = self.runs.iter().map(|r| r.sim_time_s).sum();
+        let wall: f64 = self.runs.iter().map(|r| r.wall_time_s).sum();
+        sim / wall.max(1e-9)
+    }
+
+    /// The markdown table.
+    pub fn markdown(&self) -> String {
+        let (ok, all) = self.reached();
+        let mut md = format!(
+            "## Sweep: {} ({}, ψ from {}{}, {} steps)\n\n{ok} of {all} runs reach {} steps. Per run: steps reached; frames with a valid ψ; frames lost by the estimator (not visible / occluded / not converged); frames marked implausible; carried motions the controller refused; control periods on a held ψ and with τh = 0; ψ position error mean / p95 of the valid frames.\n\n| D | seed | steps | stopped | valid ψ | lost (nv / occ / nc) | implausible | refused | held / τh = 0 | error mean / p95 mm |\n|---|---|---|---|---|---|---|---|---|---|\n",
+            self.condition.describe(),
+            self.config,
+            self.source,
+            if self.rate_hz > 0.0 {
+                format!(" at {} Hz", self.rate_hz)
+            } else {
+                String::new()
+            },
+            self.steps,
+            self.steps,
+        );
+        for r in &self.runs {
+            md += &format!(
+                "| {} | {} | {} | {} | {} / {} | {} ({} / {} / {}) | {} | {} | {} / {} | {:.2} / {:.2} |\n",
+                r.d,
+                r.seed,
+                r.steps,
+                r.stopped.as_deref().unwrap_or("no"),
+                r.valid,
+                r.frames,
+                r.lost,
+                r.not_visible,
+                r.occluded,
+                r.not_converged,
+                r.implausible,
+                r.refused,
+                r.held,
+                r.dropped,
+                r.error_mean_mm,
+                r.error_p95_mm,
+            );
+        }
+        let fell: Vec<&SweepRun> = self
+            .runs
+            .iter()
+            .filter(|r| !r.reached(self.steps))
+            .collect();
+        if !fell.is_empty() {
+            md += "\nWhere a run stopped early:\n\n";
+            for r in fell {
+                md += &format!(
+                    "- D = {}, seed {}: {} steps, {}; {}.\n",
+                    r.d,
+                    r.seed,
+                    r.steps,
+                    r.stopped.as_deref().unwrap_or("stopped"),
+                    r.why()
+                );
+            }
+        }
+        md += &format!(
+            "\nIn-process speed over all runs: {:.2}× real time.\n",
+            self.speed_x_real_time()
+        );
+        md
+    }
+}
+
+/// One walk: `cfg` at D = `d` with seed `seed`.
+fn run_one(cfg: &RunConfig, d: f64, seed: u64) -> Result<SweepRun> {
+    let mut cfg = cfg.clone();
+    cfg.controller.d = d;
+    cfg.vision.seed = seed;
+    cfg.validate()?;
+    let o = Runner::new(&cfg)?.run(None, |_, _| {})?;
+    let e = o.psi_errors.clone().unwrap_or_default();
+    let u = o.psi_use.unwrap_or_default();
+    Ok(SweepRun {
+        seed,
+        d,
+        steps: o.steps,
+        stopped: o.fall.clone().or(o.error.clone()),
+        sim_time_s: o.sim_time,
+        wall_time_s: o.wall_time,
+        frames: e.frames,
+        valid: e.valid,
+        lost: e.invalid_not_visible + e.invalid_occluded + e.invalid_not_converged,
+        not_visible: e.invalid_not_visible,
+        occluded: e.invalid_occluded,
+        not_converged: e.invalid_not_converged,
+        implausible: e.invalid_implausible,
+        refused: u.implausible,
+        held: u.held,
+        dropped: u.dropped,
+        error_mean_mm: e.position_mean_mm,
+        error_p95_mm: e.position_p95_mm,
+    })
+}
+
+/// Run every seed at every D of `a` under `condition`, `a.jobs` at a time, with a progress
+/// bar; the runs in (D, seed) order.
+pub fn sweep_condition(a: &SweepArgs, condition: Condition) -> Result<SweepTable> {
+    let mut base = RunConfig::load(&a.config)?;
+    base.run.steps = a.steps;
+    base.vision.source = a.source.into();
+    base.vision.fill_camera_rate();
+    condition.apply(&mut base);
+    for d in &a.d {
+        if !d.is_finite() {
+            bail!("--d {d}: must be finite");
+        }
+    }
+    let seeds = parse_seeds(&a.seeds)?;
+    let jobs: Vec<(f64, u64)> =
+        a.d.iter()
+            .flat_map(|&d| seeds.iter().map(move |&s| (d, s)))
+            .collect();
+    let bar = crate::progress::runs(jobs.len() as u64, condition.name());
+    // Each finished run goes to `<out>/<condition>.runs.jsonl` as it ends (and a line to
+    // stderr), so a sweep cut short keeps the runs it finished.
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let runs_path = a.out.join(format!("{}.runs.jsonl", condition.name()));
+    let runs_file = Mutex::new(
+        std::fs::File::create(&runs_path)
+            .with_context(|| format!("cannot create {}", runs_path.display()))?,
+    );
+    let next = Mutex::new(0usize);
+    let results: Mutex<Vec<Option<Result<SweepRun>>>> =
+        Mutex::new((0..jobs.len()).map(|_| None).collect());
+    let lock_err = || anyhow::anyhow!("a sweep thread panicked");
+    std::thread::scope(|scope| {
+        for _ in 0..a.jobs.clamp(1, jobs.len().max(1)) {
+            scope.spawn(|| loop {
+                let k = {
+                    let Ok(mut n) = next.lock() else { return };
+                    let k = *n;
+                    *n += 1;
+                    k
+                };
+                let Some(&(d, seed)) = jobs.get(k) else {
+                    return;
+                };
+                let r = run_one(&base, d, seed);
+                if let Ok(r) = &r {
+                    bar.set_message(format!("D = {d} seed {seed}: {} steps", r.steps));
+                    if let (Ok(mut f), Ok(line)) = (runs_file.lock(), serde_json::to_string(r)) {
+                        use std::io::Write;
+                        // A line lost to a full disk costs only the early copy; the table
+                        // is written at the end.
+                        let _ = writeln!(f, "{line}");
+                    }
+                    bar.suspend(|| {
+                        eprintln!(
+                            "{}: D = {d}, seed {seed}: {} steps{}",
+                            condition.name(),
+                            r.steps,
+                            r.stopped
+                                .as_ref()
+                                .map_or(String::new(), |s| format!(", {s}; {}", r.why()))
+                        )
+                    });
+                }
+                bar.inc(1);
+                if let Ok(mut out) = results.lock() {
+                    out[k] = Some(r);
+                }
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let runs = results
+        .into_inner()
+        .map_err(|_| lock_err())?
+        .into_iter()
+        .map(|r| r.unwrap_or_else(|| Err(lock_err())))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(SweepTable {
+        condition,
+        config: base.name.clone(),
+        steps: a.steps,
+        source: format!("{:?}", base.vision.source).to_lowercase(),
+        rate_hz: base.vision.rate_hz,
+        runs,
+    })
+}
+
+/// `biped sweep`: each condition's table written as `<out>/<condition>.md` and `.json`, and
+/// printed.
+pub fn sweep(a: &SweepArgs) -> Result<Vec<SweepTable>> {
+    let conditions = Condition::parse_list(&a.condition)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let mut tables = Vec::new();
+    for c in conditions {
+        let t = sweep_condition(a, c)?;
+        write(&a.out, &t)?;
+        println!("{}", t.markdown());
+        tables.push(t);
+    }
+    Ok(tables)
+}
+
+fn write(dir: &Path, t: &SweepTable) -> Result<()> {
+    let md = dir.join(format!("{}.md", t.condition.name()));
+    std::fs::write(&md, t.markdown()).with_context(|| format!("cannot write {}", md.display()))?;
+    let json = dir.join(format!("{}.json", t.condition.name()));
+    std::fs::write(&json, serde_json::to_string_pretty(t)? + "\n")
+        .with_context(|| format!("cannot write {}", json.display()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_parse_ranges_and_lists_and_refuse_nonsense() {
+        assert_eq!(
+            parse_seeds("1-3,7, 101-102").expect("valid"),
+            vec![1, 2, 3, 7, 101, 102]
+        );
+        assert_eq!(parse_seeds("5,5,4-5").expect("valid"), vec![5, 4]);
+        for bad in ["", "3-1", "a", "1-", "1-100000"] {
+            assert!(parse_seeds(bad).is_err(), "{bad:?} accepted");
+        }
+    }
+
+    #[test]
+    fn conditions_change_only_what_they_say() {
+        let base = RunConfig::load("walk").expect("walk preset");
+        for c in Condition::ALL {
+            let mut cfg = base.clone();
+            c.apply(&mut cfg);
+            let v = &cfg.vision;
+            assert_eq!(
+                v.camera.noise_sigma != base.vision.camera.noise_sigma,
+                c == Condition::Noise6
+            );
+            assert_eq!(
+                v.camera.true_mount() != v.camera.nominal_mount(),
+                c == Condition::Mount
+            );
+            assert_eq!(!v.course.missing.is_empty(), c == Condition::Missing);
+            assert_eq!(cfg.controller, base.controller);
+        }
+        assert!(Condition::parse_list(&["bogus".into()]).is_err());
+        assert_eq!(
+            Condition::parse_list(&["all".into()]).expect("all"),
+            Condition::ALL.to_vec()
+        );
+    }
+}

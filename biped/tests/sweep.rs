@@ -1,0 +1,56 @@
+//! `biped sweep`, fast: two seeds, one D, a few steps, with the camera in the loop, under
+//! the nominal and the knocked-over-markers conditions: every run is in the table and the
+//! JSON, with its counts.
+
+use biped::sweep::{sweep, SweepArgs};
+
+#[test]
+fn a_short_sweep_writes_a_table_and_json_with_every_run() {
+    let out = std::env::temp_dir().join(format!("biped-sweep-test-{}", std::process::id()));
+    let args = SweepArgs {
+        seeds: "1-2".into(),
+        d: vec![25.0],
+        steps: 3,
+        source: biped::cli::SourceArg::Vision,
+        condition: vec!["nominal".into(), "missing".into()],
+        config: "walk".into(),
+        jobs: 2,
+        out: out.clone(),
+    };
+    let tables = sweep(&args).expect("sweep");
+    assert_eq!(tables.len(), 2);
+    for t in &tables {
+        let name = t.condition.name();
+        let seeds: Vec<u64> = t.runs.iter().map(|r| r.seed).collect();
+        assert_eq!(seeds, vec![1, 2], "{name}");
+        for r in &t.runs {
+            assert!(
+                r.reached(3),
+                "{name} seed {}: {} steps, {:?}",
+                r.seed,
+                r.steps,
+                r.stopped
+            );
+            assert!(r.frames > 0 && r.valid <= r.frames, "{name}: {r:?}");
+            assert_eq!(
+                r.valid + r.lost + r.implausible,
+                r.frames,
+                "{name}: every frame counted once: {r:?}"
+            );
+        }
+        let md = std::fs::read_to_string(out.join(format!("{name}.md"))).expect("markdown");
+        assert!(md.contains("2 of 2 runs reach 3 steps"), "{md}");
+        assert_eq!(
+            md.lines().filter(|l| l.starts_with("| 25 |")).count(),
+            2,
+            "{md}"
+        );
+        let json: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(format!("{name}.json"))).expect("json"),
+        )
+        .expect("valid JSON");
+        assert_eq!(json["runs"].as_array().map(Vec::len), Some(2));
+        assert_eq!(json["condition"], name);
+    }
+    std::fs::remove_dir_all(&out).ok();
+}

@@ -1,0 +1,496 @@
+//! A small z-buffer renderer for the [`Stage`].
+//!
+//! The background (floor, wall, sky) is ray-cast per pixel; the post and the spheres are
+//! rasterized over their projected bounding boxes with an exact ray–sphere (ray–cylinder)
+//! test per pixel and a depth test against the z-buffer. Sphere silhouettes are
+//! anti-aliased by their analytic pixel coverage (a real sensor integrates over the pixel
+//! area; a hard-edged image would hide the sub-pixel information the estimator uses).
+//! Shading is Lambert with an ambient term; colours are linear, scaled to 0–255 without
+//! gamma. Arithmetic is f32: depths and positions are metres in the camera frame.
+
+use common::SplitMix64;
+use nalgebra::{Isometry3, Matrix3, Vector3};
+
+use crate::image::{ImageError, ImageViewMut};
+use crate::pinhole::Camera;
+use crate::scene::Stage;
+
+/// Additive sensor noise: each channel of each pixel gets an independent zero-mean sample
+/// of standard deviation `sigma` grey levels (of 255), then is rounded and clamped.
+///
+/// The samples come from a table of 2²⁰ independent normal samples of that σ (rounded to
+/// grey levels, within ±127), drawn once per σ from a fixed seed: each row of each frame
+/// adds the slice of the table that starts at a random offset drawn from `seed`. Within a
+/// row the samples are independent; two rows share samples only where their slices
+/// overlap (for rows of r bytes, a chance of about 2r / 2²⁰, 0.2 % at 320 pixels). Noise
+/// costs little more than a copy of the image.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Noise {
+    /// Standard deviation, grey levels.
+    pub sigma: f64,
+    /// Seed; the same seed gives the same noise. Vary it per frame.
+    pub seed: u64,
+}
+
+const SKY: [f64; 3] = [0.70, 0.80, 0.92];
+
+/// Renders scenes with a reusable z-buffer, so that a frame allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Renderer {
+    camera: Camera,
+    zbuf: Vec<f32>,
+    /// (i − cx)/fx per column.
+    cols: Vec<f32>,
+    /// Scratch: the background class of each pixel of a row.
+    class: Vec<u8>,
+    /// Noise samples of σ `noise_sigma`, rounded to grey levels (empty until noise is used).
+    noise: Vec<i8>,
+    /// The σ of `noise`.
+    noise_sigma: f64,
+}
+
+impl Renderer {
+    /// A renderer for images of `camera`'s resolution.
+    pub fn new(camera: Camera) -> Self {
+        let cols: Vec<f32> = (0..camera.width)
+            .map(|i| ((f64::from(i) - camera.cx) / camera.fx) as f32)
+            .collect();
+        Self {
+            camera,
+            zbuf: vec![f32::INFINITY; camera.pixels()],
+            class: vec![0; cols.len()],
+            cols,
+            noise: Vec::new(),
+            noise_sigma: f64::NAN,
+        }
+    }
+
+    /// The camera this renderer draws for.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// Render `scene` seen by the camera at pose `camera_in_world` (Σ_C in the world) into
+    /// `image`, which must be of the camera's resolution (else an error and nothing drawn).
+    pub fn render(
+        &mut self,
+        scene: &Stage,
+        camera_in_world: &Isometry3<f64>,
+        noise: Option<Noise>,
+        image: &mut ImageViewMut,
+    ) -> Result<(), ImageError> {
+        let cam = self.camera;
+        image.expect_size(cam.width, cam.height)?;
+        let rot: Matrix3<f32> = camera_in_world
+            .rotation
+            .to_rotation_matrix()
+            .matrix()
+            .cast();
+        let origin: Vector3<f32> = camera_in_world.translation.vector.cast();
+        let light_w: Vector3<f32> = scene.light.cast();
+        let light_c = rot.transpose() * light_w;
+        let amb = scene.ambient as f32;
+        let lambert = |n_dot_l: f32| amb + (1.0 - amb) * n_dot_l.max(0.0);
+        let (fy, cy) = (cam.fy as f32, cam.cy as f32);
+
+        // Background: floor z = 0, wall x = wall.x, sky. Ray d = R·(a, b, 1), so the ray
+        // parameter t is the camera-frame depth. Every object stands above the floor and
+        // before the wall, so the background is behind all of them: it needs no depth, and
+        // the z-buffer starts at +∞ (objects test only against each other).
+        let floor = scene.floor;
+        let wall = scene.wall;
+        // Flat surfaces under a distant light have one shade each: quantise the five
+        // background colours once; each pixel gets a class 0–4 into this palette.
+        let quant = |c: [f64; 3], shade: f32| {
+            let mut px = [0u8; 3];
+            put(&mut px, c.map(|x| x as f32 * shade));
+            px
+        };
+        let (shade_floor, shade_wall) = (lambert(light_w.z), lambert(-light_w.x));
+        let palette = [
+            quant(floor.colours[0], shade_floor),
+            quant(floor.colours[1], shade_floor),
+            quant(wall.colours[0], shade_wall),
+            quant(wall.colours[1], shade_wall),
+            quant(SKY, 1.0),
+        ];
+        let (inv_sq, inv_stripe) = (1.0 / floor.square as f32, 1.0 / wall.stripe as f32);
+        let (r0, r1, r2) = (
+            rot.column(0).into_owned(),
+            rot.column(1).into_owned(),
+            rot.column(2),
+        );
+        let (wall_x, height) = (wall.x as f32 - origin.x, -origin.z);
+        let class = &mut self.class;
+        for (j, row_px) in image.rows_mut().enumerate() {
+            let b = (j as f32 - cy) / fy;
+            let row = r2 + r1 * b;
+            // The class of every pixel of the row: branch-free, so the compiler vectorises it.
+            for (c, &a) in class.iter_mut().zip(&self.cols) {
+                let d = row + r0 * a;
+                let t_floor = height / d.z;
+                let t_wall = wall_x / d.x;
+                let hits_floor = d.z < 0.0;
+                let hits_wall = d.x > 0.0;
+                let on_floor = hits_floor & (!hits_wall | (t_floor <= t_wall));
+                let floor_class = floor_parity((origin.x + d.x * t_floor) * inv_sq)
+                    ^ floor_parity((origin.y + d.y * t_floor) * inv_sq);
+                let wall_class = 2 + floor_parity((origin.y + d.y * t_wall) * inv_stripe);
+                *c = if on_floor {
+                    floor_class
+                } else if hits_wall {
+                    wall_class
+                } else {
+                    4
+                };
+            }
+            for (px, &c) in row_px.chunks_exact_mut(3).zip(class.iter()) {
+                px.copy_from_slice(&palette[usize::from(c).min(4)]);
+            }
+        }
+        self.zbuf.fill(f32::INFINITY);
+
+        let world_to_cam = camera_in_world.inverse();
+        if let Some(post) = scene.post {
+            for (placement, _) in scene.placements() {
+                let top = placement.translation.vector;
+                self.post(
+                    &world_to_cam,
+                    &top,
+                    post.radius,
+                    post.colour,
+                    amb,
+                    &light_w,
+                    image,
+                );
+            }
+        }
+        let spheres = scene
+            .placements()
+            .flat_map(|(p, t)| t.spheres.iter().map(move |s| (p * s.centre, s)))
+            .chain(scene.occluders.iter().map(|s| (s.centre, s)));
+        for (centre_w, s) in spheres {
+            let c: Vector3<f32> = (world_to_cam * centre_w).coords.cast();
+            self.sphere(
+                &c,
+                s.radius as f32,
+                s.colour.map(|x| x as f32),
+                amb,
+                &light_c,
+                image,
+            );
+        }
+
+        if let Some(n) = noise.filter(|n| n.sigma > 0.0) {
+            if n.sigma != self.noise_sigma {
+                self.noise = noise_table(n.sigma);
+                self.noise_sigma = n.sigma;
+            }
+            add_noise(image, n.seed, &self.noise);
+        }
+        Ok(())
+    }
+
+    /// Rasterize one sphere (centre `c` in the camera frame, m) with coverage
+    /// anti-aliasing and a depth test.
+    fn sphere(
+        &mut self,
+        c: &Vector3<f32>,
+        r: f32,
+        albedo: [f32; 3],
+        amb: f32,
+        light_c: &Vector3<f32>,
+        image: &mut ImageViewMut,
+    ) {
+        let cam = self.camera;
+        if c.z - r <= 1e-3 {
+            return; // behind or around the camera: not drawn (the target is never that close)
+        }
+        let (fx, fy, cx, cy) = (cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+        let Some((i0, i1, j0, j1)) = bbox(c, r, &cam) else {
+            return;
+        };
+        let (w, c2, r2) = (cam.width as usize, c.norm_squared(), r * r);
+        // A pixel whose ray d = (a, b, 1) is more than the sphere's angular radius plus a
+        // pixel away from its centre cannot be covered: (d·c)² < cos²θ·|d|²·|c|², tested
+        // without a root or a division.
+        let theta = (r / c2.sqrt()).min(1.0).asin() + 1.0 / fx;
+        let k = if theta < std::f32::consts::FRAC_PI_2 {
+            theta.cos().powi(2) * c2
+        } else {
+            0.0
+        };
+        for j in j0..=j1 {
+            let b = (j as f32 - cy) / fy;
+            let (b2, bc) = (b * b, b * c.y + c.z);
+            for i in i0..=i1 {
+                let a = (i as f32 - cx) / fx;
+                let q = a * a + b2 + 1.0;
+                let dc = a * c.x + bc;
+                if dc <= 0.0 || dc * dc < k * q {
+                    continue;
+                }
+                let inv = 1.0 / q.sqrt();
+                let dn = Vector3::new(a * inv, b * inv, inv);
+                let along = dn.dot(c);
+                let miss2 = (c2 - along * along).max(0.0);
+                // Outside the silhouette by half a pixel or more: not covered (the test
+                // below, without its root and division).
+                let reach = r + 0.5 * along / fx;
+                if miss2 >= reach * reach {
+                    continue;
+                }
+                let miss = miss2.sqrt();
+                // Signed distance of the pixel centre from the silhouette, in pixels.
+                let edge = (miss - r) * fx / along;
+                let cover = (0.5 - edge).clamp(0.0, 1.0);
+                if cover <= 0.0 {
+                    continue;
+                }
+                let t = if miss2 < r2 {
+                    along - (r2 - miss2).sqrt()
+                } else {
+                    along
+                };
+                let depth = t * dn.z;
+                let k = j * w + i;
+                if depth >= self.zbuf[k] {
+                    continue;
+                }
+                let n = (dn * t - c) / r;
+                let shade = amb + (1.0 - amb) * n.dot(light_c).max(0.0);
+                let px = image.pixel_mut(i as u32, j as u32);
+                let old = [px[0], px[1], px[2]].map(|x| f32::from(x) / 255.0);
+                let mut rgb = [0.0; 3];
+                for ch in 0..3 {
+                    rgb[ch] = cover * albedo[ch] * shade + (1.0 - cover) * old[ch];
+                }
+                put(px, rgb);
+                if cover >= 0.5 {
+                    self.zbuf[k] = depth;
+                }
+            }
+        }
+    }
+
+    /// Rasterize the vertical post from the floor to `top` (world, m) over its projected
+    /// bounding box, with an exact ray–cylinder test.
+    #[allow(clippy::too_many_arguments)]
+    fn post(
+        &mut self,
+        world_to_cam: &Isometry3<f64>,
+        top: &Vector3<f64>,
+        radius: f64,
+        colour: [f64; 3],
+        amb: f32,
+        light_w: &Vector3<f32>,
+        image: &mut ImageViewMut,
+    ) {
+        let cam = self.camera;
+        // Bounding box from the eight corners of the post's bounding prism.
+        let (mut umin, mut umax, mut vmin, mut vmax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for &dx in &[-radius, radius] {
+            for &dy in &[-radius, radius] {
+                for &z in &[0.0, top.z] {
+                    let p = world_to_cam * nalgebra::Point3::new(top.x + dx, top.y + dy, z);
+                    let Some((u, v)) = cam.project(&p) else {
+                        return;
+                    };
+                    (umin, umax, vmin, vmax) = (umin.min(u), umax.max(u), vmin.min(v), vmax.max(v));
+                }
+            }
+        }
+        let clampu = |x: f64| x.clamp(0.0, f64::from(cam.width) - 1.0) as usize;
+        let clampv = |x: f64| x.clamp(0.0, f64::from(cam.height) - 1.0) as usize;
+        if umax < 0.0 || vmax < 0.0 || umin > f64::from(cam.width) || vmin > f64::from(cam.height) {
+            return;
+        }
+        let (i0, i1, j0, j1) = (
+            clampu(umin.floor()),
+            clampu(umax.ceil()),
+            clampv(vmin.floor()),
+            clampv(vmax.ceil()),
+        );
+        let cam_in_world = world_to_cam.inverse();
+        let rot: Matrix3<f32> = cam_in_world.rotation.to_rotation_matrix().matrix().cast();
+        let o: Vector3<f32> = cam_in_world.translation.vector.cast();
+        let (px, py, ztop, r) = (top.x as f32, top.y as f32, top.z as f32, radius as f32);
+        let (fx, fy, cx, cy) = (cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+        let albedo = colour.map(|x| x as f32);
+        let w = cam.width as usize;
+        for j in j0..=j1 {
+            let b = (j as f32 - cy) / fy;
+            for i in i0..=i1 {
+                let a = (i as f32 - cx) / fx;
+                let d = rot * Vector3::new(a, b, 1.0);
+                // |(o + t d)_xy − p|² = r²
+                let (ox, oy) = (o.x - px, o.y - py);
+                let qa = d.x * d.x + d.y * d.y;
+                let qb = ox * d.x + oy * d.y;
+                let qc = ox * ox + oy * oy - r * r;
+                let disc = qb * qb - qa * qc;
+                if qa <= 0.0 || disc < 0.0 {
+                    continue;
+                }
+                let t = (-qb - disc.sqrt()) / qa;
+                let z = o.z + t * d.z;
+                let k = j * w + i;
+                if t <= 0.0 || !(0.0..=ztop).contains(&z) || t >= self.zbuf[k] {
+                    continue;
+                }
+                let n = Vector3::new(ox + t * d.x, oy + t * d.y, 0.0) / r;
+                let shade = amb + (1.0 - amb) * n.dot(light_w).max(0.0);
+                self.zbuf[k] = t;
+                put(
+                    image.pixel_mut(i as u32, j as u32),
+                    albedo.map(|c| c * shade),
+                );
+            }
+        }
+    }
+}
+
+/// Render into `image` (of `camera`'s resolution) with a temporary z-buffer (allocates; use
+/// a [`Renderer`] per stream of frames).
+pub fn render(
+    scene: &Stage,
+    camera: &Camera,
+    camera_in_world: &Isometry3<f64>,
+    noise: Option<Noise>,
+    image: &mut ImageViewMut,
+) -> Result<(), ImageError> {
+    Renderer::new(*camera).render(scene, camera_in_world, noise, image)
+}
+
+/// Conservative pixel bounding box (inclusive) of a sphere in front of the camera, one pixel
+/// of margin for the anti-aliased rim; `None` if it is off the image.
+fn bbox(c: &Vector3<f32>, r: f32, cam: &Camera) -> Option<(usize, usize, usize, usize)> {
+    let (zn, zf) = (c.z - r, c.z + r);
+    let lo = |x: f32| (x / zn).min(x / zf);
+    let hi = |x: f32| (x / zn).max(x / zf);
+    let (fx, fy, cx, cy) = (cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+    let umin = fx * lo(c.x - r) + cx - 1.0;
+    let umax = fx * hi(c.x + r) + cx + 1.0;
+    let vmin = fy * lo(c.y - r) + cy - 1.0;
+    let vmax = fy * hi(c.y + r) + cy + 1.0;
+    let (wm, hm) = (cam.width as f32 - 1.0, cam.height as f32 - 1.0);
+    if umax < 0.0 || vmax < 0.0 || umin > wm || vmin > hm {
+        return None;
+    }
+    Some((
+        umin.max(0.0).floor() as usize,
+        umax.min(wm).ceil() as usize,
+        vmin.max(0.0).floor() as usize,
+        vmax.min(hm).ceil() as usize,
+    ))
+}
+
+/// Write linear RGB in [0, 1] as bytes, rounded to the nearest grey level (ties to even:
+/// adding 1.5·2²³ leaves the rounded value in the low mantissa bits, without the saturating
+/// float-to-int cast, which does not vectorise).
+#[inline]
+fn put(px: &mut [u8], rgb: [f32; 3]) {
+    const MAGIC: f32 = 12_582_912.0;
+    for (p, c) in px.iter_mut().zip(rgb) {
+        let v = (c * 255.0).clamp(0.0, 255.0);
+        *p = ((v + MAGIC).to_bits() & 0xFF) as u8;
+    }
+}
+
+/// Parity (0 or 1) of ⌊x⌋ for |x| < 2²², in plain float arithmetic that the compiler
+/// vectorises (the baseline x86-64 target has no `roundps`, and a saturating float-to-int
+/// cast does not vectorise): adding 1.5·2²³ rounds x to an integer r, whose parity is the
+/// lowest mantissa bit; ⌊x⌋ = r − 1 where r > x. Beyond 2²² (floor squares a million
+/// kilometres away, far below a pixel) the parity is arbitrary.
+#[inline]
+fn floor_parity(x: f32) -> u8 {
+    const MAGIC: f32 = 12_582_912.0;
+    let shifted = x + MAGIC;
+    let r = shifted - MAGIC;
+    ((shifted.to_bits() & 1) as u8) ^ u8::from(r > x)
+}
+
+/// log₂ of the noise table's length.
+const NOISE_BITS: u32 = 20;
+
+/// 2²⁰ normal samples of standard deviation `sigma` (Box–Muller from a fixed seed, shifted
+/// and scaled to mean 0 and variance 1 exactly before the scaling), rounded and clamped to
+/// ±127 grey levels.
+fn noise_table(sigma: f64) -> Vec<i8> {
+    let mut rng = SplitMix64::new(0x05EE_D0FA_015E);
+    let mut t: Vec<f64> = (0..1 << NOISE_BITS).map(|_| rng.normal()).collect();
+    let n = t.len() as f64;
+    let mean = t.iter().sum::<f64>() / n;
+    let std = (t.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+    t.iter_mut().for_each(|x| *x = (*x - mean) / std);
+    t.into_iter()
+        .map(|x| (x * sigma).round().clamp(-127.0, 127.0) as i8)
+        .collect()
+}
+
+/// Add noise to every byte: each row the slice of `table` from an offset drawn from the
+/// stream of `seed`, saturating at 0 and 255 (a loop the compiler vectorises).
+fn add_noise(image: &mut ImageViewMut, seed: u64, table: &[i8]) {
+    let mut rng = SplitMix64::new(seed);
+    for row in image.rows_mut() {
+        let room = (table.len() + 1).saturating_sub(row.len()).max(1);
+        let off = (rng.next_u64() % room as u64) as usize;
+        for (p, &n) in row.iter_mut().zip(&table[off..]) {
+            *p = p.saturating_add_signed(n);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::Image;
+    use crate::pinhole::Mount;
+
+    #[test]
+    fn target_appears_in_the_middle_and_background_is_not_blank() {
+        let cam = Camera::with_hfov(320, 240, 60.0);
+        let scene = Stage::ahead(1.0, 1.55);
+        let head = Isometry3::translation(0.0, 0.0, 1.55);
+        let mut img = Image::new(320, 240);
+        render(
+            &scene,
+            &cam,
+            &Mount::default().camera_in_world(&head),
+            None,
+            &mut img.view_mut(),
+        )
+        .expect("image of the camera's size");
+        let mut small = Image::new(1, 1);
+        assert!(render(&scene, &cam, &head, None, &mut small.view_mut()).is_err());
+        // The yellow sphere (nearest, at the target's centre, 2 cm up) is near the image centre.
+        let [r, g, b] = img.get(160, 114);
+        assert!(r > 90 && g > 80 && b < 40, "not yellow: {r} {g} {b}");
+        // Floor (bottom rows) and wall (top rows) both show at least two tones.
+        let distinct = |j: u32| {
+            let mut v: Vec<_> = (0..320).map(|i| img.get(i, j)).collect();
+            v.sort();
+            v.dedup();
+            v.len()
+        };
+        assert!(distinct(235) >= 2 && distinct(5) >= 2);
+    }
+
+    #[test]
+    fn noise_is_seeded_and_about_the_right_size() {
+        let mut a = Image::new(100, 100);
+        a.data.fill(128);
+        let mut b = a.clone();
+        let table = noise_table(4.0);
+        add_noise(&mut a.view_mut(), 3, &table);
+        add_noise(&mut b.view_mut(), 3, &table);
+        assert_eq!(a, b);
+        let var = a
+            .data
+            .iter()
+            .map(|&x| (f64::from(x) - 128.0).powi(2))
+            .sum::<f64>()
+            / a.data.len() as f64;
+        assert!((var.sqrt() - 4.0).abs() < 0.2, "std {}", var.sqrt());
+    }
+}

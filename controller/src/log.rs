@@ -1,0 +1,27 @@
+//! The controller's log, `controller.mcap`: the law's terms for every state it answered
+//! (`/controller/terms`, [`laws::wire::TermsRecord`]; `biped export` turns it into
+//! `controller.csv`). The controller process and the in-process runner write it alike.
+
+use std::path::Path;
+
+use laws::wire::TermsRecord;
+use logbook::{LogError, Logbook, LogbookSpec, RawTopic};
+
+/// The topic of the terms.
+pub const TERMS: &str = "/controller/terms";
+
+/// Creates `path`.
+pub fn create(path: &Path) -> Result<Logbook, LogError> {
+    Logbook::create(
+        path,
+        LogbookSpec {
+            raw: vec![RawTopic::of::<TermsRecord>(TERMS)],
+            ..LogbookSpec::default()
+        },
+    )
+}
+
+/// Logs one record.
+pub fn record(book: &Logbook, r: &TermsRecord) -> Result<(), LogError> {
+    book.message(0, logbook::time_ns(r.t), r)
+}

@@ -1,0 +1,125 @@
+//! Control laws for the humanoid: the paper's Visual Lifting Approach (Eqs. (6)–(18)),
+//! τ = τh + τt + τw, the gait terms added to it, and the posture hold — each a pure law from
+//! what the robot senses ([`Observation`]) to joint torques (no IPC, no clock, no simulator),
+//! behind the interface ([`ControlLaw`]) that the controller process, the in-process runner
+//! and the plant's fallback share.
+
+pub mod balance;
+pub mod gait;
+pub mod handover;
+pub mod posture;
+pub mod psi_gate;
+pub mod vla;
+pub mod wire;
+
+use common::{ContactPhase, Scene, Side, N_JOINTS};
+use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
+
+pub use balance::{Balance, BalanceConfig};
+pub use gait::{Gait, GaitConfig};
+pub use handover::Handover;
+pub use psi_gate::{PsiGate, PsiStats};
+pub use vla::{Terms, Vla, VlaConfig};
+
+/// ψ(t): the pose of the target frame Σ_R seen from the head frame Σ_H (the head frame: x
+/// forward, y left, z up, at the head reference point).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Psi {
+    /// Target origin in the head frame, m.
+    pub position: [f64; 3],
+    /// Target orientation in the head frame, unit quaternion (w, x, y, z).
+    pub orientation: [f64; 4],
+}
+
+impl Psi {
+    /// ψ from a true head pose in the world (what a perfect camera would measure).
+    pub fn from_head_pose(
+        head_position: &Vector3<f64>,
+        head_rotation: &Matrix3<f64>,
+        scene: &Scene,
+    ) -> Self {
+        let head = pose(head_position, head_rotation);
+        Self::from_isometry(&(head.inverse() * target_pose(scene)))
+    }
+
+    /// As an isometry H_T_R.
+    pub fn to_isometry(&self) -> Isometry3<f64> {
+        let [w, x, y, z] = self.orientation;
+        Isometry3::from_parts(
+            Translation3::new(self.position[0], self.position[1], self.position[2]),
+            UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+        )
+    }
+
+    /// From an isometry H_T_R.
+    pub fn from_isometry(t: &Isometry3<f64>) -> Self {
+        let q = t.rotation.quaternion();
+        Self {
+            position: [t.translation.x, t.translation.y, t.translation.z],
+            orientation: [q.w, q.i, q.j, q.k],
+        }
+    }
+}
+
+/// The target's pose in the world, W_T_R.
+pub fn target_pose(scene: &Scene) -> Isometry3<f64> {
+    let p = scene.target_position;
+    Isometry3::from_parts(
+        Translation3::new(p[0], p[1], p[2]),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), scene.target_yaw),
+    )
+}
+
+fn pose(p: &Vector3<f64>, r: &Matrix3<f64>) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::from(*p),
+        UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(*r)),
+    )
+}
+
+/// What a controller sees each control period. Angles in rad, rates in rad/s, time in s
+/// since the start of the run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// Simulation time t, s.
+    pub t: f64,
+    /// Time of the last support switch t2 of Eqs. (8)–(16), s.
+    pub t_switch: f64,
+    /// Which foot supports (is link 1).
+    pub support: Side,
+    /// Support switches so far (0 during the first step).
+    pub switches: u32,
+    /// Joint angles q1..q17 (paper numbering, index 0 = joint 1), rad.
+    pub q: [f64; N_JOINTS],
+    /// Joint rates, rad/s.
+    pub qd: [f64; N_JOINTS],
+    /// Contact phase of the free foot (link 7).
+    pub free_foot: ContactPhase,
+    /// ψ(t) from the newest ψ message if that is valid; `None` when the newest is invalid
+    /// or none has arrived (the law then falls back, see [`psi_gate`]).
+    pub psi: Option<Psi>,
+    /// Simulation time at which `psi` was captured, s (meaningless when `psi` is `None`).
+    pub psi_captured: f64,
+}
+
+/// A control law: an observation in, 17 joint torques (N·m, τ1 = 0) out. Pure: no IPC, no clock.
+pub trait ControlLaw {
+    /// Torques for this period.
+    fn torque(&mut self, obs: &Observation) -> [f64; N_JOINTS];
+
+    /// The parts of the last torque, for logging, if the law has them.
+    fn terms(&self) -> Option<Terms> {
+        None
+    }
+
+    /// How ψ was used so far (fresh, held, dropped periods), if the law uses ψ.
+    fn psi_stats(&self) -> Option<PsiStats> {
+        None
+    }
+
+    /// ψ (H_T_R, m) the law used in the last period, after its gate (carried forward,
+    /// blended), or `None` (τh = 0 or no ψ).
+    fn psi_used(&self) -> Option<Isometry3<f64>> {
+        None
+    }
+}

@@ -1,0 +1,135 @@
+//! The controller's side of the wire contract: an [`Observation`] from a
+//! [`common::msg::PlantState`] and the newest ψ, and the per-period log of the law's terms.
+//! The controller process and the in-process runner share these.
+
+use common::msg::{HeadPose, PlantState, StateError};
+use common::N_JOINTS;
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::{Observation, Psi, Terms};
+
+/// ψ as the controller uses it (target in the head frame, H_T_R) from a message carrying the
+/// head's pose in the target frame (R_T_H); `None` if the message is marked invalid or out of
+/// contract (a non-finite value, or an orientation far from a unit quaternion).
+pub fn psi_of(msg: &HeadPose) -> Option<Psi> {
+    if msg.valid == 0 || !psi_in_contract(msg) {
+        return None;
+    }
+    let [w, x, y, z] = msg.orientation;
+    let p = msg.position;
+    let r_t_h = Isometry3::from_parts(
+        Translation3::new(p[0], p[1], p[2]),
+        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+    );
+    Some(Psi::from_isometry(&r_t_h.inverse()))
+}
+
+/// Whether a ψ message's pose is usable: finite, its quaternion of norm 1 within 1e-3.
+pub fn psi_in_contract(msg: &HeadPose) -> bool {
+    let finite = msg
+        .position
+        .iter()
+        .chain(&msg.orientation)
+        .all(|v| v.is_finite());
+    let norm2: f64 = msg.orientation.iter().map(|v| v * v).sum();
+    finite && (norm2 - 1.0).abs() < 2e-3
+}
+
+/// What the controller sees: the state message and the ψ to use (or none). A state that
+/// fails [`PlantState::validate`] (non-finite values, bad codes) gives no observation.
+pub fn observation(state: &PlantState, psi: Option<&HeadPose>) -> Result<Observation, StateError> {
+    state.validate()?;
+    let code = |code| StateError::Code {
+        seq: state.seq,
+        code,
+    };
+    let support = state.support_side().map_err(code)?;
+    let phases = state.contact_phases().map_err(code)?;
+    let free = phases[support.other().index()];
+    Ok(Observation {
+        t: state.t_sim,
+        t_switch: state.t_switch,
+        support,
+        switches: state.steps,
+        q: state.q,
+        qd: state.qd,
+        free_foot: free,
+        psi: psi.and_then(psi_of),
+        psi_captured: psi.map_or(f64::NAN, |p| p.t_sim_capture),
+    })
+}
+
+common::wire_message! {
+    /// The law's terms for one state: the `/controller/terms` channel of `controller.mcap`
+    /// (exported as `controller.csv`).
+    #[type_name("biped::v2::ControllerTerms")]
+    pub struct TermsRecord {
+        /// Simulation time of the state answered, s.
+        pub t: f64,
+        /// τh, N·m.
+        pub head: [f64; 17],
+        /// τt, N·m.
+        pub feedforward: [f64; 17],
+        /// τw, N·m.
+        pub waist: [f64; 17],
+        /// τg, the gait terms, N·m.
+        pub gait: [f64; 17],
+        /// δψ, position part in the head frame, m.
+        pub delta_psi: [f64; 3],
+        /// 1 if ψ was missing or invalid and the last valid one was used.
+        pub psi_stale: u8,
+        /// Always zero; keeps the layout free of implicit padding.
+        pub _reserved: [u8; 7],
+    }
+}
+
+impl TermsRecord {
+    /// The record of the law's `terms` for the state at `t`.
+    pub fn new(t: f64, terms: &Terms, psi_stale: bool) -> Self {
+        Self {
+            t,
+            head: terms.head,
+            feedforward: terms.feedforward,
+            waist: terms.waist,
+            gait: terms.gait,
+            delta_psi: terms.delta_psi,
+            psi_stale: u8::from(psi_stale),
+            _reserved: [0; 7],
+        }
+    }
+}
+
+impl common::csvlog::CsvRecord for TermsRecord {
+    fn header() -> String {
+        let mut h = vec!["t".to_string()];
+        for p in ["tau_h", "tau_t", "tau_w", "tau_g"] {
+            for i in 1..=N_JOINTS {
+                h.push(format!("{p}{i}"));
+            }
+        }
+        h.extend([
+            "dpsi_x".into(),
+            "dpsi_y".into(),
+            "dpsi_z".into(),
+            "psi_stale".into(),
+        ]);
+        h.join(",")
+    }
+
+    fn write_row(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        write!(w, "{}", self.t)?;
+        for v in self
+            .head
+            .iter()
+            .chain(&self.feedforward)
+            .chain(&self.waist)
+            .chain(&self.gait)
+            .chain(&self.delta_psi)
+        {
+            write!(w, ",{v}")?;
+        }
+        write!(w, ",{}", self.psi_stale)
+    }
+}

@@ -1,0 +1,522 @@
+//! Run logs as MCAP, the log format Foxglove, PlotJuggler and rerun open.
+//!
+//! A [`Logbook`] is fed by the process loop over a channel and written by a thread of its own
+//! (through the `foxglove` SDK's MCAP writer, zstd-compressed chunks), so logging never blocks
+//! the loop. It flushes as it goes and is finished on every exit path, so what was logged up to
+//! a failure is kept. Three kinds of channel:
+//!
+//! - **raw**: a wire message as it crossed shared memory (`biped::v2::PlantState`, …), its bytes
+//!   unchanged; MCAP message encoding `biped-wire`, schema encoding `biped-contract` with the
+//!   message's layout from [`common::contract`] as the schema data (the same description other
+//!   languages' mirrors are made from). Replay publishes these bytes again.
+//! - **events**: `foxglove.Log` messages on `/events` (support switches, fallbacks, rejections,
+//!   falls), which Foxglove's Log panel shows.
+//! - **poses**: `foxglove.FrameTransforms` on `/tf`, `world` → every link, so that the robot's
+//!   model (the URDF, attached to the file and on `/robot_description`) moves in Foxglove's 3-D
+//!   panel.
+//!
+//! Message log times are simulated time (ns since the plant started), so a lockstep run logs
+//! the same messages at the same times whatever the machine does. [`Recording`] reads a file
+//! back.
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+
+use crossbeam_channel::{unbounded, RecvTimeoutError, Sender};
+use foxglove::messages::log::Level as LogLevel;
+use foxglove::messages::{FrameTransform, FrameTransforms, Log, Quaternion, Timestamp, Vector3};
+use foxglove::{Context, McapCompression, McapWriteOptions, PartialMetadata, Schema};
+
+/// Largest raw message, bytes.
+pub const RAW_MAX: usize = 1024;
+
+/// MCAP message encoding of raw channels.
+pub const RAW_ENCODING: &str = "biped-wire";
+
+/// MCAP schema encoding of raw channels: the schema data is the message's layout JSON.
+pub const SCHEMA_ENCODING: &str = "biped-contract";
+
+/// What went wrong with a log file; the message names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// Creating, writing or reading the file failed.
+    #[error("{path}: {reason}")]
+    Io {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// A raw message larger than [`RAW_MAX`].
+    #[error("{topic}: a message of {len} bytes, at most {RAW_MAX} are logged")]
+    TooLarge {
+        /// The topic.
+        topic: String,
+        /// Its length.
+        len: usize,
+    },
+}
+
+/// A raw channel: a wire message type on a topic.
+#[derive(Debug, Clone)]
+pub struct RawTopic {
+    /// Topic, e.g. `/plant/state`.
+    pub topic: String,
+    /// The message's type name (the schema name).
+    pub type_name: String,
+    /// The message's layout as JSON (the schema data).
+    pub layout: String,
+}
+
+impl RawTopic {
+    /// The raw channel of `M` on `topic`.
+    pub fn of<M: common::contract::Described>(topic: &str) -> Self {
+        let spec = common::contract::spec::<M>();
+        Self {
+            topic: topic.to_owned(),
+            type_name: M::TYPE_NAME.to_owned(),
+            layout: serde_json::to_string(&spec).unwrap_or_default(),
+        }
+    }
+}
+
+/// What a log file holds.
+#[derive(Debug, Clone, Default)]
+pub struct LogbookSpec {
+    /// The raw channels, by index ([`Logbook::raw`] takes the index).
+    pub raw: Vec<RawTopic>,
+    /// The link frame ids of `/tf` (URDF link names), by index ([`Logbook::poses`]).
+    pub links: Vec<String>,
+    /// The robot's URDF, attached and published once on `/robot_description`.
+    pub urdf: Option<String>,
+    /// Key–value metadata of the run (config name, D, mode, …).
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// Severity of an event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    /// Something that happened (a support switch).
+    Info,
+    /// Something that should not have (a fallback, a rejected torque).
+    Warning,
+    /// The run is over because of it (a fall, a diverged simulation).
+    Error,
+}
+
+// The raw payload travels inline: a control loop logging a message never allocates.
+#[allow(clippy::large_enum_variant)]
+enum Entry {
+    Raw {
+        topic: usize,
+        time_ns: u64,
+        len: u16,
+        data: [u8; RAW_MAX],
+    },
+    Event {
+        time_ns: u64,
+        level: Level,
+        text: String,
+    },
+    Poses {
+        time_ns: u64,
+        poses: Vec<[f64; 7]>,
+    },
+}
+
+/// What was logged.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LogStats {
+    /// Messages written.
+    pub messages: u64,
+    /// File size, bytes.
+    pub bytes: u64,
+}
+
+/// An MCAP log written by a thread of its own.
+pub struct Logbook {
+    tx: Option<Sender<Entry>>,
+    handle: Option<JoinHandle<Result<LogStats, LogError>>>,
+    topics: Vec<String>,
+    path: PathBuf,
+}
+
+impl std::fmt::Debug for Logbook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Logbook")
+            .field("path", &self.path)
+            .finish_non_exhaustive()
+    }
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> LogError {
+    LogError::Io {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// Gives the calling thread nice 10 (Linux: per thread). Failure is harmless: it then runs at
+/// the process's priority.
+fn lower_priority() {
+    // SAFETY: gettid and setpriority on the calling thread, no memory involved.
+    unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, 10);
+    }
+}
+
+/// At most this many messages are held before they are written out as a chunk.
+const FLUSH_EVERY: u32 = 4096;
+/// At most this long (wall clock) passes before held messages are written out.
+const FLUSH_AFTER: std::time::Duration = std::time::Duration::from_millis(250);
+
+impl Logbook {
+    /// Creates (truncates) `path` with the channels of `spec` and starts the writer thread.
+    pub fn create(path: &Path, spec: LogbookSpec) -> Result<Self, LogError> {
+        let ctx = Context::new();
+        // zstd at level 1 on the writer's own thread (no compression workers): on a 2-core
+        // machine the loop and its peers keep the cores (benches/logging.rs measures it).
+        let options = McapWriteOptions::new()
+            .compression(Some(McapCompression::Zstd))
+            .compression_level(1)
+            .compression_threads(0)
+            .library(format!(
+                "biped logbook, wire v{}",
+                common::contract::WIRE_VERSION
+            ));
+        let writer = ctx
+            .mcap_writer_with_options(options)
+            .create_new_buffered_file(path)
+            .map_err(|e| io(path, e))?;
+        let raw: Vec<_> = spec
+            .raw
+            .iter()
+            .map(|t| {
+                ctx.channel_builder(t.topic.clone())
+                    .message_encoding(RAW_ENCODING)
+                    .schema(Schema::new(
+                        t.type_name.clone(),
+                        SCHEMA_ENCODING,
+                        t.layout.clone().into_bytes(),
+                    ))
+                    .build_raw()
+                    .map_err(|e| io(path, e))
+            })
+            .collect::<Result<_, _>>()?;
+        let events = ctx.channel_builder("/events").build::<Log>();
+        let tf = ctx.channel_builder("/tf").build::<FrameTransforms>();
+        if let Some(urdf) = &spec.urdf {
+            writer
+                .attach(&foxglove::McapAttachment {
+                    log_time: 0,
+                    create_time: 0,
+                    name: "robot.urdf".into(),
+                    media_type: "application/xml".into(),
+                    data: Cow::Borrowed(urdf.as_bytes()),
+                })
+                .map_err(|e| io(path, e))?;
+            let desc = robot_description_channel(&ctx).map_err(|e| io(path, e))?;
+            let body = robot_description(urdf);
+            desc.log_with_meta(body.as_bytes(), PartialMetadata::with_log_time(0));
+        }
+        if !spec.metadata.is_empty() {
+            writer
+                .write_metadata("run", spec.metadata.clone())
+                .map_err(|e| io(path, e))?;
+        }
+        let topics = spec.raw.iter().map(|t| t.topic.clone()).collect();
+        let links = spec.links.clone();
+        let (tx, rx) = unbounded::<Entry>();
+        let file = path.to_path_buf();
+        let handle = std::thread::Builder::new()
+            .name("logbook".into())
+            .spawn(move || {
+                // The channels log only while their context lives.
+                let _ctx = ctx;
+                // Below the loop that feeds it: a logger never takes a core from the loop (the
+                // channel holds what it has not written yet).
+                lower_priority();
+                let mut messages = 0u64;
+                let (mut pending, mut flushed) = (0u32, std::time::Instant::now());
+                loop {
+                    // What was logged reaches the file (a finished chunk) every FLUSH_EVERY
+                    // messages or FLUSH_AFTER, so a killed process leaves a readable log.
+                    let e = match rx.recv_timeout(FLUSH_AFTER) {
+                        Ok(e) => e,
+                        Err(RecvTimeoutError::Timeout) => {
+                            if pending > 0 {
+                                writer.flush().map_err(|e| io(&file, e))?;
+                                (pending, flushed) = (0, std::time::Instant::now());
+                            }
+                            continue;
+                        }
+                        Err(RecvTimeoutError::Disconnected) => break,
+                    };
+                    messages += 1;
+                    pending += 1;
+                    match e {
+                        Entry::Raw {
+                            topic,
+                            time_ns,
+                            len,
+                            data,
+                        } => raw[topic].log_with_meta(
+                            &data[..usize::from(len)],
+                            PartialMetadata::with_log_time(time_ns),
+                        ),
+                        Entry::Event {
+                            time_ns,
+                            level,
+                            text,
+                        } => events.log_with_meta(
+                            &Log {
+                                timestamp: Some(stamp(time_ns)),
+                                level: match level {
+                                    Level::Info => LogLevel::Info,
+                                    Level::Warning => LogLevel::Warning,
+                                    Level::Error => LogLevel::Error,
+                                } as i32,
+                                message: text,
+                                name: "plant".into(),
+                                ..Default::default()
+                            },
+                            PartialMetadata::with_log_time(time_ns),
+                        ),
+                        Entry::Poses { time_ns, poses } => tf.log_with_meta(
+                            &frame_transforms(time_ns, &poses, &links),
+                            PartialMetadata::with_log_time(time_ns),
+                        ),
+                    }
+                    if pending >= FLUSH_EVERY || flushed.elapsed() >= FLUSH_AFTER {
+                        writer.flush().map_err(|e| io(&file, e))?;
+                        (pending, flushed) = (0, std::time::Instant::now());
+                    }
+                }
+                writer.close().map_err(|e| io(&file, e))?;
+                let bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
+                Ok(LogStats { messages, bytes })
+            })
+            .map_err(|e| io(path, e))?;
+        Ok(Self {
+            tx: Some(tx),
+            handle: Some(handle),
+            topics,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Logs the bytes of a message on raw channel `topic` at `time_ns` (simulated ns).
+    pub fn raw(&self, topic: usize, time_ns: u64, bytes: &[u8]) -> Result<(), LogError> {
+        if bytes.len() > RAW_MAX {
+            return Err(LogError::TooLarge {
+                topic: self.topics.get(topic).cloned().unwrap_or_default(),
+                len: bytes.len(),
+            });
+        }
+        let mut data = [0u8; RAW_MAX];
+        data[..bytes.len()].copy_from_slice(bytes);
+        self.send(Entry::Raw {
+            topic,
+            time_ns,
+            len: bytes.len() as u16,
+            data,
+        });
+        Ok(())
+    }
+
+    /// Logs a wire message on raw channel `topic`.
+    pub fn message<M: common::contract::Described + Copy>(
+        &self,
+        topic: usize,
+        time_ns: u64,
+        m: &M,
+    ) -> Result<(), LogError> {
+        self.raw(topic, time_ns, common::contract::as_bytes(m))
+    }
+
+    /// Logs an event.
+    pub fn event(&self, time_ns: u64, level: Level, text: impl Into<String>) {
+        self.send(Entry::Event {
+            time_ns,
+            level,
+            text: text.into(),
+        });
+    }
+
+    /// Logs the world poses of the spec's links, each `[x, y, z, qw, qx, qy, qz]` (m; unit
+    /// quaternion).
+    pub fn poses(&self, time_ns: u64, poses: Vec<[f64; 7]>) {
+        self.send(Entry::Poses { time_ns, poses });
+    }
+
+    fn send(&self, e: Entry) {
+        if let Some(tx) = &self.tx {
+            // A writer that stopped on an error reports it from `finish`.
+            let _ = tx.send(e);
+        }
+    }
+
+    /// Writes what is queued, closes the file and reports what was written.
+    pub fn finish(mut self) -> Result<LogStats, LogError> {
+        self.close()
+    }
+
+    fn close(&mut self) -> Result<LogStats, LogError> {
+        drop(self.tx.take());
+        match self.handle.take() {
+            Some(h) => h
+                .join()
+                .map_err(|_| io(&self.path, "the log writer panicked"))?,
+            None => Ok(LogStats::default()),
+        }
+    }
+}
+
+impl Drop for Logbook {
+    fn drop(&mut self) {
+        let _ = self.close();
+    }
+}
+
+/// The `/robot_description` channel of `ctx`: JSON `{"urdf": "<robot>…"}`, the robot model
+/// Foxglove's 3-D panel draws the `/tf` frames with.
+pub fn robot_description_channel(
+    ctx: &Arc<Context>,
+) -> Result<Arc<foxglove::RawChannel>, foxglove::FoxgloveError> {
+    ctx.channel_builder("/robot_description")
+        .message_encoding("json")
+        .schema(Schema::new(
+            "robot_description",
+            "jsonschema",
+            br#"{"type":"object","properties":{"urdf":{"type":"string"}}}"#.to_vec(),
+        ))
+        .build_raw()
+}
+
+/// The message of [`robot_description_channel`] for `urdf`.
+pub fn robot_description(urdf: &str) -> String {
+    serde_json::json!({ "urdf": urdf }).to_string()
+}
+
+/// The `/tf` message at `time_ns`: `world` → link `links[i]` at `poses[i]`, each
+/// `[x, y, z, qw, qx, qy, qz]` (m; unit quaternion).
+pub fn frame_transforms(time_ns: u64, poses: &[[f64; 7]], links: &[String]) -> FrameTransforms {
+    FrameTransforms {
+        transforms: poses
+            .iter()
+            .zip(links)
+            .map(|(p, name)| FrameTransform {
+                timestamp: Some(stamp(time_ns)),
+                parent_frame_id: "world".into(),
+                child_frame_id: name.clone(),
+                translation: Some(Vector3 {
+                    x: p[0],
+                    y: p[1],
+                    z: p[2],
+                }),
+                rotation: Some(Quaternion {
+                    w: p[3],
+                    x: p[4],
+                    y: p[5],
+                    z: p[6],
+                }),
+            })
+            .collect(),
+    }
+}
+
+/// Log time `ns` as a Foxglove timestamp.
+pub fn stamp(ns: u64) -> Timestamp {
+    Timestamp::new((ns / 1_000_000_000) as u32, (ns % 1_000_000_000) as u32)
+}
+
+/// Simulated time `t` s as log-time ns.
+pub fn time_ns(t: f64) -> u64 {
+    (t.max(0.0) * 1e9).round() as u64
+}
+
+/// A log file read back: its messages, in file order.
+#[derive(Debug, Default)]
+pub struct Recording {
+    /// (topic, log time ns, data) of every message.
+    pub messages: Vec<(Arc<str>, u64, Vec<u8>)>,
+    /// The run's metadata.
+    pub metadata: BTreeMap<String, String>,
+    /// The file ends before its footer (its writer was killed or is still writing): the
+    /// messages are those of the chunks written until then.
+    pub truncated: bool,
+}
+
+impl Recording {
+    /// Reads `path`. A file cut short (its writer killed, or still writing) is read up to its
+    /// last complete chunk and marked [`truncated`](Self::truncated); a file that is damaged
+    /// elsewhere is an error.
+    pub fn read(path: &Path) -> Result<Self, LogError> {
+        let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
+        let mut messages = Vec::new();
+        let mut names: BTreeMap<String, Arc<str>> = BTreeMap::new();
+        // A complete file ends in the magic after its footer; one without it was cut short, and
+        // its last chunk may be half written (the writer patches a chunk's header when it
+        // finishes it), so reading stops at the first record that does not parse.
+        if !bytes.starts_with(mcap::MAGIC) {
+            return Err(io(path, "not an MCAP file (no MCAP magic at its start)"));
+        }
+        let complete = bytes.len() > 16 && bytes.ends_with(mcap::MAGIC);
+        let mut truncated = !complete;
+        for m in mcap::MessageStream::new(&bytes).map_err(|e| io(path, e))? {
+            let m = match m {
+                Ok(m) => m,
+                Err(_) if !complete => break,
+                Err(mcap::McapError::UnexpectedEof) => {
+                    truncated = true;
+                    break;
+                }
+                Err(e) => return Err(io(path, e)),
+            };
+            let topic = names
+                .entry(m.channel.topic.clone())
+                .or_insert_with(|| Arc::from(m.channel.topic.as_str()))
+                .clone();
+            messages.push((topic, m.log_time, m.data.into_owned()));
+        }
+        let mut metadata = BTreeMap::new();
+        if let Ok(Some(summary)) = mcap::Summary::read(&bytes) {
+            for idx in &summary.metadata_indexes {
+                if let Ok(md) = mcap::read::metadata(&bytes, idx) {
+                    metadata.extend(md.metadata);
+                }
+            }
+        }
+        Ok(Self {
+            messages,
+            metadata,
+            truncated,
+        })
+    }
+
+    /// The payloads on `topic`, in order.
+    pub fn topic<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = (u64, &'a [u8])> + 'a {
+        self.messages
+            .iter()
+            .filter(move |(t, _, _)| &**t == topic)
+            .map(|(_, time, d)| (*time, d.as_slice()))
+    }
+
+    /// The wire messages `M` on `topic`, in order (payloads of another length skipped).
+    pub fn messages<'a, M: common::contract::Described + Copy + Default + 'a>(
+        &'a self,
+        topic: &'a str,
+    ) -> impl Iterator<Item = M> + 'a {
+        self.topic(topic)
+            .filter_map(|(_, d)| common::contract::from_bytes::<M>(d))
+    }
+}

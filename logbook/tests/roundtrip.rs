@@ -1,0 +1,111 @@
+//! The logbook writes what it is given and reads it back bit for bit, and a file whose
+//! writer died is still readable up to its last chunk.
+
+use std::path::PathBuf;
+
+use common::msg::TorqueCmd;
+use logbook::{time_ns, Level, Logbook, LogbookSpec, RawTopic, Recording};
+
+fn dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("logbook-{}-{tag}", std::process::id()));
+    std::fs::create_dir_all(&d).expect("dir");
+    d
+}
+
+fn spec() -> LogbookSpec {
+    LogbookSpec {
+        raw: vec![RawTopic::of::<TorqueCmd>("/controller/torque")],
+        ..Default::default()
+    }
+}
+
+fn cmd(i: u64) -> TorqueCmd {
+    let mut c = TorqueCmd {
+        seq: i,
+        state_seq: i,
+        ..Default::default()
+    };
+    for (k, t) in c.tau.iter_mut().enumerate() {
+        // Values whose bits a text format would not keep.
+        *t = (i as f64 + k as f64 / 7.0).sin() * 1e-3 + f64::EPSILON * i as f64;
+    }
+    c
+}
+
+#[test]
+fn messages_come_back_bit_for_bit_in_order_with_their_times_and_events() {
+    let d = dir("roundtrip");
+    let path = d.join("t.mcap");
+    let book = Logbook::create(&path, spec()).expect("create");
+    let n = 10_000u64;
+    for i in 0..n {
+        book.message(0, time_ns(i as f64 * 1e-3), &cmd(i))
+            .expect("log");
+    }
+    book.event(time_ns(1.0), Level::Warning, "fallback");
+    let stats = book.finish().expect("finish");
+    assert_eq!(stats.messages, n + 1);
+    let rec = Recording::read(&path).expect("read");
+    assert!(!rec.truncated);
+    let back: Vec<TorqueCmd> = rec.messages("/controller/torque").collect();
+    assert_eq!(back.len() as u64, n);
+    for (i, c) in back.iter().enumerate() {
+        let want = cmd(i as u64);
+        assert_eq!(c.seq, want.seq);
+        for (a, b) in c.tau.iter().zip(want.tau) {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+    }
+    let times: Vec<u64> = rec.topic("/controller/torque").map(|(t, _)| t).collect();
+    assert!(times.windows(2).all(|w| w[0] < w[1]));
+    assert_eq!(times[1], 1_000_000);
+    assert_eq!(rec.topic("/events").count(), 1);
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn a_file_whose_writer_is_still_open_reads_up_to_its_last_flush() {
+    let d = dir("truncated");
+    let path = d.join("t.mcap");
+    let book = Logbook::create(&path, spec()).expect("create");
+    for i in 0..5000u64 {
+        book.message(0, time_ns(i as f64 * 1e-3), &cmd(i))
+            .expect("log");
+    }
+    // The writer flushes within its time bound even without more messages.
+    std::thread::sleep(std::time::Duration::from_millis(800));
+    // A copy now is what a SIGKILL would leave: no footer.
+    let copy = d.join("cut.mcap");
+    std::fs::copy(&path, &copy).expect("copy");
+    let rec = Recording::read(&copy).expect("a cut file is readable");
+    assert!(rec.truncated, "the open file has no footer yet");
+    let back: Vec<TorqueCmd> = rec.messages("/controller/torque").collect();
+    assert_eq!(
+        back.len(),
+        5000,
+        "every message logged before the flush is there"
+    );
+    assert!(back.iter().enumerate().all(|(i, c)| c.seq == i as u64));
+    book.finish().expect("finish");
+    // Cut anywhere (a half-written chunk included): fewer messages, in order, no error.
+    let bytes = std::fs::read(&path).expect("read");
+    for k in 1..16 {
+        std::fs::write(&copy, &bytes[..bytes.len() * k / 16]).expect("write");
+        let rec = Recording::read(&copy).expect("a cut file is readable");
+        assert!(rec.truncated, "cut at {k}/16");
+        let back: Vec<TorqueCmd> = rec.messages("/controller/torque").collect();
+        assert!(back.len() <= 5000);
+        assert!(back.iter().enumerate().all(|(i, c)| c.seq == i as u64));
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn a_file_that_is_not_mcap_is_an_error_naming_it() {
+    let d = dir("garbage");
+    let path = d.join("g.mcap");
+    std::fs::write(&path, b"this is not an mcap file at all").expect("write");
+    let e = Recording::read(&path).expect_err("garbage is refused");
+    assert!(e.to_string().contains("g.mcap"), "{e}");
+    std::fs::remove_dir_all(&d).ok();
+}

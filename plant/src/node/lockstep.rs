@@ -1,0 +1,94 @@
+//! Lockstep: the plant waits for the torque answering each state.
+//!
+//! Before the first answer it waits as long as it takes, re-publishing its first state so that
+//! a late joiner sees it. Afterwards a controller silent for `plant.lockstep_patience` of wall
+//! time hands the robot to the fallback; while the fallback holds it, the plant paces itself
+//! by `plant.fallback_pace` (the wall clock, or as fast as it can) and takes the first torque of
+//! any controller that answers a state published since — from then on it waits again.
+
+use std::time::Duration;
+
+use anyhow::Result;
+use common::ipc::monotonic_ns;
+use common::msg::{torque_flags, PlantState, TorqueCmd};
+use common::service::Topic;
+
+use super::realtime::Schedule;
+use super::Session;
+use crate::config::FallbackPace;
+
+/// The first torque of the run, answering `state` (re-published while waiting); `None` on
+/// SIGINT/SIGTERM.
+pub(super) fn first_answer(s: &mut Session, state: &PlantState) -> Result<Option<TorqueCmd>> {
+    let run_id = s.run_id;
+    loop {
+        let got = s.ports.torque.wait_for(Duration::from_millis(500), |c| {
+            c.run_id == run_id && c.state_seq == state.seq
+        })?;
+        if let Some(c) = got {
+            s.record_answer(&c, state);
+            return Ok(s.accept(c));
+        }
+        if s.node.stop_requested() {
+            return Ok(None);
+        }
+        s.ports.state.publish(state)?;
+        s.node.refresh_outputs()?;
+        let service = s.node.domain().service_name(Topic::Torque);
+        s.node.note_waiting(&service, Topic::Torque);
+    }
+}
+
+/// The torque for `state` in lockstep, or `None` (the fallback applies).
+pub(super) fn answer(
+    s: &mut Session,
+    state: &PlantState,
+    pace: &mut Schedule,
+) -> Result<Option<TorqueCmd>> {
+    let run_id = s.run_id;
+    if s.fallback.holds() {
+        if s.cfg.fallback_pace == FallbackPace::Realtime {
+            pace.wait(|| Ok(()))?;
+        }
+        let since = s.fallback.since_seq;
+        while let Some(c) = s.ports.torque.try_receive()? {
+            if c.run_id == run_id && c.state_seq >= since {
+                return Ok(s.accept(c));
+            }
+        }
+        return Ok(None);
+    }
+    let got = s.ports.torque.wait_for(s.silence, |c| {
+        c.run_id == run_id && (c.state_seq == state.seq || c.flags & torque_flags::SHUTDOWN != 0)
+    })?;
+    match got {
+        Some(c) => {
+            s.record_answer(&c, state);
+            Ok(s.accept(c))
+        }
+        None => {
+            // Silence: the fallback takes this period; pace it from now.
+            pace.anchor(std::time::Instant::now());
+            Ok(None)
+        }
+    }
+}
+
+impl Session {
+    /// The hops of an answer that arrived in time for its state.
+    pub(super) fn record_answer(&mut self, c: &TorqueCmd, state: &PlantState) {
+        if c.state_seq != state.seq || c.validate().is_err() {
+            return;
+        }
+        let now = monotonic_ns();
+        let n = &mut self.node;
+        n.hop(
+            "state_to_controller",
+            state.stamp_publish_ns,
+            c.stamp_state_received_ns,
+        );
+        n.hop("round_trip", state.stamp_publish_ns, now);
+        n.record("controller_compute", c.compute_ns as i64);
+        n.hop("torque_to_plant", c.stamp_publish_ns, now);
+    }
+}

@@ -1,0 +1,218 @@
+//! The plant's run log, `run.mcap` ([`logbook`]): what the plant published and received and what
+//! only the simulator knows, every period, for export (`biped export`), replay (`biped
+//! replay`), Foxglove and PlotJuggler. The plant process and the in-process runner write the
+//! same channels through [`Recorder`].
+//!
+//! | topic | content | rate |
+//! |---|---|---|
+//! | `/plant/state` | `biped::v2::PlantState`, as published | every period |
+//! | `/controller/torque` | `biped::v2::TorqueCmd`, each command received | every period |
+//! | `/plant/log` | [`LogRecord`]: state, applied torque, contact forces (→ `log.csv`) | every `run.log_every` periods |
+//! | `/vision/psi` | `biped::v2::HeadPose`, each ψ (camera or motion capture) | the camera rate |
+//! | `/eval/truth` | [`Truth`] at each frame's state (replay re-renders frames from it) | the camera rate |
+//! | `/events` | `foxglove.Log`: support switches, fallbacks, rejections, the end | as they happen |
+//! | `/tf` | `foxglove.FrameTransforms`, world → every link (the URDF's names) | `run.frame_rate` |
+
+use std::path::Path;
+
+use common::msg::{HeadPose, PlantState, TorqueCmd};
+use common::Side;
+use logbook::{Level, LogError, Logbook, LogbookSpec, RawTopic};
+use model::{Data, Humanoid};
+use nalgebra::{Rotation3, UnitQuaternion};
+
+use crate::eval::Truth;
+use crate::wire::LogRecord;
+use crate::Plant;
+
+/// The metadata key of the run's whole config, as TOML (what `biped replay` rebuilds the
+/// sensors from).
+pub const CONFIG_KEY: &str = "config.toml";
+
+/// Raw topic indices of `run.mcap`.
+pub mod topic {
+    /// `/plant/state`.
+    pub const STATE: usize = 0;
+    /// `/controller/torque`.
+    pub const TORQUE: usize = 1;
+    /// `/plant/log`.
+    pub const LOG: usize = 2;
+    /// `/vision/psi`.
+    pub const PSI: usize = 3;
+    /// `/eval/truth`.
+    pub const TRUTH: usize = 4;
+    /// The names, by index.
+    pub const NAMES: [&str; 5] = [
+        "/plant/state",
+        "/controller/torque",
+        "/plant/log",
+        "/vision/psi",
+        "/eval/truth",
+    ];
+}
+
+/// For each rooting, the floating model's link indices in the model file's link order (the
+/// right-rooted tree's, whose names the URDF and `/tf` use).
+pub fn link_orders(humanoid: &Humanoid) -> [Vec<usize>; 2] {
+    let names = link_names(humanoid);
+    [Side::Right, Side::Left].map(|s| {
+        let m = humanoid.floating(s);
+        names.iter().map(|n| m.link_index(n).unwrap_or(0)).collect()
+    })
+}
+
+/// The model file's link names, in its order.
+pub fn link_names(humanoid: &Humanoid) -> Vec<String> {
+    humanoid
+        .fixed(Side::Right)
+        .links
+        .iter()
+        .map(|l| l.name.clone())
+        .collect()
+}
+
+/// The world pose `[x, y, z, qw, qx, qy, qz]` (m; unit quaternion, link frame → world) of
+/// every link of `data` (kinematics filled in), in `order` (one of [`link_orders`]): what
+/// `/tf` carries, link by link.
+pub fn world_poses(data: &Data, order: &[usize]) -> Vec<[f64; 7]> {
+    order
+        .iter()
+        .map(|&i| {
+            let p = data.world_pos[i];
+            let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                data.world_rot[i],
+            ));
+            [p.x, p.y, p.z, q.w, q.i, q.j, q.k]
+        })
+        .collect()
+}
+
+/// The links' world poses of a published state, for a process that sees only the wire: the
+/// joint angles of a [`PlantState`] and the floating base of its [`Truth`] through the same
+/// forward kinematics the plant runs.
+#[derive(Debug, Clone)]
+pub struct StatePoses {
+    humanoid: Humanoid,
+    orders: [Vec<usize>; 2],
+    data: [Data; 2],
+    q: Vec<f64>,
+}
+
+impl StatePoses {
+    /// For `humanoid` (the plant's model).
+    pub fn new(humanoid: Humanoid) -> Self {
+        let data = [Side::Right, Side::Left].map(|s| Data::new(humanoid.floating(s)));
+        Self {
+            orders: link_orders(&humanoid),
+            q: vec![0.0; 2 + common::N_JOINTS],
+            humanoid,
+            data,
+        }
+    }
+
+    /// The world poses ([`world_poses`], model file order) with `support` the supporting foot,
+    /// `base` the world `[x, z]` of joint 1's origin (m, [`Truth::base`]) and `q` the joint
+    /// angles q1..q17 (rad, [`PlantState::q`]).
+    pub fn poses(
+        &mut self,
+        support: Side,
+        base: [f64; 2],
+        q: &[f64; common::N_JOINTS],
+    ) -> Result<Vec<[f64; 7]>, model::DynamicsError> {
+        self.q[..2].copy_from_slice(&base);
+        self.q[2..].copy_from_slice(q);
+        let s = support.index();
+        model::forward_kinematics(self.humanoid.floating(support), &mut self.data[s], &self.q)?;
+        Ok(world_poses(&self.data[s], &self.orders[s]))
+    }
+}
+
+/// Writes `run.mcap`.
+#[derive(Debug)]
+pub struct Recorder {
+    book: Logbook,
+    orders: [Vec<usize>; 2],
+    frame_every: f64,
+    next_frame: f64,
+}
+
+impl Recorder {
+    /// Creates `path` for `plant`, with poses `frame_rate` times per simulated second and the
+    /// run's `metadata`.
+    pub fn create(
+        path: &Path,
+        plant: &Plant,
+        frame_rate: f64,
+        metadata: std::collections::BTreeMap<String, String>,
+    ) -> Result<Self, LogError> {
+        let h = plant.humanoid();
+        let spec = LogbookSpec {
+            raw: vec![
+                RawTopic::of::<PlantState>(topic::NAMES[topic::STATE]),
+                RawTopic::of::<TorqueCmd>(topic::NAMES[topic::TORQUE]),
+                RawTopic::of::<LogRecord>(topic::NAMES[topic::LOG]),
+                RawTopic::of::<HeadPose>(topic::NAMES[topic::PSI]),
+                RawTopic::of::<Truth>(topic::NAMES[topic::TRUTH]),
+            ],
+            links: link_names(h),
+            urdf: Some(model::DEFAULT_URDF.to_owned()),
+            metadata,
+        };
+        Ok(Self {
+            book: Logbook::create(path, spec)?,
+            orders: link_orders(h),
+            frame_every: 1.0 / frame_rate.max(1e-3),
+            next_frame: 0.0,
+        })
+    }
+
+    /// A published state.
+    pub fn state(&self, m: &PlantState) -> Result<(), LogError> {
+        self.book
+            .message(topic::STATE, logbook::time_ns(m.t_sim), m)
+    }
+
+    /// A received command, logged at the time of the state it answers (`t` s).
+    pub fn torque(&self, t: f64, m: &TorqueCmd) -> Result<(), LogError> {
+        self.book.message(topic::TORQUE, logbook::time_ns(t), m)
+    }
+
+    /// The period's log record.
+    pub fn period(&self, r: &LogRecord) -> Result<(), LogError> {
+        self.book.message(topic::LOG, logbook::time_ns(r.t), r)
+    }
+
+    /// A ψ, at its capture time.
+    pub fn psi(&self, m: &HeadPose) -> Result<(), LogError> {
+        self.book
+            .message(topic::PSI, logbook::time_ns(m.t_sim_capture), m)
+    }
+
+    /// The truth at a frame's state.
+    pub fn truth(&self, m: &Truth) -> Result<(), LogError> {
+        self.book
+            .message(topic::TRUTH, logbook::time_ns(m.t_sim), m)
+    }
+
+    /// An event at `t` s.
+    pub fn event(&self, t: f64, level: Level, text: impl Into<String>) {
+        self.book.event(logbook::time_ns(t), level, text);
+    }
+
+    /// The links' world poses of `plant`, if a frame is due.
+    pub fn poses(&mut self, plant: &Plant) {
+        let t = plant.state.t;
+        if t + 1e-9 < self.next_frame {
+            return;
+        }
+        self.next_frame += self.frame_every;
+        let order = &self.orders[plant.state.support.index()];
+        self.book
+            .poses(logbook::time_ns(t), world_poses(plant.data(), order));
+    }
+
+    /// Closes the file.
+    pub fn finish(self) -> Result<logbook::LogStats, LogError> {
+        self.book.finish()
+    }
+}

@@ -1,0 +1,107 @@
+#!/usr/bin/env bash
+# Chaos: plant, vision and controller walking in real time for DURATION seconds (default 300,
+# the head camera and the estimator in the loop) while KILLS (default 50) SIGKILLs land on the
+# controller or the vision process, chosen at random, at random instants spread over the run;
+# each killed process is restarted after a random 0-5 s (same config and domain; with `--once`
+# it leaves at the plant's last state). Checks, printing each figure:
+#   - no fall and the run reaches its end;
+#   - every fallback counted: the plant's fallback_entries equals the fallbacks its log
+#     announces, and each controller kill is one of them (other silences longer than
+#     plant.fallback_after, e.g. a stalled process, count too and are printed);
+#   - nothing of the run's domain left in /dev/shm after the stop.
+# Exit status 0 only if every bar holds. Usage: bash scripts/chaos.sh [DURATION] [KILLS]
+# Environment: OUT (default out/chaos), BIN (default target/release), SEED (for $RANDOM).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+DURATION=${1:-300}
+KILLS=${2:-50}
+OUT=${OUT:-out/chaos}
+BIN=${BIN:-target/release}
+RANDOM=${SEED:-1}
+[ -x "$BIN/biped" ] || cargo build --release --workspace --bins
+rm -rf "$OUT"; mkdir -p "$OUT"
+"$BIN/biped" run --mode realtime --source vision --max-time "$DURATION" --steps 1000000 --set vision.course.count=200 \
+  --out "$OUT" > "$OUT/biped.out" 2>&1 &
+BPID=$!
+DOMAIN="run-$BPID"
+declare -A PID
+cleanup() {
+  kill -TERM "$BPID" 2>/dev/null || true
+  for r in controller vision; do [ -n "${PID[$r]:-}" ] && kill -TERM "${PID[$r]}" 2>/dev/null || true; done
+}
+trap cleanup EXIT
+# The launcher's own children first.
+for _ in $(seq 100); do
+  for pid in $(pgrep -P "$BPID" || true); do
+    name=$(cat "/proc/$pid/comm" 2>/dev/null || true)
+    case "$name" in controller|vision) PID[$name]=$pid ;; esac
+  done
+  [ -n "${PID[controller]:-}" ] && [ -n "${PID[vision]:-}" ] && break
+  sleep 0.1
+done
+until grep -q "controller answered" "$OUT/plant.log" 2>/dev/null; do sleep 0.1; done
+START=$(date +%s.%N)
+echo "t_s,killed,pid,restart_after_s" > "$OUT/kills.csv"
+CTL_KILLS=0; VIS_KILLS=0
+# Kill k at a random instant of its slot of DURATION/KILLS s, restart after 0-5 s; the last
+# 10 s of the run stay calm so that the last restart is up before the end.
+SLOT=$(echo "($DURATION - 10) / $KILLS" | bc -l)
+for k in $(seq 0 $((KILLS - 1))); do
+  at=$(echo "$k * $SLOT + $SLOT * ($RANDOM / 32768)" | bc -l)
+  now=$(echo "$(date +%s.%N) - $START" | bc -l)
+  wait_s=$(echo "$at - $now" | bc -l)
+  if (( $(echo "$wait_s > 0" | bc -l) )); then sleep "$wait_s"; fi
+  kill -0 "$BPID" 2>/dev/null || break
+  if (( RANDOM % 2 )); then role=controller; else role=vision; fi
+  victim=${PID[$role]:-}
+  [ -n "$victim" ] && kill -KILL "$victim" 2>/dev/null || true
+  [ -n "$victim" ] && wait "$victim" 2>/dev/null || true
+  delay=$(echo "5 * $RANDOM / 32768" | bc -l)
+  t=$(echo "$(date +%s.%N) - $START" | bc -l)
+  printf "%.3f,%s,%s,%.3f\n" "$t" "$role" "$victim" "$delay" >> "$OUT/kills.csv"
+  if [ "$role" = controller ]; then CTL_KILLS=$((CTL_KILLS + 1)); else VIS_KILLS=$((VIS_KILLS + 1)); fi
+  sleep "$delay"
+  dir="$OUT/$role-$k"; mkdir -p "$dir"
+  case $role in
+    controller) prio=45 ;;
+    vision) prio=40 ;;
+  esac
+  "$BIN/$role" run --config "$OUT/config.toml" --domain "$DOMAIN" --out "$dir" --once \
+    --rt-priority "$prio" > "$dir/$role.log" 2>&1 &
+  PID[$role]=$!
+done
+wait "$BPID" || true
+for r in controller vision; do
+  p=${PID[$r]:-}
+  if [ -n "$p" ]; then
+    for _ in $(seq 50); do kill -0 "$p" 2>/dev/null || break; sleep 0.1; done
+    kill -TERM "$p" 2>/dev/null || true
+    wait "$p" 2>/dev/null || true
+  fi
+done
+trap - EXIT
+sleep 0.5
+LEFT=0
+"$BIN/biped" leftovers --domain "$DOMAIN" > "$OUT/leftovers.txt" 2>&1 || LEFT=1
+python3 - "$OUT" "$CTL_KILLS" "$VIS_KILLS" "$LEFT" "$DURATION" <<'PY'
+import json, sys
+out, ctl, vis, left, duration = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4] == "1", float(sys.argv[5])
+s = json.load(open(f"{out}/summary.json"))
+ok = True
+print(f"chaos: {duration:.0f} s in real time, {ctl + vis} SIGKILLs ({ctl} controller, {vis} vision), each restarted after 0-5 s")
+good = s["fall"] is None and s["error"] is None and s["sim_time_s"] >= duration - 1e-6
+ok &= good
+print(f"  simulated {s['sim_time_s']:.1f} s, {s['steps']} steps, fall {s['fall']}, error {s['error']} {'ok' if good else 'FAIL'}")
+announced = sum("the fallback holds the robot" in l for l in open(f"{out}/plant.log"))
+n = s["fallback_entries"]
+good = n == announced and n >= ctl
+ok &= good
+print(f"  fallbacks counted {n}, announced {announced}, for {ctl} controller kills ({n - ctl} other "
+      f"silences; {s['fallback_periods']} periods in all), {len(s['controllers'])} controllers seen "
+      f"{'ok' if good else 'FAIL'}")
+print(f"  plant: {s['periods']} periods, {s['deadline_misses']} deadline misses, drift {1e3 * s['drift_s']:.2f} ms")
+print(f"  shared memory left: {'yes (FAIL), see leftovers.txt' if left else 'none ok'}")
+ok &= not left
+print("chaos: " + ("every bar holds" if ok else "FAILED"))
+sys.exit(0 if ok else 1)
+PY
