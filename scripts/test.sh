@@ -12,4 +12,4 @@ source scripts/pyenv.sh
 source scripts/tools.sh
 source scripts/browser.sh
 cargo build --release --workspace --all-targets
-cargo test --release --workspace
+cargo test --release --workspace --no-fail-fast

@@ -7,7 +7,8 @@ use std::path::Path;
 use std::time::Duration;
 
 use biped_tests::{
-    bin, camera, config_with, domain, leftovers, plant_log, plant_log_bytes, test_dir, Proc,
+    bin, camera, config_with, domain, leftovers, plant_log, plant_log_bytes, read_json, test_dir,
+    Proc,
 };
 
 /// The walking config with a shorter run.
@@ -240,12 +241,19 @@ fn the_vision_process_killed_mid_walk_is_replaced_and_the_walk_goes_on() {
     )
     .expect("json");
     assert!(v2["valid"].as_u64().unwrap_or(0) >= 100, "{v2}");
-    // The controller bridged the gap on held ψ (its gate), not on a fallback.
-    let psi: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.join("psi_controller.json")).expect("psi use"),
-    )
-    .expect("json");
-    assert!(psi["held"].as_u64().unwrap_or(0) > 0, "{psi}");
+    // The controller bridged the gap on the last ψ (its gate), not on a fallback: states
+    // went out without the ψ they waited for, answered with a ψ older than one frame.
+    let ctl_summary = read_json(&dir.join("summary_controller.json"));
+    assert!(
+        ctl_summary["without_fresh_psi"].as_u64().unwrap_or(0) > 0,
+        "no state went without its ψ across the swap: {ctl_summary}"
+    );
+    let psi = read_json(&dir.join("psi_controller.json"));
+    let max_age = psi["max_age_s"].as_f64().unwrap_or(0.0);
+    assert!(
+        max_age > 0.005,
+        "ψ never older than one camera frame (5 ms) across the swap: {psi}"
+    );
     assert_eq!(s["fallback_periods"].as_u64(), Some(0), "{s}");
     assert!(
         leftovers(&dom).is_empty() || {
