@@ -70,7 +70,8 @@ pub enum Command {
     /// the URDF (Foxglove's 3-D panel), joint angles, ψ, hop timings.
     View(crate::view::ViewArgs),
     /// The files of a domain left in /dev/shm and iceoryx2's directories, one a line; exits
-    /// with status 1 if there are any (the scripts' check that nothing leaked).
+    /// with status 1 if there are any (the scripts' check that nothing leaked). `--clean`
+    /// first removes what the domain's killed processes left.
     Leftovers(LeftoversArgs),
 }
 
@@ -80,11 +81,24 @@ pub struct LeftoversArgs {
     /// The domain (as given to the processes' `--domain`; `biped run` uses `run-<its pid>`).
     #[arg(long)]
     pub domain: String,
+    /// First remove the resources of the domain's dead nodes (processes killed with SIGKILL),
+    /// as the next process to join the domain would.
+    #[arg(long)]
+    pub clean: bool,
 }
 
 fn leftovers(a: &LeftoversArgs) -> Result<()> {
     let domain = common::service::Domain::new(&a.domain)
         .with_context(|| format!("--domain {}", a.domain))?;
+    if a.clean {
+        let joined = common::ipc::Participant::new(&domain, "leftovers")
+            .with_context(|| format!("cannot join domain `{}` to clean it", a.domain))?;
+        eprintln!(
+            "cleaned {} dead node(s) of domain `{}`",
+            joined.dead_nodes_cleaned(),
+            a.domain
+        );
+    }
     let left = common::ipc::domain_files(&domain);
     for f in &left {
         println!("{}", f.display());

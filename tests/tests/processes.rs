@@ -546,8 +546,8 @@ fn controller_and_vision_outlive_a_killed_plant_and_serve_the_next_run() {
     )
     .expect("json");
     assert_eq!(v["runs"].as_u64(), Some(2), "{v}");
-    // The killed plant's nodes were cleaned up by whoever joined next (the second plant, or
-    // any other process: dead nodes are cleaned machine-wide), and the rest left cleanly.
+    // The killed plant's nodes were cleaned up by the next to join its domain (the second
+    // plant), and the rest left cleanly.
     let t0 = std::time::Instant::now();
     while !leftovers(&dom).is_empty() && t0.elapsed() < Duration::from_secs(2) {
         std::thread::sleep(Duration::from_millis(20));

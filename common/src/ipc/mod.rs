@@ -759,9 +759,10 @@ fn existing_type(service: &ServiceName, config: &Config) -> Option<String> {
     })
 }
 
-/// Removes what dead nodes (processes killed with SIGKILL) left behind, every domain's;
-/// returns how many of `domain`'s were removed, and how many could not be (permissions, or
-/// another process is cleaning them).
+/// Removes what `domain`'s dead nodes (processes killed with SIGKILL) left behind; returns
+/// how many were removed, and how many could not be (permissions, or another process is
+/// cleaning them). Other domains' dead nodes are left to their own next participant (or
+/// `biped leftovers --clean`), so that runs on other domains never race for them.
 fn clean_dead_nodes(config: &Config, domain: &Domain) -> (u64, u64) {
     let (mut cleaned, mut failed) = (0, 0);
     let _ = Node::<Ipc>::list(config, |state| {
@@ -770,10 +771,11 @@ fn clean_dead_nodes(config: &Config, domain: &Domain) -> (u64, u64) {
                 .details()
                 .as_ref()
                 .is_some_and(|d| domain.owns_node(d.name().as_str()));
-            match view.try_remove_stale_resources() {
-                Ok(_) if ours => cleaned += 1,
-                Err(_) if ours => failed += 1,
-                _ => {}
+            if ours {
+                match view.try_remove_stale_resources() {
+                    Ok(_) => cleaned += 1,
+                    Err(_) => failed += 1,
+                }
             }
         }
         CallbackProgression::Continue
