@@ -2,7 +2,12 @@
 //!
 //! The background (floor, wall, sky) is ray-cast per pixel; the post and the spheres are
 //! rasterized over their projected bounding boxes with an exact ray–sphere (ray–cylinder)
-//! test per pixel and a depth test against the z-buffer. Sphere silhouettes are
+//! test per pixel and a depth test against the z-buffer. A marker whose bounding sphere is
+//! behind the camera or off the image is skipped whole; a sphere's rows are cut to the
+//! columns its cone can reach (the roots of a quadratic per row), and a row's pixels are
+//! computed 16 at a time in a loop that vectorises; the z-buffer is reset only where
+//! the last frame drew. None of this changes a pixel: it leaves out only work whose result
+//! was discarded. Sphere silhouettes are
 //! anti-aliased by their analytic pixel coverage (a real sensor integrates over the pixel
 //! area; a hard-edged image would hide the sub-pixel information the estimator uses).
 //! Shading is Lambert with an ambient term; colours are linear, scaled to 0–255 without
@@ -34,19 +39,29 @@ pub struct Noise {
 
 const SKY: [f64; 3] = [0.70, 0.80, 0.92];
 
+/// Pixels of a row a sphere's rasterisation computes at once.
+const LANES: usize = 16;
+
 /// Renders scenes with a reusable z-buffer, so that a frame allocates nothing.
 #[derive(Debug, Clone)]
 pub struct Renderer {
     camera: Camera,
     zbuf: Vec<f32>,
-    /// (i − cx)/fx per column.
+    /// (i − cx)/fx per column (in f64, then rounded).
     cols: Vec<f32>,
+    /// (i − cx)/fx per column in f32 arithmetic (what the sphere test computes per pixel).
+    col_a: Vec<f32>,
     /// Scratch: the background class of each pixel of a row.
     class: Vec<u8>,
     /// Noise samples of σ `noise_sigma`, rounded to grey levels (empty until noise is used).
     noise: Vec<i8>,
     /// The σ of `noise`.
     noise_sigma: f64,
+    /// Pixel boxes (columns i0..=i1, rows j0..=j1) the last frame may have written depths
+    /// into: the z-buffer is +∞ everywhere else, so the next frame resets only these.
+    dirty: Vec<[usize; 4]>,
+    /// Scratch: per marker, whether its post and whether its spheres may show.
+    seen: Vec<(bool, bool)>,
 }
 
 impl Renderer {
@@ -55,13 +70,18 @@ impl Renderer {
         let cols: Vec<f32> = (0..camera.width)
             .map(|i| ((f64::from(i) - camera.cx) / camera.fx) as f32)
             .collect();
+        let (fx, cx) = (camera.fx as f32, camera.cx as f32);
+        let col_a = (0..camera.width).map(|i| (i as f32 - cx) / fx).collect();
         Self {
             camera,
+            col_a,
             zbuf: vec![f32::INFINITY; camera.pixels()],
             class: vec![0; cols.len()],
             cols,
             noise: Vec::new(),
             noise_sigma: f64::NAN,
+            dirty: Vec::new(),
+            seen: Vec::new(),
         }
     }
 
@@ -72,7 +92,41 @@ impl Renderer {
 
     /// Render `scene` seen by the camera at pose `camera_in_world` (Σ_C in the world) into
     /// `image`, which must be of the camera's resolution (else an error and nothing drawn).
+    ///
+    /// On a CPU with AVX2 the same code runs compiled for it (the same IEEE operations in the
+    /// same order, so the same image; only the vectorised loops are wider).
     pub fn render(
+        &mut self,
+        scene: &Stage,
+        camera_in_world: &Isometry3<f64>,
+        noise: Option<Noise>,
+        image: &mut ImageViewMut,
+    ) -> Result<(), ImageError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { self.render_avx2(scene, camera_in_world, noise, image) };
+        }
+        self.render_any(scene, camera_in_world, noise, image)
+    }
+
+    /// [`Renderer::render`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn render_avx2(
+        &mut self,
+        scene: &Stage,
+        camera_in_world: &Isometry3<f64>,
+        noise: Option<Noise>,
+        image: &mut ImageViewMut,
+    ) -> Result<(), ImageError> {
+        self.render_any(scene, camera_in_world, noise, image)
+    }
+
+    /// [`Renderer::render`] for any CPU (inlined into each caller, so compiled for its
+    /// target features).
+    #[inline(always)]
+    fn render_any(
         &mut self,
         scene: &Stage,
         camera_in_world: &Isometry3<f64>,
@@ -148,11 +202,28 @@ impl Renderer {
                 px.copy_from_slice(&palette[usize::from(c).min(4)]);
             }
         }
-        self.zbuf.fill(f32::INFINITY);
+        // Reset the z-buffer where the last frame drew.
+        for [i0, i1, j0, j1] in self.dirty.drain(..) {
+            let w = cam.width as usize;
+            for j in j0..=j1 {
+                self.zbuf[j * w + i0..=j * w + i1].fill(f32::INFINITY);
+            }
+        }
 
         let world_to_cam = camera_in_world.inverse();
+        // Each marker's origin (its post's top) in the camera frame, and whether the marker
+        // can show at all: a bounding sphere about the origin, tested before its spheres.
+        let mut seen = std::mem::take(&mut self.seen);
+        seen.clear();
+        seen.extend(scene.placements().map(|(p, t)| {
+            let o = world_to_cam * nalgebra::Point3::from(p.translation.vector);
+            // The post's top corners average to its top's centre: with that behind the
+            // camera, a corner is too, and `post` would draw nothing.
+            let post = o.z > 0.0;
+            (post, may_show(&o.coords, bounding_radius(t), &cam))
+        }));
         if let Some(post) = scene.post {
-            for (placement, _) in scene.placements() {
+            for ((placement, _), _) in scene.placements().zip(&seen).filter(|(_, s)| s.0) {
                 let top = placement.translation.vector;
                 self.post(
                     &world_to_cam,
@@ -167,7 +238,9 @@ impl Renderer {
         }
         let spheres = scene
             .placements()
-            .flat_map(|(p, t)| t.spheres.iter().map(move |s| (p * s.centre, s)))
+            .zip(&seen)
+            .filter(|(_, s)| s.1)
+            .flat_map(|((p, t), _)| t.spheres.iter().map(move |s| (p * s.centre, s)))
             .chain(scene.occluders.iter().map(|s| (s.centre, s)));
         for (centre_w, s) in spheres {
             let c: Vector3<f32> = (world_to_cam * centre_w).coords.cast();
@@ -180,6 +253,7 @@ impl Renderer {
                 image,
             );
         }
+        self.seen = seen;
 
         if let Some(n) = noise.filter(|n| n.sigma > 0.0) {
             if n.sigma != self.noise_sigma {
@@ -193,6 +267,7 @@ impl Renderer {
 
     /// Rasterize one sphere (centre `c` in the camera frame, m) with coverage
     /// anti-aliasing and a depth test.
+    #[inline(always)]
     fn sphere(
         &mut self,
         c: &Vector3<f32>,
@@ -220,55 +295,101 @@ impl Renderer {
         } else {
             0.0
         };
+        self.dirty.push([i0, i1, j0, j1]);
+        // The cone test along a row, (a·c.x + bc)² ≥ k·(a² + b² + 1), is a quadratic in a:
+        // its roots (in f64, widened by a pixel each side) bound the columns to test. The
+        // cone reaches a pixel past the silhouette's half-pixel rim, so the columns left out
+        // are ones the test below would reject.
+        let qa = f64::from(c.x).powi(2) - f64::from(k);
+        let inv_qa = 1.0 / qa;
         for j in j0..=j1 {
             let b = (j as f32 - cy) / fy;
             let (b2, bc) = (b * b, b * c.y + c.z);
-            for i in i0..=i1 {
-                let a = (i as f32 - cx) / fx;
-                let q = a * a + b2 + 1.0;
-                let dc = a * c.x + bc;
-                if dc <= 0.0 || dc * dc < k * q {
+            let (mut lo, mut hi) = (i0, i1);
+            if qa < 0.0 {
+                let (bc64, q1) = (f64::from(bc), f64::from(b2) + 1.0);
+                let qb = f64::from(c.x) * bc64;
+                let disc = qb * qb - qa * (bc64 * bc64 - f64::from(k) * q1);
+                if disc < 0.0 {
                     continue;
                 }
-                let inv = 1.0 / q.sqrt();
-                let dn = Vector3::new(a * inv, b * inv, inv);
-                let along = dn.dot(c);
-                let miss2 = (c2 - along * along).max(0.0);
-                // Outside the silhouette by half a pixel or more: not covered (the test
-                // below, without its root and division).
-                let reach = r + 0.5 * along / fx;
-                if miss2 >= reach * reach {
+                let (fx64, cx64) = (f64::from(fx), f64::from(cx));
+                let root = disc.sqrt();
+                // qa < 0: (−qb + root)/qa ≤ (−qb − root)/qa.
+                let (a0, a1) = ((-qb + root) * inv_qa, (-qb - root) * inv_qa);
+                let (u0, u1) = (a0 * fx64 + cx64 - 1.0, a1 * fx64 + cx64 + 1.0);
+                if u1 < i0 as f64 || u0 > i1 as f64 {
                     continue;
                 }
-                let miss = miss2.sqrt();
-                // Signed distance of the pixel centre from the silhouette, in pixels.
-                let edge = (miss - r) * fx / along;
-                let cover = (0.5 - edge).clamp(0.0, 1.0);
-                if cover <= 0.0 {
-                    continue;
+                lo = lo.max(u0.floor().max(0.0) as usize);
+                hi = hi.min(u1.ceil() as usize);
+            }
+            // The row's pixels LANES at a time: every quantity of the test and the shading
+            // for all of them in a loop the compiler vectorises (the same operations as one
+            // pixel at a time, so the same values), then the depth test and the writes.
+            let mut i = lo;
+            while i <= hi {
+                let n = (hi + 1 - i).min(LANES);
+                let mut hit = [false; LANES];
+                let (mut cover, mut depth, mut shade) =
+                    ([0.0f32; LANES], [0.0; LANES], [0.0; LANES]);
+                let lanes = self.col_a[i..i + n]
+                    .iter()
+                    .zip(&mut hit)
+                    .zip(&mut cover)
+                    .zip(&mut depth)
+                    .zip(&mut shade);
+                for ((((&a, hit), cover), depth), shade) in lanes {
+                    let q = a * a + b2 + 1.0;
+                    let dc = a * c.x + bc;
+                    let in_cone = (dc > 0.0) & (dc * dc >= k * q);
+                    let inv = 1.0 / q.sqrt();
+                    let dn = Vector3::new(a * inv, b * inv, inv);
+                    let along = dn.dot(c);
+                    let miss2 = (c2 - along * along).max(0.0);
+                    // Outside the silhouette by half a pixel or more: not covered (the
+                    // coverage test, without its root and division).
+                    let reach = r + 0.5 * along / fx;
+                    let near = miss2 < reach * reach;
+                    let miss = miss2.sqrt();
+                    // Signed distance of the pixel centre from the silhouette, in pixels.
+                    let edge = (miss - r) * fx / along;
+                    *cover = (0.5 - edge).clamp(0.0, 1.0);
+                    *hit = in_cone & near & (*cover > 0.0);
+                    let t = if miss2 < r2 {
+                        along - (r2 - miss2).sqrt()
+                    } else {
+                        along
+                    };
+                    *depth = t * dn.z;
+                    let nrm = (dn * t - c) / r;
+                    *shade = amb + (1.0 - amb) * nrm.dot(light_c).max(0.0);
                 }
-                let t = if miss2 < r2 {
-                    along - (r2 - miss2).sqrt()
-                } else {
-                    along
-                };
-                let depth = t * dn.z;
-                let k = j * w + i;
-                if depth >= self.zbuf[k] {
-                    continue;
+                for m in (0..n).filter(|&m| hit[m]) {
+                    let (ii, cover) = (i + m, cover[m]);
+                    let kz = j * w + ii;
+                    if depth[m] >= self.zbuf[kz] {
+                        continue;
+                    }
+                    let px = image.pixel_mut(ii as u32, j as u32);
+                    let mut rgb = [0.0; 3];
+                    if cover >= 1.0 {
+                        // Wholly covered: the blend below with the old pixel's weight 0.
+                        for ch in 0..3 {
+                            rgb[ch] = albedo[ch] * shade[m];
+                        }
+                    } else {
+                        let old = [px[0], px[1], px[2]].map(|x| f32::from(x) / 255.0);
+                        for ch in 0..3 {
+                            rgb[ch] = cover * albedo[ch] * shade[m] + (1.0 - cover) * old[ch];
+                        }
+                    }
+                    put(px, rgb);
+                    if cover >= 0.5 {
+                        self.zbuf[kz] = depth[m];
+                    }
                 }
-                let n = (dn * t - c) / r;
-                let shade = amb + (1.0 - amb) * n.dot(light_c).max(0.0);
-                let px = image.pixel_mut(i as u32, j as u32);
-                let old = [px[0], px[1], px[2]].map(|x| f32::from(x) / 255.0);
-                let mut rgb = [0.0; 3];
-                for ch in 0..3 {
-                    rgb[ch] = cover * albedo[ch] * shade + (1.0 - cover) * old[ch];
-                }
-                put(px, rgb);
-                if cover >= 0.5 {
-                    self.zbuf[k] = depth;
-                }
+                i += n;
             }
         }
     }
@@ -276,6 +397,7 @@ impl Renderer {
     /// Rasterize the vertical post from the floor to `top` (world, m) over its projected
     /// bounding box, with an exact ray–cylinder test.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn post(
         &mut self,
         world_to_cam: &Isometry3<f64>,
@@ -311,6 +433,7 @@ impl Renderer {
             clampv(vmin.floor()),
             clampv(vmax.ceil()),
         );
+        self.dirty.push([i0, i1, j0, j1]);
         let cam_in_world = world_to_cam.inverse();
         let rot: Matrix3<f32> = cam_in_world.rotation.to_rotation_matrix().matrix().cast();
         let o: Vector3<f32> = cam_in_world.translation.vector.cast();
@@ -362,8 +485,39 @@ pub fn render(
     Renderer::new(*camera).render(scene, camera_in_world, noise, image)
 }
 
+/// Radius (m) of a sphere about the target frame's origin that holds all its spheres.
+fn bounding_radius(t: &crate::scene::Target) -> f64 {
+    t.spheres
+        .iter()
+        .map(|s| s.centre.coords.norm() + s.radius)
+        .fold(0.0, f64::max)
+}
+
+/// Whether a sphere of radius `r` about `o` (camera frame, m) may put a pixel on the image:
+/// `false` only where every sphere inside it would be left out by [`Renderer::sphere`]
+/// (wholly behind z = 1 mm, or its bounding box off the image, here with two pixels more
+/// of margin for the f32 rounding of the spheres' own boxes).
+fn may_show(o: &Vector3<f64>, r: f64, cam: &Camera) -> bool {
+    if o.z + r <= 0.0 {
+        return false;
+    }
+    let (zn, zf) = (o.z - r, o.z + r);
+    if zn <= 1e-2 {
+        return true; // too near to bound by a box: test its spheres one by one
+    }
+    let lo = |x: f64| (x / zn).min(x / zf);
+    let hi = |x: f64| (x / zn).max(x / zf);
+    let umin = cam.fx * lo(o.x - r) + cam.cx - 3.0;
+    let umax = cam.fx * hi(o.x + r) + cam.cx + 3.0;
+    let vmin = cam.fy * lo(o.y - r) + cam.cy - 3.0;
+    let vmax = cam.fy * hi(o.y + r) + cam.cy + 3.0;
+    let (wm, hm) = (f64::from(cam.width) - 1.0, f64::from(cam.height) - 1.0);
+    !(umax < 0.0 || vmax < 0.0 || umin > wm || vmin > hm)
+}
+
 /// Conservative pixel bounding box (inclusive) of a sphere in front of the camera, one pixel
 /// of margin for the anti-aliased rim; `None` if it is off the image.
+#[inline(always)]
 fn bbox(c: &Vector3<f32>, r: f32, cam: &Camera) -> Option<(usize, usize, usize, usize)> {
     let (zn, zf) = (c.z - r, c.z + r);
     let lo = |x: f32| (x / zn).min(x / zf);
@@ -388,7 +542,7 @@ fn bbox(c: &Vector3<f32>, r: f32, cam: &Camera) -> Option<(usize, usize, usize, 
 /// Write linear RGB in [0, 1] as bytes, rounded to the nearest grey level (ties to even:
 /// adding 1.5·2²³ leaves the rounded value in the low mantissa bits, without the saturating
 /// float-to-int cast, which does not vectorise).
-#[inline]
+#[inline(always)]
 fn put(px: &mut [u8], rgb: [f32; 3]) {
     const MAGIC: f32 = 12_582_912.0;
     for (p, c) in px.iter_mut().zip(rgb) {
@@ -402,7 +556,7 @@ fn put(px: &mut [u8], rgb: [f32; 3]) {
 /// cast does not vectorise): adding 1.5·2²³ rounds x to an integer r, whose parity is the
 /// lowest mantissa bit; ⌊x⌋ = r − 1 where r > x. Beyond 2²² (floor squares a million
 /// kilometres away, far below a pixel) the parity is arbitrary.
-#[inline]
+#[inline(always)]
 fn floor_parity(x: f32) -> u8 {
     const MAGIC: f32 = 12_582_912.0;
     let shifted = x + MAGIC;
@@ -430,6 +584,7 @@ fn noise_table(sigma: f64) -> Vec<i8> {
 
 /// Add noise to every byte: each row the slice of `table` from an offset drawn from the
 /// stream of `seed`, saturating at 0 and 255 (a loop the compiler vectorises).
+#[inline(always)]
 fn add_noise(image: &mut ImageViewMut, seed: u64, table: &[i8]) {
     let mut rng = SplitMix64::new(seed);
     for row in image.rows_mut() {
@@ -474,6 +629,81 @@ mod tests {
             v.len()
         };
         assert!(distinct(235) >= 2 && distinct(5) >= 2);
+    }
+
+    /// A marker drawn as a marker (culled whole when its bounding sphere cannot show) and its
+    /// spheres drawn as occluders (never culled) give the same image, from poses where it is
+    /// in view, cut by each border, off the image and behind the camera.
+    #[test]
+    fn culling_a_marker_never_drops_a_sphere_that_shows() {
+        let cam = Camera::with_hfov(320, 240, 60.0);
+        let mut marker = Stage::ahead(1.5, 1.55);
+        marker.post = None;
+        let mut loose = marker.clone();
+        loose.target.spheres.clear();
+        loose.occluders = marker
+            .target
+            .spheres
+            .iter()
+            .map(|s| crate::scene::Sphere {
+                centre: marker.target_in_world * s.centre,
+                ..*s
+            })
+            .collect();
+        let (mut a, mut b) = (Image::new(320, 240), Image::new(320, 240));
+        let mut renderer = Renderer::new(cam);
+        let mut drawn = 0;
+        for k in 0..120u32 {
+            // Yaw all round and pitch ±23°, so the marker crosses every border.
+            let yaw = -3.1 + 6.2 * f64::from(k % 40) / 39.0;
+            let pitch = [-0.4, 0.0, 0.4][k as usize / 40];
+            let head = Isometry3::from_parts(
+                nalgebra::Translation3::new(0.0, 0.0, 1.55),
+                nalgebra::UnitQuaternion::from_euler_angles(0.0, pitch, yaw),
+            );
+            let pose = Mount::default().camera_in_world(&head);
+            renderer
+                .render(&marker, &pose, None, &mut a.view_mut())
+                .expect("size");
+            renderer
+                .render(&loose, &pose, None, &mut b.view_mut())
+                .expect("size");
+            assert!(a == b, "yaw {yaw}, pitch {pitch}: the images differ");
+            let mut bare = loose.clone();
+            bare.occluders.clear();
+            let mut c = Image::new(320, 240);
+            renderer
+                .render(&bare, &pose, None, &mut c.view_mut())
+                .expect("size");
+            drawn += usize::from(a != c);
+        }
+        // The marker is in view (wholly or in part) for some poses, not for others.
+        assert!(drawn >= 5 && drawn < 100, "marker drawn in {drawn} of 120 poses");
+    }
+
+    /// A renderer that drew a near sphere over much of the image draws the next frame as a
+    /// new renderer would: the z-buffer is reset where the last frame wrote.
+    #[test]
+    fn the_z_buffer_is_reset_where_the_last_frame_drew() {
+        let cam = Camera::with_hfov(320, 240, 60.0);
+        let head = Mount::default().camera_in_world(&Isometry3::translation(0.0, 0.0, 1.55));
+        let scene = Stage::ahead(1.0, 1.55);
+        let mut near = scene.clone();
+        near.occluders.push(crate::scene::Sphere {
+            centre: nalgebra::Point3::new(0.4, 0.05, 1.55),
+            radius: 0.1,
+            colour: [0.5, 0.5, 0.5],
+        });
+        let (mut a, mut b) = (Image::new(320, 240), Image::new(320, 240));
+        let mut used = Renderer::new(cam);
+        used.render(&near, &head, None, &mut a.view_mut())
+            .expect("size");
+        used.render(&scene, &head, None, &mut a.view_mut())
+            .expect("size");
+        Renderer::new(cam)
+            .render(&scene, &head, None, &mut b.view_mut())
+            .expect("size");
+        assert!(a == b);
     }
 
     #[test]
