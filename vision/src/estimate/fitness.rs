@@ -70,22 +70,36 @@ impl ChromaImage {
     // sample (18 % of the loop's time in its own frame).
     #[inline(always)]
     fn bilinear(&self, u: f32, v: f32) -> [f32; 2] {
+        let (q, fu, fv) = self.corners(u, v);
+        lerp(q, fu, fv)
+    }
+
+    /// The four pixels around (u, v), which must lie as for [`ChromaImage::bilinear`]:
+    /// [A, B] of (i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1), and the fractions (fu, fv).
+    #[inline(always)]
+    fn corners(&self, u: f32, v: f32) -> ([[f32; 2]; 4], f32, f32) {
         let (i, j) = (u as usize, v as usize);
         let (fu, fv) = (u - i as f32, v - j as f32);
         let k = j * self.width + i;
         let w = self.width;
-        // [A, B] of (i, j), (i + 1, j) and of the row below: lerp down, then across.
         // One bounds check for the four pixels.
         let q = &self.px[k..k + w + 2];
-        let (t0, t1, b0, b1) = (q[0], q[1], q[w], q[w + 1]);
-        let l = [
-            t0[0] + (b0[0] - t0[0]) * fv,
-            t0[1] + (b0[1] - t0[1]) * fv,
-            t1[0] + (b1[0] - t1[0]) * fv,
-            t1[1] + (b1[1] - t1[1]) * fv,
-        ];
-        [l[0] + (l[2] - l[0]) * fu, l[1] + (l[3] - l[1]) * fu]
+        ([q[0], q[1], q[w], q[w + 1]], fu, fv)
     }
+}
+
+/// Bilinear interpolation of the corners `q` (as [`ChromaImage::corners`] gives them) at the
+/// fractions (fu, fv): lerp down, then across.
+#[inline(always)]
+fn lerp(q: [[f32; 2]; 4], fu: f32, fv: f32) -> [f32; 2] {
+    let [t0, t1, b0, b1] = q;
+    let l = [
+        t0[0] + (b0[0] - t0[0]) * fv,
+        t0[1] + (b0[1] - t0[1]) * fv,
+        t1[0] + (b1[0] - t1[0]) * fv,
+        t1[1] + (b1[1] - t1[1]) * fv,
+    ];
+    [l[0] + (l[2] - l[0]) * fu, l[1] + (l[3] - l[1]) * fu]
 }
 
 /// A colour to match, on the chroma plane, with the match's threshold and ramp: the unit hue
@@ -157,6 +171,12 @@ pub(crate) const STRIP_RINGS: [(f32, f32, usize); 2] = [(1.0, 0.5, 12), (1.6, 1.
 const SURFACE: usize = 18;
 /// Samples per sphere, surface then strip.
 const SAMPLES: usize = 38;
+/// The larger of the surface's and the strip's sample counts.
+const RING_SET: usize = if SURFACE > SAMPLES - SURFACE {
+    SURFACE
+} else {
+    SAMPLES - SURFACE
+};
 
 /// Per-sphere outcome of a detailed evaluation.
 #[derive(Debug, Clone, Copy, Default)]
@@ -238,7 +258,29 @@ impl Fitness {
 
     /// Fitness of a pose: mean over the `active` spheres of (mean surface match − mean strip
     /// match); a sphere the pose puts outside the image counts 0.
+    ///
+    /// On a CPU with AVX2 the same code runs compiled for it (the same IEEE operations in the
+    /// same order, so the same fitness).
     pub(crate) fn fitness(&self, pose: &Pose, active: &[usize], frame: &ChromaImage) -> f32 {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { self.fitness_avx2(pose, active, frame) };
+        }
+        self.fitness_any(pose, active, frame)
+    }
+
+    /// [`Fitness::fitness`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn fitness_avx2(&self, pose: &Pose, active: &[usize], frame: &ChromaImage) -> f32 {
+        self.fitness_any(pose, active, frame)
+    }
+
+    /// [`Fitness::fitness`] for any CPU (inlined into each caller, so compiled for its
+    /// target features).
+    #[inline(always)]
+    fn fitness_any(&self, pose: &Pose, active: &[usize], frame: &ChromaImage) -> f32 {
         let rot = pose.q.to_rotation_matrix().into_inner();
         let mut total = 0.0;
         for &k in active {
@@ -248,6 +290,7 @@ impl Fitness {
     }
 
     /// The score of sphere `k` at the pose (`rot`, `t`).
+    #[inline(always)]
     pub(crate) fn sphere_score(
         &self,
         rot: &Matrix3<f32>,
@@ -301,27 +344,27 @@ impl Fitness {
         // Most spheres lie wholly on the image: their samples are summed without a test each
         // (the same sums, in the same order).
         let all_on = us.iter().zip(&vs).all(|(&u, &v)| on_image(u, v));
-        let mean = |range: std::ops::Range<usize>| {
-            let (mut acc, mut n) = (0.0f32, 0usize);
-            if all_on {
-                for (&u, &v) in us[range.clone()].iter().zip(&vs[range.clone()]) {
-                    acc += s.hue.matching(frame.bilinear(u, v));
-                }
-                return (acc, range.len());
-            }
-            for (&u, &v) in us[range.clone()].iter().zip(&vs[range]) {
-                if on_image(u, v) {
-                    acc += s.hue.matching(frame.bilinear(u, v));
-                    n += 1;
-                }
-            }
-            (acc, n)
-        };
-        let (surf, nsurf) = mean(0..SURFACE);
+        let (surf, nsurf) = sum_matches(
+            &s.hue,
+            frame,
+            &us[..SURFACE],
+            &vs[..SURFACE],
+            all_on,
+            umax,
+            vmax,
+        );
         if 2 * nsurf < SURFACE {
             return SphereScore::default();
         }
-        let (strip, nstrip) = mean(SURFACE..SAMPLES);
+        let (strip, nstrip) = sum_matches(
+            &s.hue,
+            frame,
+            &us[SURFACE..],
+            &vs[SURFACE..],
+            all_on,
+            umax,
+            vmax,
+        );
         SphereScore {
             score: surf / nsurf as f32 - strip / nstrip.max(1) as f32,
             seen: true,
@@ -333,4 +376,51 @@ impl Fitness {
     pub(crate) fn matching(&self, ab: [f32; 2], hue: &Hue) -> f32 {
         hue.matching(ab)
     }
+}
+
+/// The sum of `hue`'s match over the samples at (`us`, `vs`) that lie on the image
+/// (0 ≤ u < `umax`, 0 ≤ v < `vmax`), and their number; with `all_on` every sample is known to
+/// lie on it and none is tested (the same sum, in the same order). A function rather than a
+/// closure so that it can be inlined always, into callers compiled for AVX2 too.
+#[inline(always)]
+fn sum_matches(
+    hue: &Hue,
+    frame: &ChromaImage,
+    us: &[f32],
+    vs: &[f32],
+    all_on: bool,
+    umax: f32,
+    vmax: f32,
+) -> (f32, usize) {
+    let mut acc = 0.0f32;
+    if all_on && us.len() <= RING_SET && vs.len() == us.len() {
+        // Three passes: gather the corners (scalar loads), interpolate and match every
+        // sample (a loop of fixed length the compiler vectorises), then sum in order (the
+        // same sum as one sample at a time).
+        let n = us.len();
+        let (mut q, mut fu, mut fv) = (
+            [[[0.0f32; 2]; 4]; RING_SET],
+            [0.0; RING_SET],
+            [0.0; RING_SET],
+        );
+        for ((((&u, &v), q), fu), fv) in us.iter().zip(vs).zip(&mut q).zip(&mut fu).zip(&mut fv) {
+            (*q, *fu, *fv) = frame.corners(u, v);
+        }
+        let mut m = [0.0f32; RING_SET];
+        for (((m, &q), &fu), &fv) in m.iter_mut().zip(&q).zip(&fu).zip(&fv) {
+            *m = hue.matching(lerp(q, fu, fv));
+        }
+        for &x in &m[..n] {
+            acc += x;
+        }
+        return (acc, n);
+    }
+    let mut n = 0;
+    for (&u, &v) in us.iter().zip(vs) {
+        if u >= 0.0 && v >= 0.0 && u < umax && v < vmax {
+            acc += hue.matching(frame.bilinear(u, v));
+            n += 1;
+        }
+    }
+    (acc, n)
 }
