@@ -678,7 +678,10 @@ mod tests {
             drawn += usize::from(a != c);
         }
         // The marker is in view (wholly or in part) for some poses, not for others.
-        assert!(drawn >= 5 && drawn < 100, "marker drawn in {drawn} of 120 poses");
+        assert!(
+            (5..100).contains(&drawn),
+            "marker drawn in {drawn} of 120 poses"
+        );
     }
 
     /// A renderer that drew a near sphere over much of the image draws the next frame as a
