@@ -126,15 +126,27 @@ fn spawn(name: &'static str, args: &[String], dir: &Path) -> Result<Child2> {
     Ok(Child2 { name, child })
 }
 
-/// The outcome of a finished three-process run in `dir`: the plant's `log.csv` for the series
-/// and frames, its `summary.json` for the counts, the fall and the wall time.
-pub fn outcome_of(dir: &Path, frame_rate: f64, wall: f64) -> Result<crate::runner::Outcome> {
+/// The outcome of a finished three-process run in `dir`: the plant's `run.mcap` for the series
+/// and frames, its `summary.json` for the counts, the fall and the wall time. With `logged`
+/// false (the run wrote no log) the series and frames are empty.
+pub fn outcome_of(
+    dir: &Path,
+    frame_rate: f64,
+    wall: f64,
+    logged: bool,
+) -> Result<crate::runner::Outcome> {
     let path = dir.join("summary.json");
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("cannot read {}", path.display()))?;
     let summary: serde_json::Value = serde_json::from_str(&text)?;
-    let humanoid = Humanoid::default_model()?;
-    let mut o = outcome_from_log(&dir.join("run.mcap"), &humanoid, frame_rate)?;
+    let mut o = if logged {
+        let humanoid = Humanoid::default_model()?;
+        outcome_from_log(&dir.join("run.mcap"), &humanoid, frame_rate)?
+    } else {
+        let mut o = crate::runner::Outcome::empty();
+        o.sim_time = summary["sim_time_s"].as_f64().unwrap_or(0.0);
+        o
+    };
     o.wall_time = summary["wall_time_s"].as_f64().unwrap_or(wall);
     o.fall = summary["fall"].as_str().map(String::from);
     o.error = summary["error"].as_str().map(String::from);
@@ -171,7 +183,16 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
     let mut runs = vec![];
     for dir in &a.runs {
         let cfg = RunConfig::load(&dir.join("config.toml").to_string_lossy())?;
-        runs.push((cfg.controller.d, outcome_of(dir, cfg.run.frame_rate, 0.0)?));
+        if !dir.join("run.mcap").is_file() {
+            bail!(
+                "{}: no run.mcap (the run was made with run.log = false)",
+                dir.display()
+            );
+        }
+        runs.push((
+            cfg.controller.d,
+            outcome_of(dir, cfg.run.frame_rate, 0.0, true)?,
+        ));
     }
     let refs: Vec<(f64, &crate::runner::Outcome)> = runs.iter().map(|(d, o)| (*d, o)).collect();
     std::fs::create_dir_all(&a.out)?;
@@ -372,7 +393,8 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         serde_json::to_string_pretty(&timing)? + "\n",
     )?;
     // Report and pictures from the plant's log.
-    let o = outcome_of(&a.out, cfg.run.frame_rate, wall)?;
+    let logged = cfg.run.log;
+    let o = outcome_of(&a.out, cfg.run.frame_rate, wall, logged)?;
     let mut report = Report::new(
         &cfg.name,
         cfg.controller.d,
@@ -389,25 +411,27 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         a.out.join("report.json"),
         serde_json::to_string_pretty(&report)? + "\n",
     )?;
-    write_pictures(
-        &a.out,
-        &[(cfg.controller.d, &o)],
-        cfg.run.frame_rate,
-        report.steady_from_s,
-    )?;
-    std::fs::write(
-        a.out.join("gait.svg"),
-        svg::strobe(&o.frames, (cfg.run.frame_rate / 4.0).max(1.0) as usize),
-    )?;
-    std::fs::write(
-        a.out.join("gait.html"),
-        svg::animation(
-            &format!("{} D = {} (three processes)", cfg.name, cfg.controller.d),
-            &o.frames,
-            &crate::runner::box_sizes(&Humanoid::default_model()?),
+    if logged {
+        write_pictures(
+            &a.out,
+            &[(cfg.controller.d, &o)],
             cfg.run.frame_rate,
-        ),
-    )?;
+            report.steady_from_s,
+        )?;
+        std::fs::write(
+            a.out.join("gait.svg"),
+            svg::strobe(&o.frames, (cfg.run.frame_rate / 4.0).max(1.0) as usize),
+        )?;
+        std::fs::write(
+            a.out.join("gait.html"),
+            svg::animation(
+                &format!("{} D = {} (three processes)", cfg.name, cfg.controller.d),
+                &o.frames,
+                &crate::runner::box_sizes(&Humanoid::default_model()?),
+                cfg.run.frame_rate,
+            ),
+        )?;
+    }
 
     println!("plant timing (µs):\n{}", table(&tp));
     if !tv.is_empty() {
@@ -431,12 +455,18 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     );
     println!("  report   {}", a.out.join("report.json").display());
     println!("  timing   {}", a.out.join("timing.json").display());
-    println!(
-        "  logs     {} (plant: states, torques, ψ, events, link poses), {} (controller's terms); \
-         `biped export --csv` writes log.csv, psi.csv, controller.csv",
-        a.out.join("run.mcap").display(),
-        a.out.join("controller.mcap").display()
-    );
-    println!("  pictures {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths,gait}}.svg, gait.html", a.out.display());
+    if logged {
+        println!(
+            "  logs     {} (plant: states, torques, ψ, events, link poses), {} (controller's terms); \
+             `biped export --csv` writes log.csv, psi.csv, controller.csv",
+            a.out.join("run.mcap").display(),
+            a.out.join("controller.mcap").display()
+        );
+        println!("  pictures {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths,gait}}.svg, gait.html", a.out.display());
+    } else {
+        println!(
+            "  no logs and no pictures (run.log = false): the report holds the plant's counts only"
+        );
+    }
     Ok(report)
 }

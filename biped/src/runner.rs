@@ -241,15 +241,15 @@ impl Runner {
     }
 
     /// Run until the configured number of steps, the time limit, a fall or an error. With a
-    /// `dir`, writes the plant log `run.mcap` and the controller log `controller.mcap` there as
-    /// it goes (by writer threads, finished on every exit path); `progress` is called about once
+    /// `dir` (and `run.log`), writes the plant log `run.mcap` and the controller log
+    /// `controller.mcap` there as it goes (by writer threads, finished on every exit path); `progress` is called about once
     /// per simulated second.
     pub fn run(
         &mut self,
         dir: Option<&Path>,
         mut progress: impl FnMut(&SimState, u32),
     ) -> Result<Outcome> {
-        let (mut log, terms_log) = match dir {
+        let (mut log, terms_log) = match dir.filter(|_| self.cfg.run.log) {
             Some(d) => (
                 Some(
                     Recorder::create(

@@ -62,6 +62,12 @@ pub struct RunSection {
     pub steps: u32,
     /// Stop after this much simulated time, s.
     pub max_time: f64,
+    /// Write the MCAP logs: the plant's `run.mcap`, the controller's `controller.mcap`, the
+    /// vision process's `vision.mcap`, the in-process runner's `run.mcap` and
+    /// `controller.mcap` (each process's `--no-log` turns off its own). Without them a run
+    /// still writes its summaries and timings; `biped run` then reports the counts of the
+    /// plant's `summary.json` and draws no pictures.
+    pub log: bool,
     /// Write a log row every this many control periods.
     pub log_every: u32,
     /// Frames per second of the stick-figure animation.
@@ -75,6 +81,7 @@ impl Default for RunSection {
         Self {
             steps: 100,
             max_time: 120.0,
+            log: true,
             log_every: 1,
             frame_rate: 30.0,
             steady_after_switches: 11,

@@ -55,8 +55,8 @@ pub struct RunArgs {
     /// Override `controller.d`, N·m.
     #[arg(long)]
     pub d: Option<f64>,
-    /// Where to write controller.mcap, timing_controller.json and psi_controller.json
-    /// (nothing written if absent).
+    /// Where to write controller.mcap (unless `--no-log` or `run.log = false`),
+    /// timing_controller.json and psi_controller.json (nothing written if absent).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Exit when the plant ends its run (else wait for the next run on the domain).
@@ -138,10 +138,13 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     let log = match &args.out {
         Some(d) => {
             std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
-            Some(
-                crate::log::create(&d.join("controller.mcap"))
-                    .context("cannot create controller.mcap")?,
-            )
+            args.peer
+                .logs(&file)
+                .then(|| {
+                    crate::log::create(&d.join("controller.mcap"))
+                        .context("cannot create controller.mcap")
+                })
+                .transpose()?
         }
         None => None,
     };

@@ -309,13 +309,32 @@ impl Logbook {
         })
     }
 
-    /// The file.
+    /// A logbook that writes nothing (a process whose log is switched off): every call is a
+    /// no-op and [`finish`](Self::finish) reports nothing written.
+    pub fn off() -> Self {
+        Self {
+            tx: None,
+            handle: None,
+            topics: vec![],
+            path: PathBuf::new(),
+        }
+    }
+
+    /// Whether it writes a file (not [`off`](Self::off)).
+    pub fn is_on(&self) -> bool {
+        self.tx.is_some()
+    }
+
+    /// The file (empty when [`off`](Self::off)).
     pub fn path(&self) -> &Path {
         &self.path
     }
 
     /// Logs the bytes of a message on raw channel `topic` at `time_ns` (simulated ns).
     pub fn raw(&self, topic: usize, time_ns: u64, bytes: &[u8]) -> Result<(), LogError> {
+        if !self.is_on() {
+            return Ok(());
+        }
         if bytes.len() > RAW_MAX {
             return Err(LogError::TooLarge {
                 topic: self.topics.get(topic).cloned().unwrap_or_default(),

@@ -166,6 +166,21 @@ impl Recorder {
         })
     }
 
+    /// A recorder that writes nothing (`run.log = false`, `plant run --no-log`).
+    pub fn off(plant: &Plant) -> Self {
+        Self {
+            book: Logbook::off(),
+            orders: link_orders(plant.humanoid()),
+            frame_every: f64::INFINITY,
+            next_frame: f64::INFINITY,
+        }
+    }
+
+    /// Whether it writes a file (not [`off`](Self::off)).
+    pub fn is_on(&self) -> bool {
+        self.book.is_on()
+    }
+
     /// A published state.
     pub fn state(&self, m: &PlantState) -> Result<(), LogError> {
         self.book
@@ -202,7 +217,7 @@ impl Recorder {
     /// The links' world poses of `plant`, if a frame is due.
     pub fn poses(&mut self, plant: &Plant) {
         let t = plant.state.t;
-        if t + 1e-9 < self.next_frame {
+        if !self.book.is_on() || t + 1e-9 < self.next_frame {
             return;
         }
         self.next_frame += self.frame_every;

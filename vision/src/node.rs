@@ -31,8 +31,8 @@ pub struct RunArgs {
     /// The config and the domain.
     #[command(flatten)]
     pub peer: common::cli::PeerArgs,
-    /// Where to write vision.mcap (each ψ published), timing_vision.json and
-    /// summary_vision.json (nothing if absent).
+    /// Where to write vision.mcap (each ψ published; unless `--no-log` or `run.log = false`),
+    /// timing_vision.json and summary_vision.json (nothing if absent).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Exit when the plant ends its run (else wait for the next run on the domain).
@@ -87,10 +87,13 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
                 raw: vec![logbook::RawTopic::of::<HeadPose>("/vision/psi")],
                 ..Default::default()
             };
-            Some(
-                logbook::Logbook::create(&d.join("vision.mcap"), spec)
-                    .context("cannot create vision.mcap")?,
-            )
+            args.peer
+                .logs(&file)
+                .then(|| {
+                    logbook::Logbook::create(&d.join("vision.mcap"), spec)
+                        .context("cannot create vision.mcap")
+                })
+                .transpose()?
         }
         None => None,
     };

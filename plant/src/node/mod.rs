@@ -78,7 +78,8 @@ pub struct RunArgs {
     /// Lockstep or real time.
     #[arg(long, value_enum, default_value = "lockstep")]
     pub mode: Mode,
-    /// Where to write run.mcap, summary.json and timing_plant.json.
+    /// Where to write run.mcap (unless `--no-log` or `run.log = false`), summary.json and
+    /// timing_plant.json.
     #[arg(long, default_value = "out/plant")]
     pub out: PathBuf,
     /// Override `plant.dt` = the control period, s.
@@ -252,8 +253,12 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     ]
     .into_iter()
     .collect();
-    let log = Recorder::create(&args.out.join("run.mcap"), &plant, run.frame_rate, metadata)
-        .context("cannot create run.mcap")?;
+    let log = if args.peer.logs(&file) {
+        Recorder::create(&args.out.join("run.mcap"), &plant, run.frame_rate, metadata)
+            .context("cannot create run.mcap")?
+    } else {
+        Recorder::off(&plant)
+    };
     let strategy = match args.mode {
         Mode::Lockstep => WaitStrategy::Hybrid {
             spin: Duration::from_micros(50),
@@ -622,6 +627,7 @@ impl Session {
                 format!("simulation stopped: {e}"),
             );
         }
+        let logged = self.log.is_on();
         let rows = self.log.finish().context("cannot write run.mcap");
         match &sensors {
             Ok((timings, counts)) => {
@@ -639,13 +645,20 @@ impl Session {
             .write_timings(Some(&out.join("timing_plant.json")))?;
         let rows = rows?;
         eprintln!(
-            "plant: {} periods, {:.2} s simulated in {:.2} s, {} steps, {} messages logged in {}",
+            "plant: {} periods, {:.2} s simulated in {:.2} s, {} steps, {}",
             self.summary.periods,
             self.summary.sim_time_s,
             self.summary.wall_time_s,
             self.summary.steps,
-            rows.messages,
-            out.join("run.mcap").display()
+            if logged {
+                format!(
+                    "{} messages logged in {}",
+                    rows.messages,
+                    out.join("run.mcap").display()
+                )
+            } else {
+                "no log (--no-log or run.log = false)".to_owned()
+            }
         );
         if let Some(r) = &self.stop_reason {
             eprintln!("plant: {r}");
