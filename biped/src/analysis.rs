@@ -1,6 +1,7 @@
-//! A run's outcome read back from its `run.mcap` (the plant's `/plant/log` records): what the
-//! launcher reports for the three-process runs (the in-process runner records the same things
-//! while it runs); and the CSV export of the logs (`biped export`).
+//! A run's outcome read back from its `run.mcap` (the plant's per-period records, `/plant/sim`
+//! joined with `/plant/state`): what the launcher reports for the three-process runs (the
+//! in-process runner records the same things while it runs); and the CSV export of the logs
+//! (`biped export`).
 
 use std::path::Path;
 
@@ -14,12 +15,9 @@ use plant::wire::LogRecord;
 
 use crate::runner::{box_poses, link_orders, segments, Frame, Outcome};
 
-/// The plant's per-period records in `run.mcap`, in order.
+/// The plant's per-period records in `run.mcap`, in order ([`plant::record::log_records`]).
 pub fn log_records(path: &Path) -> Result<Vec<LogRecord>> {
-    let rec = Recording::read(path)?;
-    Ok(rec
-        .messages::<LogRecord>(topic::NAMES[topic::LOG])
-        .collect())
+    Ok(plant::record::log_records(&Recording::read(path)?))
 }
 
 /// An [`Outcome`] from the plant's records of `run.mcap` (steps, switches, step lengths, the
@@ -94,7 +92,7 @@ pub fn outcome_from_records(
 }
 
 /// Writes the CSV export of the log `mcap` into `dir`: from a `run.mcap`, `log.csv` (one row
-/// per `/plant/log` record, the format of [`LogRecord`]'s CSV) and `psi.csv` (one row per ψ);
+/// per period record, the format of [`LogRecord`]'s CSV) and `psi.csv` (one row per ψ);
 /// from a `controller.mcap`, `controller.csv`. Returns the files written.
 pub fn export_csv(mcap: &Path, dir: &Path) -> Result<Vec<std::path::PathBuf>> {
     let rec = Recording::read(mcap)?;
@@ -108,7 +106,7 @@ pub fn export_csv(mcap: &Path, dir: &Path) -> Result<Vec<std::path::PathBuf>> {
         }
         Ok(())
     };
-    let log: Vec<LogRecord> = rec.messages(topic::NAMES[topic::LOG]).collect();
+    let log = plant::record::log_records(&rec);
     if !log.is_empty() {
         out("log.csv", log.len(), write_csv(&dir.join("log.csv"), &log))?;
     }

@@ -16,3 +16,13 @@ pub fn runs(len: u64, prefix: impl Into<String>) -> ProgressBar {
     bar.set_prefix(prefix.into());
     bar
 }
+
+/// Prints `line` on stderr above `bar` (or plainly when the bar is hidden, stderr not being a
+/// terminal): a bench's per-run lines stay out of its results on stdout.
+pub fn note(bar: &ProgressBar, line: impl AsRef<str>) {
+    if bar.is_hidden() {
+        eprintln!("{}", line.as_ref());
+    } else {
+        bar.println(line.as_ref());
+    }
+}

@@ -18,7 +18,7 @@ use crate::config::RunConfig;
 use laws::wire::TermsRecord;
 use plant::eval::{Mocap, Truth};
 use plant::record::Recorder;
-use plant::wire::LogRecord;
+use plant::wire::SimRecord;
 
 /// What the controller sees of the plant this period, through the same conversions the three
 /// processes use: the plant's state message, ψ from the motion capture (`--source truth`), and
@@ -326,7 +326,7 @@ impl Runner {
             }
             if k % u64::from(run.log_every) == 0 {
                 if let Some(l) = &log {
-                    l.period(&LogRecord::capture(&self.plant, &tau, false))?;
+                    l.period(&state, &SimRecord::capture(&self.plant, k, &tau, false))?;
                 }
                 if let Some(l) = &terms_log {
                     let stale = valid.is_none_or(|p| p.state_seq != k);

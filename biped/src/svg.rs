@@ -240,6 +240,148 @@ pub fn plot_with_rects(
     s
 }
 
+/// One series of a bar chart: a bar per group (NaN: none).
+pub struct Bars<'a> {
+    /// Legend text.
+    pub name: String,
+    /// CSS colour.
+    pub color: &'a str,
+    /// One value per group, in the units of the y axis.
+    pub values: Vec<f64>,
+}
+
+/// Colours for the series of a chart, in order.
+pub const PALETTE: [&str; 6] = [
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
+];
+
+/// A grouped bar chart, 640 × 480 (wider with many bars): one group of bars per entry of
+/// `groups` (its label under it), one bar per series in each, each bar's value written over
+/// it. `log_y`: a logarithmic y axis (values ≤ 0 not drawn), for data spanning decades.
+pub fn bars(title: &str, ylabel: &str, groups: &[String], series: &[Bars], log_y: bool) -> String {
+    let nbars = (groups.len() * series.len()).max(1) as f64;
+    let (w, h, ml, mr, mt, mb) = (
+        (140.0 + 34.0 * nbars).max(640.0),
+        480.0,
+        70.0,
+        20.0,
+        40.0,
+        70.0,
+    );
+    let f = |v: f64| if log_y { v.log10() } else { v };
+    let vals: Vec<f64> = series
+        .iter()
+        .flat_map(|s| s.values.iter().copied())
+        .filter(|v| v.is_finite() && (!log_y || *v > 0.0))
+        .map(f)
+        .collect();
+    let (mut y0, mut y1) = vals
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    if !y0.is_finite() {
+        (y0, y1) = (0.0, 1.0);
+    }
+    if log_y {
+        (y0, y1) = (y0.floor(), y1.ceil().max(y0.floor() + 1.0));
+    } else {
+        y0 = y0.min(0.0);
+        y1 = (y1 + 0.12 * (y1 - y0)).max(y0 + 1e-9);
+    }
+    let sy = |v: f64| h - mb - (v - y0) / (y1 - y0) * (h - mt - mb);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
+        w / 2.0
+    );
+    let ticks: Vec<f64> = if log_y {
+        (y0 as i32..=y1 as i32).map(f64::from).collect()
+    } else {
+        nice_ticks(y0, y1)
+    };
+    for t in ticks {
+        let y = sy(t);
+        let label = if log_y {
+            tick_label(10f64.powf(t))
+        } else {
+            tick_label(t)
+        };
+        let _ = writeln!(
+            s,
+            r##"<line x1="{ml}" y1="{y:.1}" x2="{}" y2="{y:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">{label}</text>"##,
+            w - mr,
+            ml - 6.0,
+            y + 4.0
+        );
+    }
+    let _ = writeln!(
+        s,
+        r#"<rect x="{ml}" y="{mt}" width="{}" height="{}" fill="none" stroke="black"/>"#,
+        w - ml - mr,
+        h - mt - mb
+    );
+    let _ = writeln!(
+        s,
+        r#"<text transform="translate(16 {}) rotate(-90)" text-anchor="middle">{ylabel}</text>"#,
+        (mt + h - mb) / 2.0
+    );
+    let gw = (w - ml - mr) / groups.len().max(1) as f64;
+    let bw = gw * 0.8 / series.len().max(1) as f64;
+    let base = if log_y { y0 } else { 0.0f64.max(y0) };
+    for (g, label) in groups.iter().enumerate() {
+        let gx = ml + gw * g as f64;
+        let _ = writeln!(
+            s,
+            r#"<text x="{:.1}" y="{}" text-anchor="middle">{label}</text>"#,
+            gx + gw / 2.0,
+            h - mb + 18.0
+        );
+        for (k, ser) in series.iter().enumerate() {
+            let Some(&v) = ser.values.get(g) else {
+                continue;
+            };
+            if !v.is_finite() || (log_y && v <= 0.0) {
+                continue;
+            }
+            let x = gx + gw * 0.1 + bw * k as f64;
+            let (top, bottom) = (sy(f(v).max(base)), sy(base));
+            let _ = writeln!(
+                s,
+                r#"<rect class="bar" x="{x:.1}" y="{top:.1}" width="{:.1}" height="{:.1}" fill="{}"/><text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="10">{}</text>"#,
+                bw * 0.92,
+                (bottom - top).max(0.0),
+                ser.color,
+                x + bw * 0.46,
+                top - 3.0,
+                tick_label((v * 100.0).round() / 100.0)
+            );
+        }
+    }
+    for (k, ser) in series.iter().enumerate() {
+        let (lx, ly) = (
+            ml + 12.0 + 170.0 * (k % 3) as f64,
+            h - 28.0 + 16.0 * (k / 3) as f64,
+        );
+        let _ = writeln!(
+            s,
+            r#"<rect x="{lx}" y="{}" width="12" height="12" fill="{}"/><text x="{}" y="{ly}">{}</text>"#,
+            ly - 10.0,
+            ser.color,
+            lx + 16.0,
+            ser.name
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
 fn link_color(i: usize, support: Side) -> &'static str {
     // Links 2..4 are the support leg chain (right-rooted order: r_foot, r_lower, r_upper, waist,
     // l_upper, l_lower, l_foot, ...): colour legs by body side, not by role.
@@ -396,4 +538,72 @@ body {{ font-family: sans-serif; margin: 12px; }}
     page.push_str(GAIT_JS);
     page.push_str("</script></body></html>\n");
     page
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bars_of(svg: &str, color: &str) -> Vec<f64> {
+        // Each bar: `<rect class="bar" x=".." y=".." width=".." height="H" fill="COLOR"/>`.
+        svg.lines()
+            .filter(|l| {
+                l.starts_with(r#"<rect class="bar""#) && l.contains(&format!(r#"fill="{color}""#))
+            })
+            .filter_map(|l| {
+                let h = l.split("height=\"").nth(1)?.split('"').next()?;
+                h.parse().ok()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn bars_are_as_tall_as_their_values_and_missing_values_draw_none() {
+        let groups = vec!["a".to_owned(), "b".to_owned(), "c".to_owned()];
+        let s = bars(
+            "t",
+            "y",
+            &groups,
+            &[
+                Bars {
+                    name: "one".into(),
+                    color: PALETTE[0],
+                    values: vec![1.0, 2.0, f64::NAN],
+                },
+                Bars {
+                    name: "two".into(),
+                    color: PALETTE[1],
+                    values: vec![4.0, 0.0, 3.0],
+                },
+            ],
+            false,
+        );
+        let (one, two) = (bars_of(&s, PALETTE[0]), bars_of(&s, PALETTE[1]));
+        assert_eq!(one.len(), 2, "{s}");
+        assert_eq!(two.len(), 3, "{s}");
+        // Linear axis from 0: heights in proportion to the values.
+        assert!((one[1] / one[0] - 2.0).abs() < 0.01, "{one:?}");
+        assert!((two[0] / one[0] - 4.0).abs() < 0.01, "{one:?} {two:?}");
+        assert!(two[1].abs() < 1e-9, "{two:?}");
+    }
+
+    #[test]
+    fn a_log_axis_draws_decades_evenly_and_skips_values_that_are_not_positive() {
+        let groups = vec!["a".to_owned(), "b".to_owned(), "c".to_owned()];
+        let s = bars(
+            "t",
+            "y",
+            &groups,
+            &[Bars {
+                name: "one".into(),
+                color: PALETTE[0],
+                values: vec![1.0, 10.0, 0.0],
+            }],
+            true,
+        );
+        let h = bars_of(&s, PALETTE[0]);
+        assert_eq!(h.len(), 2, "{s}");
+        // The axis runs over whole decades from 1: 1 is at the bottom, 10 at the top.
+        assert!(h[0].abs() < 1e-9 && h[1] > 300.0, "{h:?}");
+    }
 }

@@ -25,13 +25,14 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
-use crossbeam_channel::{unbounded, RecvTimeoutError, Sender};
+use crossbeam_channel::{unbounded, Sender, TryRecvError};
 use foxglove::messages::log::Level as LogLevel;
 use foxglove::messages::{FrameTransform, FrameTransforms, Log, Quaternion, Timestamp, Vector3};
 use foxglove::{Context, McapCompression, McapWriteOptions, PartialMetadata, Schema};
 
-/// Largest raw message, bytes.
-pub const RAW_MAX: usize = 1024;
+/// Largest raw message, bytes (the largest logged is `biped::v2::Terms`, 584). Each queued
+/// raw message takes this much room, inline.
+pub const RAW_MAX: usize = 640;
 
 /// MCAP message encoding of raw channels.
 pub const RAW_ENCODING: &str = "biped-wire";
@@ -169,9 +170,12 @@ fn lower_priority() {
     }
 }
 
-/// At most this many messages are held before they are written out as a chunk.
-const FLUSH_EVERY: u32 = 4096;
-/// At most this long (wall clock) passes before held messages are written out.
+/// The writer wakes this often (wall clock) and writes everything queued meanwhile: a loop
+/// that logs never wakes it (no system call per message), and it takes a core in short
+/// bursts instead of once per message.
+const BATCH_EVERY: std::time::Duration = std::time::Duration::from_millis(20);
+/// At most this long (wall clock) passes before what was written reaches the file as a
+/// finished chunk (otherwise a chunk ends at the writer's 1 MiB).
 const FLUSH_AFTER: std::time::Duration = std::time::Duration::from_millis(250);
 
 impl Logbook {
@@ -240,58 +244,60 @@ impl Logbook {
                 // Below the loop that feeds it: a logger never takes a core from the loop (the
                 // channel holds what it has not written yet).
                 lower_priority();
+                let write = |e: Entry| match e {
+                    Entry::Raw {
+                        topic,
+                        time_ns,
+                        len,
+                        data,
+                    } => raw[topic].log_with_meta(
+                        &data[..usize::from(len)],
+                        PartialMetadata::with_log_time(time_ns),
+                    ),
+                    Entry::Event {
+                        time_ns,
+                        level,
+                        text,
+                    } => events.log_with_meta(
+                        &Log {
+                            timestamp: Some(stamp(time_ns)),
+                            level: match level {
+                                Level::Info => LogLevel::Info,
+                                Level::Warning => LogLevel::Warning,
+                                Level::Error => LogLevel::Error,
+                            } as i32,
+                            message: text,
+                            name: "plant".into(),
+                            ..Default::default()
+                        },
+                        PartialMetadata::with_log_time(time_ns),
+                    ),
+                    Entry::Poses { time_ns, poses } => tf.log_with_meta(
+                        &frame_transforms(time_ns, &poses, &links),
+                        PartialMetadata::with_log_time(time_ns),
+                    ),
+                };
                 let mut messages = 0u64;
-                let (mut pending, mut flushed) = (0u32, std::time::Instant::now());
-                loop {
-                    // What was logged reaches the file (a finished chunk) every FLUSH_EVERY
-                    // messages or FLUSH_AFTER, so a killed process leaves a readable log.
-                    let e = match rx.recv_timeout(FLUSH_AFTER) {
-                        Ok(e) => e,
-                        Err(RecvTimeoutError::Timeout) => {
-                            if pending > 0 {
-                                writer.flush().map_err(|e| io(&file, e))?;
-                                (pending, flushed) = (0, std::time::Instant::now());
+                let (mut pending, mut flushed) = (0u64, std::time::Instant::now());
+                let mut open = true;
+                while open {
+                    std::thread::sleep(BATCH_EVERY);
+                    loop {
+                        let e = match rx.try_recv() {
+                            Ok(e) => e,
+                            Err(TryRecvError::Empty) => break,
+                            Err(TryRecvError::Disconnected) => {
+                                open = false;
+                                break;
                             }
-                            continue;
-                        }
-                        Err(RecvTimeoutError::Disconnected) => break,
-                    };
-                    messages += 1;
-                    pending += 1;
-                    match e {
-                        Entry::Raw {
-                            topic,
-                            time_ns,
-                            len,
-                            data,
-                        } => raw[topic].log_with_meta(
-                            &data[..usize::from(len)],
-                            PartialMetadata::with_log_time(time_ns),
-                        ),
-                        Entry::Event {
-                            time_ns,
-                            level,
-                            text,
-                        } => events.log_with_meta(
-                            &Log {
-                                timestamp: Some(stamp(time_ns)),
-                                level: match level {
-                                    Level::Info => LogLevel::Info,
-                                    Level::Warning => LogLevel::Warning,
-                                    Level::Error => LogLevel::Error,
-                                } as i32,
-                                message: text,
-                                name: "plant".into(),
-                                ..Default::default()
-                            },
-                            PartialMetadata::with_log_time(time_ns),
-                        ),
-                        Entry::Poses { time_ns, poses } => tf.log_with_meta(
-                            &frame_transforms(time_ns, &poses, &links),
-                            PartialMetadata::with_log_time(time_ns),
-                        ),
+                        };
+                        messages += 1;
+                        pending += 1;
+                        write(e);
                     }
-                    if pending >= FLUSH_EVERY || flushed.elapsed() >= FLUSH_AFTER {
+                    // What was logged reaches the file (a finished chunk) every FLUSH_AFTER,
+                    // so a killed process leaves a readable log.
+                    if open && pending > 0 && flushed.elapsed() >= FLUSH_AFTER {
                         writer.flush().map_err(|e| io(&file, e))?;
                         (pending, flushed) = (0, std::time::Instant::now());
                     }

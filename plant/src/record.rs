@@ -7,7 +7,7 @@
 //! |---|---|---|
 //! | `/plant/state` | `biped::v2::PlantState`, as published | every period |
 //! | `/controller/torque` | `biped::v2::TorqueCmd`, each command received | every period |
-//! | `/plant/log` | [`LogRecord`]: state, applied torque, contact forces (→ `log.csv`) | every `run.log_every` periods |
+//! | `/plant/sim` | [`SimRecord`]: what only the simulator knows (base, applied torque, head, contact forces); with the state of the same seq, a [`LogRecord`] (→ `log.csv`, [`log_records`]) | every `run.log_every` periods |
 //! | `/vision/psi` | `biped::v2::HeadPose`, each ψ (camera or motion capture) | the camera rate |
 //! | `/eval/truth` | [`Truth`] at each frame's state (replay re-renders frames from it) | the camera rate |
 //! | `/events` | `foxglove.Log`: support switches, fallbacks, rejections, the end | as they happen |
@@ -22,7 +22,7 @@ use model::{Data, Humanoid};
 use nalgebra::{Rotation3, UnitQuaternion};
 
 use crate::eval::Truth;
-use crate::wire::LogRecord;
+use crate::wire::{LogRecord, SimRecord};
 use crate::Plant;
 
 /// The metadata key of the run's whole config, as TOML (what `biped replay` rebuilds the
@@ -35,8 +35,8 @@ pub mod topic {
     pub const STATE: usize = 0;
     /// `/controller/torque`.
     pub const TORQUE: usize = 1;
-    /// `/plant/log`.
-    pub const LOG: usize = 2;
+    /// `/plant/sim`.
+    pub const SIM: usize = 2;
     /// `/vision/psi`.
     pub const PSI: usize = 3;
     /// `/eval/truth`.
@@ -45,10 +45,23 @@ pub mod topic {
     pub const NAMES: [&str; 5] = [
         "/plant/state",
         "/controller/torque",
-        "/plant/log",
+        "/plant/sim",
         "/vision/psi",
         "/eval/truth",
     ];
+}
+
+/// The plant's per-period records of a `run.mcap`, in order: each `/plant/sim` record joined
+/// with the `/plant/state` of its `seq` ([`LogRecord::join`]); a record whose state is not in
+/// the file (cut short by a kill between the two) is left out.
+pub fn log_records(rec: &logbook::Recording) -> Vec<LogRecord> {
+    let states: std::collections::HashMap<u64, PlantState> = rec
+        .messages::<PlantState>(topic::NAMES[topic::STATE])
+        .map(|s| (s.seq, s))
+        .collect();
+    rec.messages::<SimRecord>(topic::NAMES[topic::SIM])
+        .filter_map(|r| states.get(&r.seq).map(|s| LogRecord::join(s, &r)))
+        .collect()
 }
 
 /// For each rooting, the floating model's link indices in the model file's link order (the
@@ -150,7 +163,7 @@ impl Recorder {
             raw: vec![
                 RawTopic::of::<PlantState>(topic::NAMES[topic::STATE]),
                 RawTopic::of::<TorqueCmd>(topic::NAMES[topic::TORQUE]),
-                RawTopic::of::<LogRecord>(topic::NAMES[topic::LOG]),
+                RawTopic::of::<SimRecord>(topic::NAMES[topic::SIM]),
                 RawTopic::of::<HeadPose>(topic::NAMES[topic::PSI]),
                 RawTopic::of::<Truth>(topic::NAMES[topic::TRUTH]),
             ],
@@ -192,9 +205,11 @@ impl Recorder {
         self.book.message(topic::TORQUE, logbook::time_ns(t), m)
     }
 
-    /// The period's log record.
-    pub fn period(&self, r: &LogRecord) -> Result<(), LogError> {
-        self.book.message(topic::LOG, logbook::time_ns(r.t), r)
+    /// The simulator's part of the period that starts at state `state` (whose time it is
+    /// logged at).
+    pub fn period(&self, state: &PlantState, r: &SimRecord) -> Result<(), LogError> {
+        self.book
+            .message(topic::SIM, logbook::time_ns(state.t_sim), r)
     }
 
     /// A ψ, at its capture time.

@@ -280,10 +280,7 @@ pub fn camera(c: &mut biped::RunConfig) {
 /// by a kill, reads up to its last flush); none if there is no readable file yet.
 pub fn plant_log(dir: &Path) -> Vec<plant::wire::LogRecord> {
     logbook::Recording::read(&dir.join("run.mcap"))
-        .map(|r| {
-            r.messages(plant::record::topic::NAMES[plant::record::topic::LOG])
-                .collect()
-        })
+        .map(|r| plant::record::log_records(&r))
         .unwrap_or_default()
 }
 

@@ -42,7 +42,7 @@ use serde::Serialize;
 
 use crate::eval::Truth;
 use crate::record::Recorder;
-use crate::wire::{state_message, LogRecord};
+use crate::wire::{state_message, SimRecord};
 use crate::{Plant, PlantConfig};
 use fallback::{Cause, Fallback};
 use logbook::Level;
@@ -373,9 +373,9 @@ impl Session {
                 break;
             }
             let (tau, fallback) = self.decide(cmd, &state);
-            if k.is_multiple_of(u64::from(self.run.log_every)) {
+            if k.is_multiple_of(u64::from(self.run.log_every)) && self.log.is_on() {
                 self.log
-                    .period(&LogRecord::capture(&self.plant, &tau, fallback))?;
+                    .period(&state, &SimRecord::capture(&self.plant, k, &tau, fallback))?;
             }
             k += 1;
             if !self.step(&tau, fallback) {
