@@ -14,11 +14,12 @@ cd "$(dirname "$0")/.."
 source scripts/pyenv.sh
 source scripts/tools.sh
 
-# Each section: a name, a title, the command (run with bash -c; its stdout is the body) and
-# whether that stdout is markdown (else it is kept as text).
+# Each section: a name, a title, the command (run with bash -c; its stdout is the body),
+# whether that stdout is markdown (else it is kept as text) and, if the command also draws
+# the table as a picture, the picture's path under docs/ (linked under the table).
 NAMES=()
-declare -A TITLE CMD FORMAT
-section() { NAMES+=("$1"); TITLE[$1]="$2"; CMD[$1]="$3"; FORMAT[$1]="$4"; }
+declare -A TITLE CMD FORMAT FIGURE
+section() { NAMES+=("$1"); TITLE[$1]="$2"; CMD[$1]="$3"; FORMAT[$1]="$4"; FIGURE[$1]="${5:-}"; }
 section pinocchio 'Dynamics against Pinocchio' \
   'cargo test -q --release -p biped-tests --test pinocchio -- --nocapture --test-threads=1 2>&1 | grep -E '\''over [0-9]+ states|^  '\'' | sed '\''s/^[.]//'\''' text
 section dynamics 'Dynamics speed against Pinocchio'\''s C++' \
@@ -26,7 +27,7 @@ section dynamics 'Dynamics speed against Pinocchio'\''s C++' \
 section sim_speed 'In-process simulation speed' \
   'cargo bench -q -p biped --bench sim_speed 2>/dev/null' text
 section ipc 'IPC round trips between two processes' \
-  'target/release/ipc-latency --iters 50000 2>/dev/null' text
+  'target/release/ipc-latency --iters 50000 --figure docs/figures/ipc.svg 2>/dev/null' text figures/ipc.svg
 section stand 'Standing with τh alone, K_p sweep' \
   'target/release/biped stand 2>/dev/null' text
 section paper 'The printed law on our body (config paper)' \
@@ -40,9 +41,9 @@ section main_job 'The main job: three processes, ψ from the camera, 100 steps a
 section processes 'Three processes: lockstep speed and determinism, real time with the camera' \
   'cargo bench -q -p biped --bench processes 2>/dev/null | sed -n '\''/=== results ===/,$p'\''' text
 section observers 'What an extra subscriber (iox2 hz) costs the loop' \
-  'cargo bench -q -p biped --bench observers 2>/dev/null | sed -n '\''/=== results/,$p'\''' markdown
+  'cargo bench -q -p biped --bench observers -- --figure "$PWD/docs/figures/observers.svg" 2>/dev/null | sed -n '\''/=== results/,$p'\''' markdown figures/observers.svg
 section logging 'The MCAP log: cost and size' \
-  'cargo bench -q -p biped --bench logging 2>/dev/null | sed -n '\''/=== results ===/,$p'\''' text
+  'cargo bench -q -p biped --bench logging -- --figure "$PWD/docs/figures/logging.svg" 2>/dev/null | sed -n '\''/=== results ===/,$p'\''' text figures/logging.svg
 section vision 'The estimator per frame, on a recorded walk' \
   'cargo bench -q -p vision 2>/dev/null' text
 
@@ -55,7 +56,7 @@ cargo build --release --workspace --all-targets -q
 
 want=" $* "
 for name in "${NAMES[@]}"; do
-  title="${TITLE[$name]}" cmd="${CMD[$name]}" format="${FORMAT[$name]}"
+  title="${TITLE[$name]}" cmd="${CMD[$name]}" format="${FORMAT[$name]}" figure="${FIGURE[$name]}"
   if [ $# -gt 0 ] && [[ "$want" != *" $name "* ]]; then continue; fi
   echo "== $name: $cmd" >&2
   body="$(bash -c "$cmd")"
@@ -68,6 +69,7 @@ for name in "${NAMES[@]}"; do
     echo
     if [ "$format" = markdown ]; then echo "$body"; else echo '```text'; echo "$body"; echo '```'; fi
     echo
+    if [ -n "$figure" ]; then echo "The same as a picture (drawn by the command): [$figure]($figure)"; echo; fi
     echo "(run $(date -u +%Y-%m-%d) at $(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!docs' || echo ', with local changes'))"
   } >"docs/results/$name.md"
 done

@@ -33,13 +33,42 @@ pub fn print_header(iters: u64, warmup: u64, no_pin: bool) {
     );
 }
 
-/// Prints, to stderr, that `row` is done and its p50 in µs.
-pub fn print_done(row: &Row) {
-    eprintln!(
+/// The line saying that `row` is done, with its p50 in µs (for stderr).
+pub fn done(row: &Row) -> String {
+    format!(
         "  {:<34} done: p50 {:.2} µs",
         row.case.label(),
         us(row.hist.value_at_quantile(0.5))
-    );
+    )
+}
+
+/// The round trips of `rows` (p50 and p99, µs, log scale) as a bar chart, one group per case.
+pub fn figure(rows: &[Row], iters: u64) -> String {
+    use biped::svg;
+    let q = |p: f64| {
+        rows.iter()
+            .map(|r| us(r.hist.value_at_quantile(p)))
+            .collect()
+    };
+    let groups: Vec<String> = rows.iter().map(|r| r.case.role().to_owned()).collect();
+    svg::bars(
+        &format!("Round trip between two processes (n = {iters} per case)"),
+        "µs (log scale)",
+        &groups,
+        &[
+            svg::Bars {
+                name: "p50".into(),
+                color: svg::PALETTE[0],
+                values: q(0.5),
+            },
+            svg::Bars {
+                name: "p99".into(),
+                color: svg::PALETTE[1],
+                values: q(0.99),
+            },
+        ],
+        true,
+    )
 }
 
 /// Prints the table of `rows` (p50/p90/p99/p99.9/max in µs; `iters` round trips per case,

@@ -7,13 +7,15 @@
 //!
 //! `bash scripts/tools.sh` installs `iox2` (the tests' script does it), then
 //! `cargo build --release --workspace && cargo bench -p biped --bench observers`
-//! (`-- --quick`: 10 s, one round).
+//! (`-- --quick`: 10 s, one round; `-- --figure FILE.svg`: the table's period error, misses
+//! and lockstep speed as bar charts). Progress on stderr.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 use biped::launch::{run, RunArgs};
+use biped::svg;
 
 fn env_or(key: &str, default: f64) -> f64 {
     std::env::var(key)
@@ -116,7 +118,13 @@ fn one(
 }
 
 fn main() -> anyhow::Result<()> {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let figure = args
+        .iter()
+        .position(|a| a == "--figure")
+        .and_then(|i| args.get(i + 1))
+        .map(PathBuf::from);
     anyhow::ensure!(
         tools().join("iox2").exists(),
         "iox2 is missing: `source scripts/tools.sh` installs it into target/tools"
@@ -125,21 +133,25 @@ fn main() -> anyhow::Result<()> {
     let rounds = env_or("BIPED_ROUNDS", if quick { 1.0 } else { 2.0 }) as usize;
     let out = std::env::temp_dir().join(format!("biped-observers-{}", std::process::id()));
     let mut rows: [Vec<Row>; 2] = [vec![], vec![]];
+    let bar = biped::progress::runs(2 * rounds as u64 + 2, "observers");
     for k in 0..rounds {
         for (i, observe) in [false, true].into_iter().enumerate() {
             let tag = format!("rt-{k}-{}", if observe { "hz" } else { "none" });
             let r = one(&out, &tag, plant::node::Mode::Realtime, seconds, observe)?;
-            println!("{tag}: {r:?}");
+            biped::progress::note(&bar, format!("{tag}: {r:?}"));
             rows[i].push(r);
+            bar.inc(1);
         }
     }
     let mut speed = [0.0; 2];
     for (i, observe) in [false, true].into_iter().enumerate() {
         let tag = format!("lockstep-{}", if observe { "hz" } else { "none" });
         let r = one(&out, &tag, plant::node::Mode::Lockstep, seconds, observe)?;
-        println!("{tag}: {r:?}");
+        biped::progress::note(&bar, format!("{tag}: {r:?}"));
         speed[i] = r.speed;
+        bar.inc(1);
     }
+    bar.finish_and_clear();
     println!("\n=== results (medians of {rounds} real-time runs of {seconds} s each) ===");
     println!("| observers | period error p50 µs | p99 µs | misses % | camera Hz | ψ age p99 ms | drift ms | lockstep speed × real time |");
     println!("|---|---|---|---|---|---|---|---|");
@@ -155,6 +167,43 @@ fn main() -> anyhow::Result<()> {
             m(|r| r.drift_ms),
             speed[i]
         );
+    }
+    if let Some(path) = figure {
+        let names = ["no observer", "iox2 hz on state + camera"];
+        let panel = |title: &str, unit: &str, v: [f64; 2]| {
+            svg::bars(
+                title,
+                unit,
+                &[String::new()],
+                &names
+                    .iter()
+                    .zip(v)
+                    .enumerate()
+                    .map(|(k, (n, v))| svg::Bars {
+                        name: (*n).into(),
+                        color: svg::PALETTE[k],
+                        values: vec![v],
+                    })
+                    .collect::<Vec<_>>(),
+                false,
+            )
+        };
+        let m = |i: usize, g: fn(&Row) -> f64| median(rows[i].iter().map(g).collect());
+        let pics = [
+            panel(
+                "Real time: period error p99",
+                "µs",
+                [m(0, |r| r.p99), m(1, |r| r.p99)],
+            ),
+            panel(
+                "Real time: deadline misses",
+                "% of periods",
+                [m(0, |r| r.misses_pct), m(1, |r| r.misses_pct)],
+            ),
+            panel("Lockstep speed", "× real time", speed),
+        ];
+        std::fs::write(&path, svg::row(&pics))?;
+        eprintln!("wrote {}", path.display());
     }
     let _ = std::fs::remove_dir_all(&out);
     Ok(())

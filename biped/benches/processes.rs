@@ -49,12 +49,14 @@ fn main() -> anyhow::Result<()> {
     let ip = Runner::new(&cfg)?.run(Some(&ip_dir), |_, _| {})?;
     let reference = biped::analysis::log_records(&ip_dir.join("run.mcap"))?;
 
+    let bar = biped::progress::runs(3, "processes");
     let mut lock = Vec::new();
     for k in 0..2 {
         let dir = format!("lockstep-{k}");
         let r = run(&args(plant::node::Mode::Lockstep, &dir, None, Some(steps)))?;
         let same = biped::analysis::log_records(&out.join(&dir).join("run.mcap"))? == reference;
         lock.push((r, same));
+        bar.inc(1);
     }
     let rt = run(&args(
         plant::node::Mode::Realtime,
@@ -62,6 +64,7 @@ fn main() -> anyhow::Result<()> {
         Some(seconds),
         Some(u32::MAX),
     ))?;
+    bar.finish_and_clear();
     let timing: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("realtime/timing.json"))?)?;
     let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);

@@ -38,6 +38,7 @@ fn main() -> anyhow::Result<()> {
         "case", "sim [s]", "wall [s]", "x real time", "µs per period"
     );
     let mut fd_us = vec![];
+    let bar = biped::progress::runs(15, "sim_speed");
     for (name, cfg) in [
         ("walk, D = 25 (10 s walking)", &walk),
         ("paper law (falls at ~5 s)", &printed),
@@ -68,6 +69,7 @@ fn main() -> anyhow::Result<()> {
                 black_box(&data.qdd);
             }
             fd_us.push(t0.elapsed().as_secs_f64() / n as f64 * 1e6);
+            bar.inc(1);
         }
         let (s, p) = (median(speeds), median(per));
         println!(
@@ -76,6 +78,7 @@ fn main() -> anyhow::Result<()> {
             if fell { "  (fell)" } else { "" }
         );
     }
+    bar.finish_and_clear();
     let fd = median(fd_us);
     println!("baseline: one forward dynamics (19 DOF) = {fd:.2} µs; a control period (plant step + VLA law + observation) costs the table's µs, i.e. that many forward-dynamics calls / {fd:.2}");
     Ok(())

@@ -18,7 +18,6 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 
 fn env_or(key: &str, default: f64) -> f64 {
     std::env::var(key)
@@ -250,11 +249,7 @@ fn main() -> Result<()> {
         .context("no binary directory")?;
     let out = std::env::temp_dir().join(format!("biped-bench-view-{}", std::process::id()));
 
-    let bar = ProgressBar::new((reps * 4) as u64).with_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} runs, {elapsed} {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar.set_prefix("view bench");
+    let bar = biped::progress::runs((reps * 4) as u64, "view bench");
     // [lockstep, realtime][without, with]
     let mut runs: [[Vec<Figures>; 2]; 2] = Default::default();
     for rep in 0..reps {

@@ -72,6 +72,7 @@ fn main() -> anyhow::Result<()> {
         cfgs.push(cfg);
     }
     let mut out: [Runs; 3] = Default::default();
+    let bar = biped::progress::runs(u64::from(runs) * cfgs.len() as u64, "vision_loop");
     for _ in 0..runs {
         for (cfg, o) in cfgs.iter().zip(out.iter_mut()) {
             let mut r = Runner::new(cfg)?;
@@ -84,8 +85,10 @@ fn main() -> anyhow::Result<()> {
             if let biped::runner::PsiFeed::Camera(c) = &r.psi_source {
                 o.work = Some(c.tracker.work());
             }
+            bar.inc(1);
         }
     }
+    bar.finish_and_clear();
     println!(
         "walk preset, D = 25, {steps} steps, ψ at {} Hz, the rows run in turn, median of {runs}:",
         base.vision.rate_hz

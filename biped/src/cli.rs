@@ -453,7 +453,10 @@ fn fallback_sensitivity(a: &FallbackSensitivityArgs) -> Result<()> {
         a.d.iter()
             .map(|&d| gait_instants(&cfg, d, 16, 2, 0.05).map(|(_, named)| named))
             .collect::<Result<_>>()?;
-    for v in balance_variants() {
+    let variants = balance_variants();
+    let runs = variants.len() * instants.iter().map(Vec::len).sum::<usize>();
+    let bar = crate::progress::runs(runs as u64, "fallback-sensitivity");
+    for v in variants {
         let mut line = format!("| {} |", v.name);
         for (&d, named) in a.d.iter().zip(&instants) {
             let (mut held, mut walked) = (0, 0);
@@ -467,13 +470,13 @@ fn fallback_sensitivity(a: &FallbackSensitivityArgs) -> Result<()> {
                 let ok = !matches!(o.fall, Some((_, Part::Fallback | Part::Before, _)));
                 held += usize::from(ok);
                 walked += usize::from(o.fall.is_none() && o.steps_after >= a.steps_after);
-                eprint!(".");
+                bar.inc(1);
             }
             line += &format!(" {held} of {} | {walked} of {} |", named.len(), named.len());
         }
-        eprintln!();
         println!("{line}");
     }
+    bar.finish_and_clear();
     Ok(())
 }
 
@@ -557,9 +560,14 @@ pub struct FallbackTableArgs {
     #[arg(long, default_value_t = 0.1)]
     pub ramp: f64,
     /// Simulated time the silent controller's last torque stays in force before the fallback,
-    /// s (0: lockstep; about `plant.fallback_after` in real time).
-    #[arg(long, default_value_t = 0.0)]
-    pub hold: f64,
+    /// s (0: lockstep; about `plant.fallback_after` in real time); several (`0,0.05`) make a
+    /// table each.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0])]
+    pub hold: Vec<f64>,
+    /// Also draw the share of gaps after which the new walk went on, per gap length, as a
+    /// bar chart (SVG) here.
+    #[arg(long)]
+    pub figure: Option<PathBuf>,
     /// Scale the trunk's mass (`plant.trunk_mass_scale`).
     #[arg(long, default_value_t = 1.0)]
     pub trunk_mass: f64,
@@ -582,46 +590,93 @@ fn fallback_table(a: &FallbackTableArgs) -> Result<()> {
     if let Some(r) = a.restart_ramp {
         cfg.controller.restart_ramp = r;
     }
-    let base = Gap {
-        ramp: a.ramp,
-        hold: a.hold,
-        steps_after: a.steps_after,
-        ..Gap::new(0.0, 0.0)
-    };
-    println!(
-        "Controller gaps ({}, trunk mass × {}, friction × {}, ramp {} s, hold {} s, restart ramp \
-         {} s; a new walk to {} steps after the gap). Cells: steps the new walk took; Δτ = largest torque step \
-         from one period to the next (N·m, any joint) over the ramp + 50 ms after the fallback \
-         took over / after the new walk did; ‡: a support switch fell in that window (the \
-         walk's own torque jumps at a switch count too).\n",
-        a.config,
-        a.trunk_mass,
-        a.friction,
-        a.ramp,
-        a.hold,
-        cfg.controller.restart_ramp,
-        a.steps_after
-    );
+    let mut named = vec![];
     for &d in &a.d {
-        let (_, named) = gait_instants(&cfg, d, a.first_switch, a.over_steps, 0.05)?;
-        let (md, sum) = table(&cfg, d, &named, &a.gaps, &base, |_| eprint!("."))?;
-        eprintln!();
-        println!("D = {d} N·m:\n\n{md}");
+        named.push(gait_instants(&cfg, d, a.first_switch, a.over_steps, 0.05)?.1);
+    }
+    let runs: usize = named.iter().map(Vec::len).sum::<usize>() * a.gaps.len() * a.hold.len();
+    let bar = crate::progress::runs(runs as u64, "fallback-table");
+    let mut series = vec![];
+    for &hold in &a.hold {
+        let base = Gap {
+            ramp: a.ramp,
+            hold,
+            steps_after: a.steps_after,
+            ..Gap::new(0.0, 0.0)
+        };
         println!(
-            "D = {d}: the fallback held {} of {} gaps, the new walk took {} steps after {} of \
-             them; largest torque step {:.0} N·m when the fallback took over, {:.0} N·m when \
-             the new walk did ({:.0} and {:.0} N·m without a support switch in the window; \
-             {:.0} N·m during the walk before).\n",
-            sum.held,
-            sum.runs,
-            a.steps_after,
-            sum.walked_on,
-            sum.step_in,
-            sum.step_out,
-            sum.step_in_no_switch,
-            sum.step_out_no_switch,
-            sum.step_walk
+            "Controller gaps ({}, trunk mass × {}, friction × {}, ramp {} s, hold {} s, restart ramp \
+             {} s; a new walk to {} steps after the gap). Cells: steps the new walk took; Δτ = largest torque step \
+             from one period to the next (N·m, any joint) over the ramp + 50 ms after the fallback \
+             took over / after the new walk did; ‡: a support switch fell in that window (the \
+             walk's own torque jumps at a switch count too).\n",
+            a.config,
+            a.trunk_mass,
+            a.friction,
+            a.ramp,
+            hold,
+            cfg.controller.restart_ramp,
+            a.steps_after
         );
+        for (&d, named) in a.d.iter().zip(&named) {
+            let (md, sum) = table(&cfg, d, named, &a.gaps, &base, |_| bar.inc(1))?;
+            println!("D = {d} N·m:\n\n{md}");
+            println!(
+                "D = {d}: the fallback held {} of {} gaps, the new walk took {} steps after {} of \
+                 them; largest torque step {:.0} N·m when the fallback took over, {:.0} N·m when \
+                 the new walk did ({:.0} and {:.0} N·m without a support switch in the window; \
+                 {:.0} N·m during the walk before).\n",
+                sum.held,
+                sum.runs,
+                a.steps_after,
+                sum.walked_on,
+                sum.step_in,
+                sum.step_out,
+                sum.step_in_no_switch,
+                sum.step_out_no_switch,
+                sum.step_walk
+            );
+            let mode = if hold > 0.0 {
+                format!("real time (hold {hold} s)")
+            } else {
+                "lockstep".to_owned()
+            };
+            series.push((
+                format!("{mode}, D = {d}"),
+                sum.per_length
+                    .iter()
+                    .map(|&(n, ok)| 100.0 * ok as f64 / n.max(1) as f64)
+                    .collect::<Vec<f64>>(),
+            ));
+        }
+    }
+    bar.finish_and_clear();
+    if let Some(path) = &a.figure {
+        let groups: Vec<String> = a.gaps.iter().map(|g| format!("{g} s gap")).collect();
+        let bars: Vec<svg::Bars> = series
+            .into_iter()
+            .enumerate()
+            .map(|(k, (name, values))| svg::Bars {
+                name,
+                color: svg::PALETTE[k % svg::PALETTE.len()],
+                values,
+            })
+            .collect();
+        std::fs::write(
+            path,
+            svg::bars(
+                &format!(
+                    "A new walk took {} steps after a controller gap, per gap length",
+                    a.steps_after
+                ),
+                "% of the gap start instants",
+                &groups,
+                &bars,
+                false,
+            ),
+        )
+        .with_context(|| format!("cannot write {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
     }
     Ok(())
 }
@@ -703,11 +758,13 @@ fn stand(a: &StandArgs) -> Result<()> {
         "{:>10} {:>8} {:>10} {:>12}  outcome",
         "Kp [N/m]", "stood", "time [s]", "sag [mm]"
     );
+    let bar = crate::progress::runs(a.kp.len() as u64, "stand");
     for &kp in &a.kp {
         let cfg = stand_config(&base, kp, a.seconds);
         cfg.validate()?;
         let mut r = Runner::new(&cfg)?;
         let o = r.run(None, |_, _| {})?;
+        bar.inc(1);
         let why = o.fall.clone().or(o.error.clone());
         println!(
             "{kp:>10} {:>8} {:>10.2} {:>12.1}  {}",
@@ -717,6 +774,7 @@ fn stand(a: &StandArgs) -> Result<()> {
             why.unwrap_or_else(|| "stood".into())
         );
     }
+    bar.finish_and_clear();
     Ok(())
 }
 

@@ -164,10 +164,12 @@ pub fn table(base: &RunConfig, variants: &[Variant], ds: &[f64], steps: u32) -> 
         rule += "---|---|";
     }
     println!("{head}\n{rule}");
+    let bar = crate::progress::runs((variants.len() * ds.len()) as u64, "gait-table");
     for var in variants {
         let mut line = format!("| {} |", var.name);
         for &d in ds {
             let r = run_variant(base, var, d, steps)?;
+            bar.inc(1);
             let what = match &r.fall {
                 Some(f) => format!("fell at {:.1} s: {f}", r.sim_time),
                 None => format!(
@@ -179,5 +181,6 @@ pub fn table(base: &RunConfig, variants: &[Variant], ds: &[f64], steps: u32) -> 
         }
         println!("{line}");
     }
+    bar.finish_and_clear();
     Ok(())
 }

@@ -413,6 +413,9 @@ pub struct Summary {
     pub step_out_no_switch: f64,
     /// Largest torque step per period of the walks before the gaps, N·m.
     pub step_walk: f64,
+    /// Per gap length (in the order asked for): gaps run, and gaps after which the new
+    /// controller walked the steps asked for.
+    pub per_length: Vec<(usize, usize)>,
 }
 
 /// The Markdown table of gaps of each length in `lengths` (s) starting at each of `instants`,
@@ -433,10 +436,13 @@ pub fn table(
         rule += "---|";
     }
     md += &format!("\n{rule}\n");
-    let mut sum = Summary::default();
+    let mut sum = Summary {
+        per_length: vec![(0, 0); lengths.len()],
+        ..Summary::default()
+    };
     for i in instants {
         md += &format!("| {:.3} | {} |", i.t, i.label);
-        for &length in lengths {
+        for (n, &length) in lengths.iter().enumerate() {
             let gap = Gap {
                 start: i.t,
                 length,
@@ -448,8 +454,10 @@ pub fn table(
             let held =
                 !matches!(o.fall, Some((_, Part::Fallback | Part::Before, _))) && o.error.is_none();
             sum.held += usize::from(held);
-            sum.walked_on +=
-                usize::from(held && o.fall.is_none() && o.steps_after >= gap.steps_after);
+            let walked = held && o.fall.is_none() && o.steps_after >= gap.steps_after;
+            sum.walked_on += usize::from(walked);
+            sum.per_length[n].0 += 1;
+            sum.per_length[n].1 += usize::from(walked);
             sum.step_in = sum.step_in.max(max_of(&o.step_in));
             sum.step_out = sum.step_out.max(max_of(&o.step_out));
             if !o.switch_in_window[0] {

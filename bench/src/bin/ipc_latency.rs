@@ -29,6 +29,9 @@ struct Args {
     /// Do not pin parent and child to different cores.
     #[arg(long)]
     no_pin: bool,
+    /// Also draw the round trips (p50 and p99 per case) as a bar chart (SVG) here.
+    #[arg(long)]
+    figure: Option<std::path::PathBuf>,
     /// Internal: run as the child of a case.
     #[arg(long, value_enum, hide = true)]
     role: Option<Case>,
@@ -71,16 +74,26 @@ fn run_parent(args: &Args) -> Result<()> {
         Case::Unix,
     ];
     let mut rows = Vec::new();
-    for case in cases
+    let cases: Vec<Case> = cases
         .into_iter()
         .filter(|c| args.only.is_empty() || args.only.contains(c))
-    {
+        .collect();
+    let bar = biped::progress::runs(cases.len() as u64, "ipc-latency");
+    for case in cases {
+        bar.set_message(case.label());
         let hist = run_case(case, args).with_context(|| format!("case {}", case.label()))?;
         let row = Row { case, hist };
-        table::print_done(&row);
+        biped::progress::note(&bar, table::done(&row));
         rows.push(row);
+        bar.inc(1);
     }
+    bar.finish_and_clear();
     table::print_table(&rows, args.iters, args.hybrid_spin_us);
+    if let Some(path) = &args.figure {
+        std::fs::write(path, table::figure(&rows, args.iters))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
     process::check_left_behind(&before)
 }
 
