@@ -6,6 +6,9 @@
 #   bash scripts/results.sh                 # every section (about an hour on 2 cores)
 #   bash scripts/results.sh ipc stand       # only these; the others keep their last output
 #   bash scripts/results.sh --list          # the sections
+#   bash scripts/results.sh --no-build ipc  # without building the workspace first (the
+#                                           # bridge's Zenoh takes minutes): the binaries
+#                                           # the sections run must be built
 #
 # Benchmarks measure ratios against a baseline taken in the same run; on a shared machine
 # rerun when it is quiet.
@@ -52,7 +55,11 @@ if [ "${1:-}" = "--list" ]; then
   for name in "${NAMES[@]}"; do echo "$name: ${TITLE[$name]}"; done
   exit 0
 fi
-cargo build --release --workspace --all-targets -q
+if [ "${1:-}" = "--no-build" ]; then
+  shift
+else
+  cargo build --release --workspace --all-targets -q
+fi
 
 want=" $* "
 for name in "${NAMES[@]}"; do
