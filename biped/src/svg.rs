@@ -364,10 +364,18 @@ pub fn bars(title: &str, ylabel: &str, groups: &[String], series: &[Bars], log_y
             );
         }
     }
+    // As many legend entries a row as fit, each as wide as the longest name.
+    let longest = series
+        .iter()
+        .map(|b| b.name.chars().count())
+        .max()
+        .unwrap_or(0);
+    let item = 28.0 + 6.5 * longest as f64;
+    let per_row = (((w - ml - 12.0) / item).floor() as usize).max(1);
     for (k, ser) in series.iter().enumerate() {
         let (lx, ly) = (
-            ml + 12.0 + 170.0 * (k % 3) as f64,
-            h - 28.0 + 16.0 * (k / 3) as f64,
+            ml + 12.0 + item * (k % per_row) as f64,
+            h - 28.0 + 16.0 * (k / per_row) as f64,
         );
         let _ = writeln!(
             s,

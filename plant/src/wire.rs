@@ -267,6 +267,10 @@ mod tests {
                 break;
             }
         }
-        assert!(plant.state.t > 0.05, "the plant moved: t = {}", plant.state.t);
+        assert!(
+            plant.state.t > 0.05,
+            "the plant moved: t = {}",
+            plant.state.t
+        );
     }
 }
