@@ -18,7 +18,7 @@ use crate::config::RunConfig;
 use laws::wire::TermsRecord;
 use plant::eval::{Mocap, Truth};
 use plant::record::Recorder;
-use plant::wire::LogRecord;
+use plant::wire::SimRecord;
 
 /// What the controller sees of the plant this period, through the same conversions the three
 /// processes use: the plant's state message, ψ from the motion capture (`--source truth`), and
@@ -241,15 +241,15 @@ impl Runner {
     }
 
     /// Run until the configured number of steps, the time limit, a fall or an error. With a
-    /// `dir`, writes the plant log `run.mcap` and the controller log `controller.mcap` there as
-    /// it goes (by writer threads, finished on every exit path); `progress` is called about once
+    /// `dir` (and `run.log`), writes the plant log `run.mcap` and the controller log
+    /// `controller.mcap` there as it goes (by writer threads, finished on every exit path); `progress` is called about once
     /// per simulated second.
     pub fn run(
         &mut self,
         dir: Option<&Path>,
         mut progress: impl FnMut(&SimState, u32),
     ) -> Result<Outcome> {
-        let (mut log, terms_log) = match dir {
+        let (mut log, terms_log) = match dir.filter(|_| self.cfg.run.log) {
             Some(d) => (
                 Some(
                     Recorder::create(
@@ -326,7 +326,7 @@ impl Runner {
             }
             if k % u64::from(run.log_every) == 0 {
                 if let Some(l) = &log {
-                    l.period(&LogRecord::capture(&self.plant, &tau, false))?;
+                    l.period(&state, &SimRecord::capture(&self.plant, k, &tau, false))?;
                 }
                 if let Some(l) = &terms_log {
                     let stale = valid.is_none_or(|p| p.state_seq != k);
