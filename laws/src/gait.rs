@@ -17,6 +17,8 @@
 //!   placement by COM feedback); the free knee flexes from lift-off (not from t2) for a while
 //!   and then extends for landing; the free foot is kept at a world pitch for landing.
 //! - [`Stance`]: PD of the support knee (joint 3) to a small flexion.
+//! - [`Arms`]: viscous damping of the shoulders (joints 11, 14) on top of Table 1's d11 = d14;
+//!   the arms still get no drive, they swing only through the coupling with the twist.
 //!
 //! Everything is computed from the [`Observation`] (q, q̇, support, t, t2, free-foot phase)
 //! and the controller's own kinematic model (the tree rooted at the supporting foot, whose
@@ -25,8 +27,8 @@
 //! seen with the robot walking to the right), as the joints are.
 
 use common::joints::{
-    FREE_ANKLE, FREE_HIP, FREE_KNEE, LATERAL_BEND, NECK, SUPPORT_ANKLE, SUPPORT_HIP, SUPPORT_KNEE,
-    SUPPORT_PIVOT, TRUNK_PITCH, WAIST_TWIST,
+    FREE_ANKLE, FREE_HIP, FREE_KNEE, LATERAL_BEND, LEFT_SHOULDER, NECK, RIGHT_SHOULDER,
+    SUPPORT_ANKLE, SUPPORT_HIP, SUPPORT_KNEE, SUPPORT_PIVOT, TRUNK_PITCH, WAIST_TWIST,
 };
 use common::{ContactPhase, Side, N_JOINTS};
 use model::{Data, Humanoid};
@@ -213,6 +215,28 @@ impl Default for Stance {
     }
 }
 
+/// The shoulders (the `[controller.gait.arms]` section): a damper, no drive.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Arms {
+    /// Include the term.
+    pub on: bool,
+    /// Viscous damping of each shoulder (joints 11 and 14), N·m·s/rad, added to Table 1's
+    /// d11 = d14 = 0.03: τ = −kd q̇. The arm hanging from the shoulder is a pendulum of its own
+    /// frequency ≈ 4.85 rad/s, swung by the twist below it; with Table 1's damping alone it
+    /// has a second, over-the-head swing at the paper's cadence (docs/section5.md).
+    pub shoulder_kd: f64,
+}
+
+impl Default for Arms {
+    fn default() -> Self {
+        Self {
+            on: false,
+            shoulder_kd: 0.0,
+        }
+    }
+}
+
 /// The gait terms (the `[controller.gait]` section). All OFF by default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
@@ -228,6 +252,8 @@ pub struct GaitConfig {
     pub swing: Swing,
     /// Support knee.
     pub stance: Stance,
+    /// Shoulder damping.
+    pub arms: Arms,
 }
 
 impl GaitConfig {
@@ -270,6 +296,7 @@ impl GaitConfig {
             ("stance.knee_kd", t.knee_kd),
             ("stance.foot_kp", t.foot_kp),
             ("stance.foot_kd", t.foot_kd),
+            ("arms.shoulder_kd", self.arms.shoulder_kd),
         ]
     }
 
@@ -280,6 +307,7 @@ impl GaitConfig {
             || self.posture.on
             || self.swing.on
             || self.stance.on
+            || self.arms.on
     }
 }
 
@@ -378,6 +406,12 @@ impl Gait {
         self.last_t = Some(obs.t);
         let tau = self.cfg.posture.twist_center_tau.max(1e-3);
         self.twist_mean += (obs.q[WAIST_TWIST] - self.twist_mean) * (dt / tau).min(1.0);
+        let a = &self.cfg.arms;
+        if a.on {
+            for j in [RIGHT_SHOULDER, LEFT_SHOULDER] {
+                out[j] -= a.shoulder_kd * obs.qd[j];
+            }
+        }
         if !(self.cfg.posture.on || self.cfg.swing.on || self.cfg.stance.on) {
             return;
         }

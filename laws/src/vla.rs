@@ -193,6 +193,13 @@ impl VlaConfig {
                 return bad(k, v, "must be >= 0 (0: no cap)");
             }
         }
+        if self.gait.arms.shoulder_kd < 0.0 {
+            return bad(
+                "gait.arms.shoulder_kd",
+                self.gait.arms.shoulder_kd,
+                "must be >= 0 N·m·s/rad (a damper)",
+            );
+        }
         Ok(())
     }
 }

@@ -20,6 +20,8 @@ fn obs(humanoid: &Humanoid, scene: &Scene) -> Observation {
     let (p, r) = plant.head_pose();
     let mut qd = [0.0; N_JOINTS];
     qd[3] = 0.4;
+    qd[10] = 1.5; // right shoulder swinging forward
+    qd[13] = -1.0; // left shoulder backward
     Observation {
         t: 2.0,
         t_switch: 1.8,
@@ -104,6 +106,32 @@ fn each_term_acts_on_its_own_joints_only() {
     c.gait.stance.on = true;
     let (_, g, _) = gait_torque(c);
     assert_eq!(nonzero(&g), vec![3], "stance without the foot term: {g:?}");
+
+    let mut c = printed();
+    c.gait.arms.on = true;
+    let (_, g, _) = gait_torque(c.clone());
+    assert_eq!(
+        nonzero(&g),
+        Vec::<usize>::new(),
+        "arms without damping: {g:?}"
+    );
+    c.gait.arms.shoulder_kd = 0.3;
+    let (_, g, _) = gait_torque(c);
+    assert_eq!(nonzero(&g), vec![11, 14], "arms: {g:?}");
+}
+
+#[test]
+fn the_shoulder_damping_is_minus_kd_times_the_shoulder_rate() {
+    let mut c = printed();
+    c.gait.arms.on = true;
+    c.gait.arms.shoulder_kd = 0.3;
+    let (_, g, _) = gait_torque(c.clone());
+    assert!((g[10] - (-0.3 * 1.5)).abs() < 1e-12, "τg11 {}", g[10]);
+    assert!((g[13] - (-0.3 * -1.0)).abs() < 1e-12, "τg14 {}", g[13]);
+    // A negative damping would drive the arms: refused.
+    c.gait.arms.shoulder_kd = -0.1;
+    let e = c.validate().expect_err("negative damping accepted");
+    assert_eq!(e.key, "controller.gait.arms.shoulder_kd");
 }
 
 #[test]
