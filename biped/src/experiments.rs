@@ -64,6 +64,10 @@ pub fn ablations() -> Vec<Variant> {
             c.controller.gait.stance.foot_kp = 0.0;
             c.controller.gait.stance.foot_kd = 0.0;
         }),
+        v(
+            "without shoulder damping (Table 1's d11 = d14 = 0.03 alone)",
+            |c| c.controller.gait.arms.on = false,
+        ),
         v("without the τh force cap", |c| {
             c.controller.gait.head_force_limit = 0.0
         }),

@@ -77,12 +77,13 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
     let text = include_str!("../../configs/walk.toml");
     let base = RunConfig::from_toml(text, "walk.toml").expect("config");
     let g = &base.controller.gait;
-    assert!(g.posture.on && g.swing.on && g.stance.on);
+    assert!(g.posture.on && g.swing.on && g.stance.on && g.arms.on);
     assert!(g.head_force_limit > 0.0 && g.support_ankle_limit > 0.0);
     for section in [
         "[controller.gait.posture]",
         "[controller.gait.swing]",
         "[controller.gait.stance]",
+        "[controller.gait.arms]",
     ] {
         let edited = text.replace(
             &format!("{section}\non = true"),
@@ -95,6 +96,7 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
         let joints: &[usize] = match section {
             "[controller.gait.swing]" => &[5, 6, 7],
             "[controller.gait.stance]" => &[3],
+            "[controller.gait.arms]" => &[11, 14],
             _ => &[9, 10, 17],
         };
         for k in 0..500 {
