@@ -17,6 +17,9 @@ pub enum Param {
     TrunkTransverse,
     /// Scale of the inertias of upper arm, lower arm and hand (all axes).
     Arms,
+    /// Distance of each arm segment's (upper arm, lower arm, hand) centre of mass from its
+    /// proximal joint, × the shipped mid-length (its inertia about that centre kept).
+    ArmCom,
     /// Scale of the inertias of thighs and shanks (all axes).
     Legs,
     /// Scale of the head's inertias (all axes).
@@ -28,10 +31,11 @@ pub enum Param {
 }
 
 /// Every parameter, in the order of the tables.
-pub const PARAMS: [Param; 7] = [
+pub const PARAMS: [Param; 8] = [
     Param::TrunkYaw,
     Param::TrunkTransverse,
     Param::Arms,
+    Param::ArmCom,
     Param::Legs,
     Param::Head,
     Param::FootLength,
@@ -45,6 +49,7 @@ impl Param {
             Param::TrunkYaw => "trunk_yaw",
             Param::TrunkTransverse => "trunk_transverse",
             Param::Arms => "arms",
+            Param::ArmCom => "arm_com",
             Param::Legs => "legs",
             Param::Head => "head",
             Param::FootLength => "foot_length",
@@ -69,6 +74,7 @@ impl Param {
         match self {
             Param::TrunkYaw => "kg·m²",
             Param::FootLength | Param::Heel => "m",
+            Param::ArmCom => "× mid-length",
             _ => "× box",
         }
     }
@@ -92,6 +98,13 @@ impl Param {
             // Upper arm r 0.260–0.285 × 0.31 m: 0.015–0.018 (box 0.020); forearm
             // 0.257–0.276 × 0.24 m: 0.0053–0.0061 (box 0.0073).
             Param::Arms => (0.7, 1.1, "de Leva upper arm, forearm 0.75–0.9 of the box"),
+            // Centre of mass from the proximal joint, fraction of the length: upper arm 0.436
+            // (Winter) to 0.577 (de Leva), forearm 0.430 to 0.457; the hand's nearer still.
+            Param::ArmCom => (
+                0.85,
+                1.15,
+                "upper arm 0.87 (Winter) to 1.15 (de Leva) of mid-length, forearm 0.86–0.91",
+            ),
             // Thigh r 0.329–0.369 × 0.38 m: 0.114–0.144 (box 0.100); shank 0.246–0.267 ×
             // 0.40 m: 0.033–0.039 (box 0.048).
             Param::Legs => (
@@ -244,7 +257,7 @@ impl Body {
             let mut edits = Edits::new();
             let links: &[&str] = match p {
                 Param::TrunkYaw | Param::TrunkTransverse => &["upper_body"],
-                Param::Arms => &[
+                Param::Arms | Param::ArmCom => &[
                     "r_upper_arm",
                     "r_lower_arm",
                     "r_hand",
@@ -267,6 +280,18 @@ impl Body {
                 Param::Arms | Param::Legs | Param::Head => {
                     for l in links {
                         scale_inertia(&doc, &text, l, [v; 3], &mut edits)?;
+                    }
+                }
+                Param::ArmCom => {
+                    for l in links {
+                        let inertial = link(&doc, l)?
+                            .children()
+                            .find(|n| n.has_tag_name("inertial"))
+                            .with_context(|| format!("link `{l}` has no <inertial>"))?;
+                        let r = attr_range(inertial, "origin", "xyz")?;
+                        let mut xyz = numbers(&text[r.clone()])?;
+                        xyz[2] *= v;
+                        edits.push((r, join(&xyz)));
                     }
                 }
                 Param::FootLength => {

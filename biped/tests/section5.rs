@@ -78,6 +78,23 @@ fn body_edits_keep_table_1_masses_and_lengths_and_change_what_they_name() {
     let h = b.humanoid().expect("model");
     assert!((ub(&h)[(2, 2)] - 0.2).abs() < 1e-9);
     assert_eq!(ub(&h)[(0, 0)], ub(&shipped)[(0, 0)]);
+    // The arms' centres of mass nearer the shoulder: each arm segment's, by the same factor.
+    let b = Body {
+        set: vec![(Param::ArmCom, 0.9)],
+    };
+    let h = b.humanoid().expect("model");
+    let (m, m0) = (h.fixed(Side::Right), shipped.fixed(Side::Right));
+    for name in ["r_upper_arm", "l_lower_arm", "r_hand"] {
+        let (i, i0) = (
+            m.link_index(name).expect("link"),
+            m0.link_index(name).expect("link"),
+        );
+        assert!(
+            (m.links[i].com.z - 0.9 * m0.links[i0].com.z).abs() < 1e-9,
+            "{name}"
+        );
+        assert_eq!(m.links[i].inertia, m0.links[i0].inertia, "{name}");
+    }
     // A longer foot: the sole box and the foot's inertia follow, on both feet and rootings.
     let b = Body {
         set: vec![(Param::FootLength, 0.26), (Param::Heel, 0.06)],
