@@ -230,13 +230,9 @@ pub struct IdentifyArgs {
     /// Set a config key, `section.key=value`; repeatable.
     #[arg(long = "set")]
     pub set: Vec<String>,
-    /// The parameters (comma-separated): trunk_yaw, trunk_transverse, arms, legs, head,
-    /// foot_length, heel.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "trunk_yaw,trunk_transverse,arms,legs,head,foot_length,heel"
-    )]
+    /// The parameters (comma-separated): trunk_yaw, trunk_transverse, arms, arm_com, legs,
+    /// head, foot_length, heel; all of them when not given.
+    #[arg(long, value_delimiter = ',')]
     pub params: Vec<String>,
     /// Values per parameter, evenly over its plausible range.
     #[arg(long, default_value_t = 5)]
@@ -263,11 +259,14 @@ fn identify(a: &IdentifyArgs) -> Result<()> {
         cfg.set(kv)?;
     }
     cfg.validate()?;
-    let params: Vec<crate::body::Param> = a
-        .params
-        .iter()
-        .map(|p| crate::body::Param::from_name(p.trim()))
-        .collect::<Result<_>>()?;
+    let params: Vec<crate::body::Param> = if a.params.is_empty() {
+        crate::body::PARAMS.to_vec()
+    } else {
+        a.params
+            .iter()
+            .map(|p| crate::body::Param::from_name(p.trim()))
+            .collect::<Result<_>>()?
+    };
     let steps = cfg.run.steps;
     // Runs: both D, `runs` each, per reading; a reading per grid point (and the fit's start).
     let per_reading = 2 * a.runs.max(1) as u64;
