@@ -238,8 +238,8 @@ fn print_out(text: &str) -> Result<()> {
 /// `biped identify`.
 #[derive(Debug, clap::Args)]
 pub struct IdentifyArgs {
-    /// A preset name or a TOML config.
-    #[arg(long, default_value = "walk")]
+    /// A preset name or a TOML config (`section5`: the walk at the paper's cadence).
+    #[arg(long, default_value = "section5")]
     pub config: String,
     /// Set a config key, `section.key=value`; repeatable.
     #[arg(long = "set")]
@@ -330,8 +330,8 @@ fn identify(a: &IdentifyArgs) -> Result<()> {
 /// `biped section5`.
 #[derive(Debug, clap::Args)]
 pub struct Section5Args {
-    /// A preset name or a TOML config.
-    #[arg(long, default_value = "walk")]
+    /// A preset name or a TOML config (`section5`: the walk at the paper's cadence).
+    #[arg(long, default_value = "section5")]
     pub config: String,
     /// Set a config key, `section.key=value` (TOML value syntax); repeatable.
     #[arg(long = "set")]
