@@ -1,6 +1,7 @@
 //! What the MCAP logs cost and weigh, all measured in one run on this machine (config `walk`,
-//! D = 25), each case alternately with its logs written and with `run.log = false`,
-//! `BIPED_ROUNDS` rounds (default 7): median speeds and their ratio.
+//! D = 25), each case with its logs written and with `run.log = false` in every round (in
+//! turn first, each run after a `sync`), `BIPED_ROUNDS` rounds (default 7): median speeds and
+//! the median of the rounds' slowdowns.
 //!
 //! 1. **In process**, ψ from the motion capture (the fastest loop, so the largest share for
 //!    the logger), `BIPED_LOG_SECONDS` simulated s (default 20): `run.mcap` +
@@ -9,7 +10,7 @@
 //!    controller, each writing its log), `BIPED_LOCKSTEP_SECONDS` simulated s (default 10), and
 //!    **plant + controller in lockstep** with ψ from the motion capture (the fastest
 //!    multi-process loop), the same time: speed from the plant's first controller answer to
-//!    its end, against the same run with `run.log = false` just before it (the slowdown is the
+//!    its end, against the same run with `run.log = false` in the same round (the slowdown is the
 //!    median over the rounds of each pair's); the plant's state → torque round trip (p50, a
 //!    figure a loaded machine disturbs less than the speed), the CPU time the processes took
 //!    (their `getrusage`) and the logs' size, per simulated second.
@@ -124,9 +125,22 @@ fn main() -> anyhow::Result<()> {
     let mut inproc = Case::default();
     let mut lock: Vec<Case> = sources.iter().map(|_| Case::default()).collect();
     let bar = biped::progress::runs(2 * rounds as u64 * (1 + sources.len() as u64), "logging");
+    // Each round runs both, in turn first (ABBA), each after a sync: a run's written logs
+    // are then on disk before the next starts, not flushed by the kernel during it.
+    let order = |k: usize| {
+        if k.is_multiple_of(2) {
+            [false, true]
+        } else {
+            [true, false]
+        }
+    };
+    let settle = || {
+        // SAFETY: sync(2) takes no arguments and cannot fail.
+        unsafe { libc::sync() }
+    };
     for k in 0..rounds {
-        // Alternately without and with, so that the machine's drift falls on both alike.
-        for logged in [false, true] {
+        for logged in order(k) {
+            settle();
             let dir = out.join(format!("r{k}-{logged}"));
             std::fs::create_dir_all(&dir)?;
             let t0 = Instant::now();
@@ -146,7 +160,8 @@ fn main() -> anyhow::Result<()> {
             bar.inc(1);
         }
         for ((name, source), case) in sources.iter().zip(&mut lock) {
-            for logged in [false, true] {
+            for logged in order(k) {
+                settle();
                 let dir = out.join(format!("lock-{k}-{logged}"));
                 let args = RunArgs {
                     config: "walk".into(),
