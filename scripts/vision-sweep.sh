@@ -62,27 +62,26 @@ readme=$doc/README.md
     echo "## \`biped sweep ${ARGS[$n]} --jobs 2 --out $out\`"
     echo
     found=0
-    for md in "$out"/*.md; do
-      [[ -e "$md" ]] || continue
+    # Every condition a sweep started has its runs.jsonl; a finished one also its table.
+    for j in "$out"/*.runs.jsonl; do
+      [[ -e "$j" ]] || continue
       found=1
-      c=$(basename "$md" .md)
-      cp "$md" "$doc/$n-$c.md"
-      cp "$out/$c.json" "$doc/$n-$c.json"
-      echo "(run at commit $(cat "$out/.commit" 2>/dev/null || echo unknown))"
-      echo
-      sed 's/^## /### /' "$md"
-      echo
-    done
-    if [[ $found == 0 ]]; then
-      partial=0
-      for j in "$out"/*.runs.jsonl; do
-        [[ -s "$j" ]] || continue
-        partial=1
-        c=$(basename "$j" .runs.jsonl)
-        cp "$j" "$doc/$n-$c.runs.jsonl"
-        echo "Not finished (run at commit $(cat "$out/.commit" 2>/dev/null || echo unknown)). The runs of condition $c it had ended, one JSON line each as the command wrote them (\`$n-$c.runs.jsonl\`), in a table made from those lines:"
+      c=$(basename "$j" .runs.jsonl)
+      commit=$(cat "$out/.commit" 2>/dev/null || echo unknown)
+      if [[ -e "$out/$c.md" ]]; then
+        cp "$out/$c.md" "$doc/$n-$c.md"
+        cp "$out/$c.json" "$doc/$n-$c.json"
+        rm -f "$doc/$n-$c.runs.jsonl"
+        echo "(run at commit $commit)"
         echo
-        python3 - "$j" <<'EOF'
+        sed 's/^## /### /' "$out/$c.md"
+        echo
+        continue
+      fi
+      cp "$j" "$doc/$n-$c.runs.jsonl"
+      echo "Not finished (run at commit $commit). The runs of condition $c it had ended, one JSON line each as the command wrote them (\`$n-$c.runs.jsonl\`), in a table made from those lines:"
+      echo
+      python3 - "$j" <<'EOF'
 import json, sys
 runs = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
 print("| D | seed | steps | stopped | valid ψ | lost (nv / occ / nc) | implausible | refused | held / τh = 0 | error mean / p95 mm |")
@@ -91,11 +90,11 @@ for r in sorted(runs, key=lambda r: (r["d"], r["seed"])):
     print(f"| {r['d']:g} | {r['seed']} | {r['steps']} | {r['stopped'] or 'no'} | {r['valid']} / {r['frames']} | "
           f"{r['lost']} ({r['not_visible']} / {r['occluded']} / {r['not_converged']}) | {r['implausible']} | "
           f"{r['refused']} | {r['held']} / {r['dropped']} | {r['error_mean_mm']:.2f} / {r['error_p95_mm']:.2f} |")
+print(f"\n{len(runs)} runs ended, {sum(1 for r in runs if not r['stopped'])} of them without a stop.")
 EOF
-        echo
-      done
-      [[ $partial == 1 ]] || { echo "Not run yet."; echo; }
-    fi
+      echo
+    done
+    [[ $found == 1 ]] || { echo "Not run yet."; echo; }
   done
 } > "$readme"
 echo "wrote $readme"
