@@ -124,7 +124,7 @@ fn main() -> anyhow::Result<()> {
     ];
     let mut inproc = Case::default();
     let mut lock: Vec<Case> = sources.iter().map(|_| Case::default()).collect();
-    let bar = biped::progress::runs(2 * rounds as u64 * (1 + sources.len() as u64), "logging");
+    let bar = common::progress::runs(2 * rounds as u64 * (1 + sources.len() as u64), "logging");
     // Each round runs both, in turn first (ABBA), each after a sync: a run's written logs
     // are then on disk before the next starts, not flushed by the kernel during it.
     let order = |k: usize| {
@@ -146,7 +146,7 @@ fn main() -> anyhow::Result<()> {
             let t0 = Instant::now();
             let o = Runner::new(&cfg)?.run(logged.then_some(dir.as_path()), |_, _| {})?;
             let speed = o.sim_time / t0.elapsed().as_secs_f64();
-            biped::progress::note(
+            common::progress::note(
                 &bar,
                 format!("in process, round {k}, log {logged}: {speed:.2}x real time"),
             );
@@ -187,7 +187,7 @@ fn main() -> anyhow::Result<()> {
                 let rtt = timing["plant"]["round_trip"]["p50_us"]
                     .as_f64()
                     .unwrap_or(f64::NAN);
-                biped::progress::note(
+                common::progress::note(
                     &bar,
                     format!(
                         "{name}, lockstep, round {k}, log {logged}: {:.2}x real time",

@@ -49,7 +49,7 @@ fn main() -> anyhow::Result<()> {
     let ip = Runner::new(&cfg)?.run(Some(&ip_dir), |_, _| {})?;
     let reference = biped::analysis::log_records(&ip_dir.join("run.mcap"))?;
 
-    let bar = biped::progress::runs(3, "processes");
+    let bar = common::progress::runs(3, "processes");
     let mut lock = Vec::new();
     for k in 0..2 {
         let dir = format!("lockstep-{k}");

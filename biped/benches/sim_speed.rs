@@ -38,7 +38,7 @@ fn main() -> anyhow::Result<()> {
         "case", "sim [s]", "wall [s]", "x real time", "µs per period"
     );
     let mut fd_us = vec![];
-    let bar = biped::progress::runs(15, "sim_speed");
+    let bar = common::progress::runs(15, "sim_speed");
     for (name, cfg) in [
         ("walk, D = 25 (10 s walking)", &walk),
         ("paper law (falls at ~5 s)", &printed),

@@ -249,7 +249,7 @@ fn main() -> Result<()> {
         .context("no binary directory")?;
     let out = std::env::temp_dir().join(format!("biped-bench-view-{}", std::process::id()));
 
-    let bar = biped::progress::runs((reps * 4) as u64, "view bench");
+    let bar = common::progress::runs((reps * 4) as u64, "view bench");
     // [lockstep, realtime][without, with]
     let mut runs: [[Vec<Figures>; 2]; 2] = Default::default();
     for rep in 0..reps {

@@ -72,7 +72,7 @@ fn main() -> anyhow::Result<()> {
         cfgs.push(cfg);
     }
     let mut out: [Runs; 3] = Default::default();
-    let bar = biped::progress::runs(u64::from(runs) * cfgs.len() as u64, "vision_loop");
+    let bar = common::progress::runs(u64::from(runs) * cfgs.len() as u64, "vision_loop");
     for _ in 0..runs {
         for (cfg, o) in cfgs.iter().zip(out.iter_mut()) {
             let mut r = Runner::new(cfg)?;

@@ -9,7 +9,6 @@ pub mod experiments;
 pub mod fallback;
 pub mod identify;
 pub mod launch;
-pub mod progress;
 pub mod report;
 pub mod runner;
 pub mod section5;

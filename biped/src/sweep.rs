@@ -17,10 +17,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use anyhow::{bail, Context, Result};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::RunConfig;
 use crate::runner::Runner;
+use crate::svg;
 
 /// `biped sweep`.
 #[derive(Debug, Clone, clap::Args)]
@@ -47,13 +48,18 @@ pub struct SweepArgs {
     /// Runs at once (threads).
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
-    /// Output directory: `<condition>.md` and `<condition>.json` per condition.
+    /// Output directory: `<condition>.md`, `<condition>.json` and `<condition>.svg` per
+    /// condition.
     #[arg(long, default_value = "out/sweep")]
     pub out: PathBuf,
+    /// No runs: redraw the picture of each sweep table given (a `<condition>.json` a sweep
+    /// wrote), as `<same name>.svg` beside it.
+    #[arg(long, num_args = 1.., value_name = "JSON")]
+    pub redraw: Vec<PathBuf>,
 }
 
 /// A way of making the seeing harder, applied on top of the config.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Condition {
     /// The config as it is.
@@ -168,7 +174,7 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
 }
 
 /// One run of a sweep.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SweepRun {
     /// Estimator (and camera noise) seed.
     pub seed: u64,
@@ -244,7 +250,7 @@ impl SweepRun {
 }
 
 /// A sweep's result for one condition.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SweepTable {
     /// The condition.
     pub condition: Condition,
@@ -337,6 +343,44 @@ impl SweepTable {
         );
         md
     }
+
+    /// The table as a picture: ψ's position error (mean and p95 of the valid frames, mm) of
+    /// each run, a group of bars per run labelled D and seed, a run that stopped early marked
+    /// `fell` under its label; the title says how many reached the steps asked for.
+    pub fn figure(&self) -> String {
+        let (ok, all) = self.reached();
+        let groups: Vec<String> = self
+            .runs
+            .iter()
+            .map(|r| {
+                let mark = if r.reached(self.steps) { "" } else { " fell" };
+                format!("{}/{}{mark}", r.d, r.seed)
+            })
+            .collect();
+        let series = [
+            svg::Bars {
+                name: "ψ error mean".into(),
+                color: svg::PALETTE[0],
+                values: self.runs.iter().map(|r| r.error_mean_mm).collect(),
+            },
+            svg::Bars {
+                name: "ψ error p95".into(),
+                color: svg::PALETTE[1],
+                values: self.runs.iter().map(|r| r.error_p95_mm).collect(),
+            },
+        ];
+        svg::bars(
+            &format!(
+                "{}: {ok} of {all} runs reach {} steps (groups: D / seed)",
+                self.condition.describe(),
+                self.steps
+            ),
+            "ψ position error, mm",
+            &groups,
+            &series,
+            false,
+        )
+    }
 }
 
 /// One walk: `cfg` at D = `d` with seed `seed`.
@@ -388,7 +432,7 @@ pub fn sweep_condition(a: &SweepArgs, condition: Condition) -> Result<SweepTable
         a.d.iter()
             .flat_map(|&d| seeds.iter().map(move |&s| (d, s)))
             .collect();
-    let bar = crate::progress::runs(jobs.len() as u64, condition.name());
+    let bar = common::progress::runs(jobs.len() as u64, condition.name());
     // Each finished run goes to `<out>/<condition>.runs.jsonl` as it ends (and a line to
     // stderr), so a sweep cut short keeps the runs it finished.
     std::fs::create_dir_all(&a.out)
@@ -461,6 +505,9 @@ pub fn sweep_condition(a: &SweepArgs, condition: Condition) -> Result<SweepTable
 /// `biped sweep`: each condition's table written as `<out>/<condition>.md` and `.json`, and
 /// printed.
 pub fn sweep(a: &SweepArgs) -> Result<Vec<SweepTable>> {
+    if !a.redraw.is_empty() {
+        return a.redraw.iter().map(|p| redraw(p)).collect();
+    }
     let conditions = Condition::parse_list(&a.condition)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
@@ -474,12 +521,26 @@ pub fn sweep(a: &SweepArgs) -> Result<Vec<SweepTable>> {
     Ok(tables)
 }
 
+/// The sweep table saved in `json`, its picture written beside it (`.svg`).
+fn redraw(json: &Path) -> Result<SweepTable> {
+    let text =
+        std::fs::read_to_string(json).with_context(|| format!("cannot read {}", json.display()))?;
+    let t: SweepTable = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a sweep table", json.display()))?;
+    let out = json.with_extension("svg");
+    std::fs::write(&out, t.figure()).with_context(|| format!("cannot write {}", out.display()))?;
+    println!("wrote {}", out.display());
+    Ok(t)
+}
+
 fn write(dir: &Path, t: &SweepTable) -> Result<()> {
     let md = dir.join(format!("{}.md", t.condition.name()));
     std::fs::write(&md, t.markdown()).with_context(|| format!("cannot write {}", md.display()))?;
     let json = dir.join(format!("{}.json", t.condition.name()));
     std::fs::write(&json, serde_json::to_string_pretty(t)? + "\n")
         .with_context(|| format!("cannot write {}", json.display()))?;
+    let svg = dir.join(format!("{}.svg", t.condition.name()));
+    std::fs::write(&svg, t.figure()).with_context(|| format!("cannot write {}", svg.display()))?;
     Ok(())
 }
 

@@ -1,6 +1,6 @@
 //! `biped sweep`, fast: two seeds, one D, a few steps, with the camera in the loop, under
 //! the nominal and the knocked-over-markers conditions: every run is in the table and the
-//! JSON, with its counts.
+//! JSON, with its counts, and its picture (drawn again from the JSON by `--redraw`).
 
 use biped::sweep::{sweep, SweepArgs};
 
@@ -16,6 +16,7 @@ fn a_short_sweep_writes_a_table_and_json_with_every_run() {
         config: "walk".into(),
         jobs: 2,
         out: out.clone(),
+        redraw: vec![],
     };
     let tables = sweep(&args).expect("sweep");
     assert_eq!(tables.len(), 2);
@@ -51,6 +52,19 @@ fn a_short_sweep_writes_a_table_and_json_with_every_run() {
         .expect("valid JSON");
         assert_eq!(json["runs"].as_array().map(Vec::len), Some(2));
         assert_eq!(json["condition"], name);
+        // The picture: one pair of bars per run, and `--redraw` draws it again from the JSON.
+        let svg_path = out.join(format!("{name}.svg"));
+        let svg = std::fs::read_to_string(&svg_path).expect("picture");
+        assert!(svg.contains("2 of 2 runs reach 3 steps"), "{svg}");
+        assert!(svg.contains("25/1") && svg.contains("25/2"), "{svg}");
+        std::fs::remove_file(&svg_path).expect("remove the picture");
+        let again = sweep(&SweepArgs {
+            redraw: vec![out.join(format!("{name}.json"))],
+            ..args.clone()
+        })
+        .expect("redraw");
+        assert_eq!(again[0].runs.len(), 2);
+        assert_eq!(std::fs::read_to_string(&svg_path).expect("redrawn"), svg);
     }
     std::fs::remove_dir_all(&out).ok();
 }

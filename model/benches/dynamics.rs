@@ -351,8 +351,8 @@ fn run() -> Result<()> {
     ];
 
     let mut ours = Times::default();
+    let bar = common::progress::runs(ROUNDS as u64, "dynamics bench");
     for round in 0..ROUNDS {
-        eprintln!("round {}/{ROUNDS} ...", round + 1);
         if round % 2 == 0 {
             time_ours(model, &mut data, &states, &mut ours);
         }
@@ -362,7 +362,9 @@ fn run() -> Result<()> {
         if round % 2 == 1 {
             time_ours(model, &mut data, &states, &mut ours);
         }
+        bar.inc(1);
     }
+    bar.finish_and_clear();
 
     // The same dynamics was timed: our accelerations against Pinocchio's, every variant.
     let mut checks = Vec::new();

@@ -146,6 +146,9 @@ fn main() {
         ("walking", spot.clone()),
     ];
 
+    // Progress on stderr: one step per table row.
+    let rows = (if course_only { 0 } else { 4 }) + 2 * (1 + u64::from(baseline));
+    let bar = common::progress::runs(rows, "vision bench");
     println!(
         "vision benchmark: recorded walk, {} frames at 100 Hz, {repeats} timing repeats, noise σ = 3",
         spot.len()
@@ -265,6 +268,7 @@ fn main() {
                 mean(&re),
                 max(&re),
             );
+            bar.inc(1);
         }
     }
 
@@ -286,7 +290,9 @@ fn main() {
         let full = EstimatorSettings::full_effort();
         // The baseline first, so that a machine warming up does not favour it.
         let base = baseline.then(|| course(&walk, w, h, &full));
+        bar.inc(u64::from(baseline));
         let row = course(&walk, w, h, &tuned);
+        bar.inc(1);
         for (name, r) in base
             .iter()
             .map(|b| ("baseline", b))
@@ -317,6 +323,7 @@ fn main() {
             );
         }
     }
+    bar.finish_and_clear();
 }
 
 /// One course row: timings per frame and the ψ errors.
