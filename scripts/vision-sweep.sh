@@ -2,7 +2,8 @@
 # Regenerates docs/vision-sweep/: the walk with ψ from the camera over estimator seeds, each
 # sweep's table as `biped sweep` writes it (`<out>/<condition>.md` and `.json`), under the
 # command that made it. The sweeps run at nice 10, two runs at a time; on 2 shared cores they
-# take hours, so each is run alone and kept in out/sweep/<name>/:
+# take hours, so each is run alone and kept in out/sweep/<name>/. Each table also gets a
+# picture (`biped sweep --redraw <table>.json` draws it):
 #
 #   bash scripts/vision-sweep.sh                 # build, run every sweep, write the README
 #   bash scripts/vision-sweep.sh d50 untuned     # only these sweeps; the others keep their output
@@ -55,7 +56,8 @@ readme=$doc/README.md
   echo "seeds 1–12 are the ones tried before, 101–112 were never tuned on. The per-run files are"
   echo "beside this one (\`<sweep>-<condition>.md\`, \`.json\`). The speed line under each table is"
   echo "wall-clock of two runs at once at nice 10 on a shared machine: not a speed measurement"
-  echo "(\`cargo bench -p biped --bench vision_loop\` is)."
+  echo "(\`cargo bench -p biped --bench vision_loop\` is). Under each table its picture, the ψ error"
+  echo "of every run, drawn from the table's JSON by \`biped sweep --redraw\`."
   for n in "${NAMES[@]}"; do
     out=out/sweep/$n
     echo
@@ -72,9 +74,13 @@ readme=$doc/README.md
         cp "$out/$c.md" "$doc/$n-$c.md"
         cp "$out/$c.json" "$doc/$n-$c.json"
         rm -f "$doc/$n-$c.runs.jsonl"
+        # The table's picture, drawn from its JSON (the same as the sweep's own .svg).
+        target/release/biped sweep --redraw "$doc/$n-$c.json" > /dev/null
         echo "(run at commit $commit)"
         echo
         sed 's/^## /### /' "$out/$c.md"
+        echo
+        echo "![ψ error per run, $n $c]($n-$c.svg)"
         echo
         continue
       fi
