@@ -46,7 +46,7 @@ section processes 'Three processes: lockstep speed and determinism, real time wi
 section observers 'What an extra subscriber (iox2 hz) costs the loop' \
   'cargo bench -q -p biped --bench observers -- --figure "$PWD/docs/figures/observers.svg" 2>/dev/null | sed -n '\''/=== results/,$p'\''' markdown figures/observers.svg
 section logging 'The MCAP log: cost and size' \
-  'cargo bench -q -p biped --bench logging -- --figure "$PWD/docs/figures/logging.svg" 2>/dev/null | sed -n '\''/=== results ===/,$p'\''' text figures/logging.svg
+  'BIPED_ROUNDS=11 cargo bench -q -p biped --bench logging -- --figure "$PWD/docs/figures/logging.svg" 2>/dev/null | sed -n '\''/=== results ===/,$p'\''' text figures/logging.svg
 section vision 'The estimator per frame, on a recorded walk' \
   'cargo bench -q -p vision 2>/dev/null' text
 
