@@ -26,22 +26,7 @@ use std::time::Instant;
 
 use biped::launch::{run, RunArgs};
 use biped::{svg, RunConfig, Runner};
-
-fn env_or(key: &str, default: f64) -> f64 {
-    std::env::var(key)
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default)
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
-    }
-}
+use common::bench::{env_or, median};
 
 fn size(dir: &Path, names: &[&str]) -> u64 {
     names
@@ -77,7 +62,7 @@ impl Case {
             .iter()
             .zip(&self.without)
             .map(|(w, wo)| 100.0 * (1.0 - w / wo))
-            .collect();
+            .collect::<Vec<f64>>();
         (
             median(self.without.clone()),
             median(self.with.clone()),

@@ -16,13 +16,7 @@ use std::time::Duration;
 
 use biped::launch::{run, RunArgs};
 use biped::svg;
-
-fn env_or(key: &str, default: f64) -> f64 {
-    std::env::var(key)
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default)
-}
+use common::bench::{env_or, median};
 
 fn tools() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/tools/bin")
@@ -52,15 +46,6 @@ struct Row {
     psi_age_p99_ms: f64,
     drift_ms: f64,
     speed: f64,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
-    }
 }
 
 fn one(
@@ -156,7 +141,7 @@ fn main() -> anyhow::Result<()> {
     println!("| observers | period error p50 µs | p99 µs | misses % | camera Hz | ψ age p99 ms | drift ms | lockstep speed × real time |");
     println!("|---|---|---|---|---|---|---|---|");
     for (i, name) in ["none", "iox2 hz on state + camera"].iter().enumerate() {
-        let m = |g: fn(&Row) -> f64| median(rows[i].iter().map(g).collect());
+        let m = |g: fn(&Row) -> f64| median(rows[i].iter().map(g));
         println!(
             "| {name} | {:.1} | {:.1} | {:.3} | {:.1} | {:.1} | {:.2} | {:.2} |",
             m(|r| r.p50),
@@ -188,7 +173,7 @@ fn main() -> anyhow::Result<()> {
                 false,
             )
         };
-        let m = |i: usize, g: fn(&Row) -> f64| median(rows[i].iter().map(g).collect());
+        let m = |i: usize, g: fn(&Row) -> f64| median(rows[i].iter().map(g));
         let pics = [
             panel(
                 "Real time: period error p99",

@@ -12,13 +12,7 @@
 
 use biped::launch::{run, RunArgs};
 use biped::{RunConfig, Runner};
-
-fn env_or(key: &str, default: f64) -> f64 {
-    std::env::var(key)
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default)
-}
+use common::bench::env_or;
 
 fn main() -> anyhow::Result<()> {
     let quick = std::env::args().any(|a| a == "--quick");

@@ -9,12 +9,8 @@ use std::time::Instant;
 
 use biped::cli::stand_config;
 use biped::{RunConfig, Runner};
+use common::bench::median;
 use common::Side;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 fn main() -> anyhow::Result<()> {
     let paper = RunConfig::load("paper")?;

@@ -18,13 +18,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-
-fn env_or(key: &str, default: f64) -> f64 {
-    std::env::var(key)
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default)
-}
+use common::bench::{env_or, median};
 
 /// A child stopped by its PID (SIGTERM, then SIGKILL) when dropped.
 struct Proc(Child);
@@ -223,18 +217,6 @@ fn run_once(
     })
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 fn main() -> Result<()> {
     let quick = std::env::args().any(|a| a == "--quick");
     let reps = env_or("BIPED_VIEW_REPS", if quick { 2.0 } else { 5.0 }) as usize;
@@ -272,8 +254,7 @@ fn main() -> Result<()> {
     }
     bar.finish_and_clear();
 
-    let med =
-        |m: usize, w: usize, g: fn(&Figures) -> f64| median(runs[m][w].iter().map(g).collect());
+    let med = |m: usize, w: usize, g: fn(&Figures) -> f64| median(runs[m][w].iter().map(g));
     println!("\n=== biped view attached or not: medians of {reps} runs each ===");
     println!(
         "{:<34} {:>12} {:>12} {:>8}",

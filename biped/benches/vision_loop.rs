@@ -9,25 +9,7 @@
 //! `-- --runs N --steps S`).
 
 use biped::{RunConfig, Runner};
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
-/// CPU time of the calling thread, s.
-fn thread_cpu_s() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid timespec for the call to fill.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
+use common::bench::{median, thread_cpu_s};
 
 fn arg(args: &[String], name: &str) -> Option<u32> {
     let k = args.iter().position(|a| a == name)?;

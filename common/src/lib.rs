@@ -7,6 +7,7 @@
 //! transport over iceoryx2, and [`node`] the small runtime every process loop is built on.
 
 pub mod alloc_count;
+pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod contact;

@@ -21,6 +21,7 @@ use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 use anyhow::{bail, ensure, Context, Result};
+use common::bench::median;
 use common::{Side, SplitMix64};
 use model::{crba, forward_dynamics, inverse_dynamics_with_friction, rnea, Data, Humanoid, Model};
 use serde_json::Value;
@@ -278,19 +279,6 @@ fn run_pin_bench(exe: &Path, urdf: &Path, states: &Path, out: &mut Times) -> Res
     Ok(v)
 }
 
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let n = s.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        s[n / 2]
-    } else {
-        0.5 * (s[n / 2 - 1] + s[n / 2])
-    }
-}
-
 /// One algorithm's per-call times, µs.
 struct Summary {
     /// Median over all batches of all rounds.
@@ -303,11 +291,14 @@ struct Summary {
 }
 
 fn summary(v: &[f64]) -> Summary {
-    let rounds: Vec<f64> = v.chunks(BATCHES).map(median).collect();
+    let rounds: Vec<f64> = v
+        .chunks(BATCHES)
+        .map(|c| median(c.iter().copied()))
+        .collect();
     let fold =
         |init: f64, f: fn(f64, f64) -> f64, xs: &[f64]| xs.iter().copied().fold(init, f) / 1e3;
     Summary {
-        median: median(v) / 1e3,
+        median: median(v.iter().copied()) / 1e3,
         lo: fold(f64::INFINITY, f64::min, &rounds),
         hi: fold(f64::NEG_INFINITY, f64::max, &rounds),
         min: fold(f64::INFINITY, f64::min, v),

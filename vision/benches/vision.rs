@@ -28,6 +28,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
+use common::bench::thread_cpu_s;
 use nalgebra::{Isometry3, Translation3};
 use vision::estimate::{position_error, rotation_error};
 use vision::pipeline::psi_error;
@@ -82,28 +83,6 @@ fn on_the_spot(walk: &[(f64, Isometry3<f64>)]) -> Vec<Isometry3<f64>> {
     walk.iter()
         .map(|(t, h)| Translation3::new(-(mx + speed * (t - mt)), 0.0, 0.0) * h)
         .collect()
-}
-
-/// CPU time this thread has run, ns, from `/proc/thread-self/schedstat` (Linux); `None`
-/// elsewhere. Unlike wall-clock time it does not count time lost to other processes.
-fn thread_cpu_ns() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    s.split_whitespace().next()?.parse().ok()
-}
-
-/// CPU time this thread has run, ms (`CLOCK_THREAD_CPUTIME_ID`; cheap enough to read per
-/// frame).
-fn thread_cpu_ms() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid timespec for the call to write.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    ts.tv_sec as f64 * 1e3 + ts.tv_nsec as f64 * 1e-6
 }
 
 struct Stats {
@@ -206,7 +185,7 @@ fn main() {
             // Timing: render alone, estimate alone (on the pre-rendered frames), both.
             let mut img = Image::new(w, h);
             let (mut t_render, mut t_est, mut t_both) = (Vec::new(), Vec::new(), Vec::new());
-            let mut cpu_both = 0u64;
+            let mut cpu_both = 0.0;
             for _ in 0..repeats {
                 for (f, cam) in cams.iter().enumerate() {
                     let t0 = Instant::now();
@@ -231,7 +210,7 @@ fn main() {
                     t_est.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
                 let mut est = fresh.clone();
-                let cpu0 = thread_cpu_ns();
+                let cpu0 = thread_cpu_s();
                 for (f, cam) in cams.iter().enumerate() {
                     let t0 = Instant::now();
                     renderer
@@ -248,12 +227,10 @@ fn main() {
                     black_box(est.estimate(&img.view()));
                     t_both.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
-                if let (Some(a), Some(b)) = (cpu0, thread_cpu_ns()) {
-                    cpu_both += b - a;
-                }
+                cpu_both += thread_cpu_s() - cpu0;
             }
             let (r, e, b) = (stats_of(t_render), stats_of(t_est), stats_of(t_both));
-            let cpu = cpu_both as f64 * 1e-6 / (repeats * frames) as f64;
+            let cpu = cpu_both * 1e3 / (repeats * frames) as f64;
             println!(
                 "| {w}x{h:<6} | {name:<7} | {:>8.3} / {:<8.3} | {:>9.3} / {:<9.3} | {:>7.3} / {:<7.3} | {cpu:>8.3} | {:>9.2} | {:>8.2} / {:<8.2} | {:>7.3} / {:<8.3} | {valid:>3}/{frames} |",
                 r.median,
@@ -363,9 +340,9 @@ fn course(
         camera::HeadCamera::new(&cfg.camera, &cfg.course, &scene.target_pose(), cfg.seed);
     let (mut t_render, mut c_render) = (Vec::new(), Vec::new());
     for (k, (_, head)) in walk.iter().enumerate() {
-        let (t0, c0) = (Instant::now(), thread_cpu_ms());
+        let (t0, c0) = (Instant::now(), (thread_cpu_s() * 1e3));
         black_box(head_camera.render(head, 10 * k as u64));
-        c_render.push(thread_cpu_ms() - c0);
+        c_render.push((thread_cpu_s() * 1e3) - c0);
         t_render.push(t0.elapsed().as_secs_f64() * 1e3);
     }
 
@@ -374,9 +351,9 @@ fn course(
     let mut errors = vision::PsiErrorStats::default();
     let (mut t_both, mut t_cpu) = (Vec::new(), Vec::new());
     for (k, (t, head)) in walk.iter().enumerate() {
-        let (t0, c0) = (Instant::now(), thread_cpu_ms());
+        let (t0, c0) = (Instant::now(), (thread_cpu_s() * 1e3));
         let m = black_box(cam.capture(head, 10 * k as u64, *t));
-        t_cpu.push(thread_cpu_ms() - c0);
+        t_cpu.push((thread_cpu_s() * 1e3) - c0);
         t_both.push(t0.elapsed().as_secs_f64() * 1e3);
         let truth = target_inv * head;
         if k >= WARMUP {
