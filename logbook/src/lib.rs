@@ -192,9 +192,12 @@ impl Logbook {
                 "biped logbook, wire v{}",
                 common::contract::WIRE_VERSION
             ));
+        // A rerun into the same directory replaces its log (the SDK's own file constructor
+        // refuses a file that exists).
+        let file = std::io::BufWriter::new(std::fs::File::create(path).map_err(|e| io(path, e))?);
         let writer = ctx
             .mcap_writer_with_options(options)
-            .create_new_buffered_file(path)
+            .create(file)
             .map_err(|e| io(path, e))?;
         let raw: Vec<_> = spec
             .raw

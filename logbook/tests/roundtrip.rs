@@ -109,3 +109,23 @@ fn a_file_that_is_not_mcap_is_an_error_naming_it() {
     assert!(e.to_string().contains("g.mcap"), "{e}");
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn a_log_written_again_at_the_same_path_replaces_the_old_one() {
+    let d = dir("rewrite");
+    let path = d.join("t.mcap");
+    for n in [50u64, 7] {
+        let book = Logbook::create(&path, spec()).expect("create (again)");
+        for i in 0..n {
+            book.message(0, time_ns(i as f64 * 1e-3), &cmd(i))
+                .expect("log");
+        }
+        book.finish().expect("finish");
+        let rec = Recording::read(&path).expect("read");
+        assert_eq!(
+            rec.messages::<TorqueCmd>("/controller/torque").count() as u64,
+            n
+        );
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
