@@ -187,6 +187,13 @@ pub struct VisionConfig {
     /// mm (0: exact), seeded by `seed` and the state's sequence number. For studying how
     /// much ψ noise a controller takes.
     pub truth_noise_mm: f64,
+    /// Threads that work on one camera frame, the calling one included: the plant's camera
+    /// thread renders a frame's row bands on this many, the estimator scores a pose's spheres
+    /// on this many ([`common::par::Team`]). 1: one thread each, no helper. The images and ψ
+    /// are the same, bit for bit, for any value; 2 (the default) uses the second core of a
+    /// 2-core machine within a frame, which in lockstep is otherwise idle while the frame is
+    /// rendered and estimated. 1..=8.
+    pub threads: usize,
 }
 
 impl Default for VisionConfig {
@@ -201,6 +208,7 @@ impl Default for VisionConfig {
             start_head: [0.0, 0.0, 1.57],
             max_head_speed: 2.0,
             truth_noise_mm: 0.0,
+            threads: 2,
         }
     }
 }
@@ -268,6 +276,9 @@ impl VisionConfig {
         }
         if !(self.max_head_speed.is_finite() && self.max_head_speed > 0.0) {
             return bad("max_head_speed", self.max_head_speed, "must be > 0 m/s");
+        }
+        if !(1..=8).contains(&self.threads) {
+            return bad("threads", self.threads as f64, "must be 1..=8");
         }
         let e = &self.estimator;
         if e.population < 4 || e.population > 1000 {

@@ -16,6 +16,7 @@ pub mod ipc;
 pub mod joints;
 pub mod msg;
 pub mod node;
+pub mod par;
 pub mod rng;
 pub mod scene;
 pub mod service;

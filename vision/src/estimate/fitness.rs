@@ -9,6 +9,10 @@
 //! the chroma of the bilinearly sampled colour. Each frame is turned into that plane once
 //! ([`ChromaImage`]); every sample then reads two 16-bit channels instead of three bytes.
 
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::Arc;
+
+use common::par::Team;
 use nalgebra::{Matrix3, Vector3};
 
 use super::geometry::Pose;
@@ -234,6 +238,31 @@ pub(crate) struct Fitness {
     pattern: Pattern,
     /// Chroma (grey levels) before a pixel starts to match a colour.
     pub(crate) threshold: f32,
+    /// With a team of more than one thread: the spheres of an evaluation scored in parts on
+    /// its threads ([`Fitness::fitness`]).
+    split: Option<Split>,
+}
+
+/// Active spheres per part of a split evaluation (a sphere's score is about half a µs).
+const SPHERES_PER_PART: usize = 2;
+
+/// The team a fitness evaluation is split over, and the per-sphere scores its parts write.
+#[derive(Debug)]
+struct Split {
+    team: Arc<Team>,
+    /// One slot per active sphere (an f32's bits), written by the part that scores it.
+    scores: Vec<AtomicU32>,
+}
+
+impl Clone for Split {
+    /// The same team (a clone of the estimator is used in turn with it, on the same thread);
+    /// scratch of its own.
+    fn clone(&self) -> Self {
+        Self {
+            team: Arc::clone(&self.team),
+            scores: self.scores.iter().map(|_| AtomicU32::new(0)).collect(),
+        }
+    }
 }
 
 impl Fitness {
@@ -253,7 +282,18 @@ impl Fitness {
             spheres,
             pattern: Pattern::new(),
             threshold: threshold as f32,
+            split: None,
         }
+    }
+
+    /// Evaluations split over `team`'s threads from now on (none with a team of one thread).
+    /// The fitness is the same, bit for bit: each sphere is scored by the same code on
+    /// whichever thread, and the scores are summed here, in order.
+    pub(crate) fn split_over(&mut self, team: Arc<Team>) {
+        self.split = (team.threads() > 1).then(|| Split {
+            team,
+            scores: self.spheres.iter().map(|_| AtomicU32::new(0)).collect(),
+        });
     }
 
     /// Fitness of a pose: mean over the `active` spheres of (mean surface match − mean strip
@@ -261,7 +301,17 @@ impl Fitness {
     ///
     /// On a CPU with AVX2 the same code runs compiled for it (the same IEEE operations in the
     /// same order, so the same fitness).
+    ///
+    /// With a team ([`Fitness::split_over`]) the active spheres are scored in parts of
+    /// [`SPHERES_PER_PART`] on its threads and summed here in the same order: the same value.
     pub(crate) fn fitness(&self, pose: &Pose, active: &[usize], frame: &ChromaImage) -> f32 {
+        if let Some(split) = self
+            .split
+            .as_ref()
+            .filter(|s| active.len() > SPHERES_PER_PART && active.len() <= s.scores.len())
+        {
+            return self.fitness_split(split, pose, active, frame);
+        }
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2, checked just above.
@@ -287,6 +337,77 @@ impl Fitness {
             total += self.sphere_score(&rot, &pose.t, k, frame).score;
         }
         total / active.len().max(1) as f32
+    }
+
+    /// [`Fitness::fitness`] with the spheres scored in parts on `split`'s team: each part
+    /// writes the scores of its run of `active` into their slots, then they are summed in
+    /// order (the same operations as [`Fitness::fitness_any`], so the same value).
+    fn fitness_split(
+        &self,
+        split: &Split,
+        pose: &Pose,
+        active: &[usize],
+        frame: &ChromaImage,
+    ) -> f32 {
+        let rot = pose.q.to_rotation_matrix().into_inner();
+        let slots = &split.scores[..active.len()];
+        let parts = active.len().div_ceil(SPHERES_PER_PART);
+        split.team.for_each(parts, |p| {
+            let run = p * SPHERES_PER_PART..((p + 1) * SPHERES_PER_PART).min(active.len());
+            self.scores(&rot, &pose.t, &active[run.clone()], frame, &slots[run]);
+        });
+        let mut total = 0.0;
+        for s in slots {
+            total += f32::from_bits(s.load(Ordering::Relaxed));
+        }
+        total / active.len().max(1) as f32
+    }
+
+    /// The scores of spheres `ks` at the pose (`rot`, `t`) into `out` (an f32's bits each).
+    fn scores(
+        &self,
+        rot: &Matrix3<f32>,
+        t: &Vector3<f32>,
+        ks: &[usize],
+        frame: &ChromaImage,
+        out: &[AtomicU32],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { self.scores_avx2(rot, t, ks, frame, out) };
+        }
+        self.scores_any(rot, t, ks, frame, out)
+    }
+
+    /// [`Fitness::scores`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn scores_avx2(
+        &self,
+        rot: &Matrix3<f32>,
+        t: &Vector3<f32>,
+        ks: &[usize],
+        frame: &ChromaImage,
+        out: &[AtomicU32],
+    ) {
+        self.scores_any(rot, t, ks, frame, out)
+    }
+
+    /// [`Fitness::scores`] for any CPU (inlined into each caller).
+    #[inline(always)]
+    fn scores_any(
+        &self,
+        rot: &Matrix3<f32>,
+        t: &Vector3<f32>,
+        ks: &[usize],
+        frame: &ChromaImage,
+        out: &[AtomicU32],
+    ) {
+        for (&k, o) in ks.iter().zip(out) {
+            let s = self.sphere_score(rot, t, k, frame).score;
+            o.store(s.to_bits(), Ordering::Relaxed);
+        }
     }
 
     /// The score of sphere `k` at the pose (`rot`, `t`).

@@ -126,6 +126,10 @@ pub struct EstimatorConfig {
     /// puts them, while the other groups have `min_spheres` found, is taken as absent from
     /// the world (knocked over, or hidden whole) and left out of the quality. 0: one group.
     pub group_size: usize,
+    /// Threads a fitness evaluation's spheres are scored on, this one included
+    /// ([`common::par::Team`]; 1: this thread only). The estimates are the same, bit for
+    /// bit, for any value.
+    pub threads: usize,
 }
 
 impl EstimatorConfig {
@@ -153,6 +157,7 @@ impl EstimatorConfig {
             min_spheres: 6,
             min_radius_px: 1.5,
             group_size: 0,
+            threads: 1,
         }
     }
 }
@@ -298,14 +303,25 @@ const POLISH_FIT_SLACK: f32 = 0.01;
 const PREDICTION_GAIN: f32 = 1.0;
 
 impl Estimator {
-    /// An estimator with the population spread around `config.prior`, randomness from `seed`.
+    /// An estimator with the population spread around `config.prior`, randomness from `seed`,
+    /// its fitness evaluations split over `config.threads` threads (if a helper thread cannot
+    /// be started, it says so on stderr and evaluates on the calling thread alone: the same
+    /// estimates).
     pub fn new(config: EstimatorConfig, seed: u64) -> Self {
-        let fitness = Fitness::new(
+        let mut fitness = Fitness::new(
             config.camera,
             &config.target,
             config.chroma_threshold,
             config.chroma_ramp,
         );
+        if config.threads > 1 {
+            match common::par::Team::new(config.threads, "vision-fit") {
+                Ok(team) => fitness.split_over(std::sync::Arc::new(team)),
+                Err(e) => eprintln!(
+                    "vision: cannot start the estimator's helper threads ({e}); estimating on one thread"
+                ),
+            }
+        }
         let n = config.population.max(config.elite + 2);
         let mut est = Self {
             fitness,
