@@ -187,12 +187,12 @@ pub struct VisionConfig {
     /// mm (0: exact), seeded by `seed` and the state's sequence number. For studying how
     /// much ψ noise a controller takes.
     pub truth_noise_mm: f64,
-    /// Threads that work on one camera frame, the calling one included: the plant's camera
-    /// thread renders a frame's row bands on this many, the estimator scores a pose's spheres
-    /// on this many ([`common::par::Team`]). 1: one thread each, no helper. The images and ψ
-    /// are the same, bit for bit, for any value; 2 (the default) uses the second core of a
+    /// Threads the estimator works on one frame with, the calling one included: each fitness
+    /// evaluation scores the pose's spheres in parts on this many ([`common::par::Team`],
+    /// helpers that spin 100 µs after a job, then sleep). 1: the calling thread alone. ψ is
+    /// the same, bit for bit, for any value; 2 (the default) uses the second core of a
     /// 2-core machine within a frame, which in lockstep is otherwise idle while the frame is
-    /// rendered and estimated. 1..=8.
+    /// estimated. 1..=8.
     pub threads: usize,
 }
 

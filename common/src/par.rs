@@ -81,7 +81,7 @@ impl std::fmt::Debug for Team {
 
 impl Team {
     /// The default spin of a helper after its last part.
-    pub const SPIN: Duration = Duration::from_micros(50);
+    pub const SPIN: Duration = Duration::from_micros(100);
 
     /// A team of `threads` threads in all (the caller counts as one; 0 or 1: no helper, every
     /// part runs on the caller), helpers named `{name}-{k}`, spinning [`Team::SPIN`] before
@@ -116,6 +116,17 @@ impl Team {
             busy: AtomicBool::new(false),
             threads: n + 1,
         })
+    }
+
+    /// Wakes the sleeping helpers ahead of a job (a frame arrived: they are spinning by the
+    /// time its first evaluation comes, instead of waking during it). They sleep again after
+    /// [`Team::spin`] without a job.
+    pub fn wake(&self) {
+        for ((thread, _), sleeping) in self.helpers.iter().zip(&self.shared.sleeping) {
+            if sleeping.load(Ordering::SeqCst) {
+                thread.unpark();
+            }
+        }
     }
 
     /// Threads in the team, the caller included.

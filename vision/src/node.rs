@@ -76,6 +76,11 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     }
     cfg.fill_camera_rate();
     cfg.validate().map_err(anyhow::Error::msg)?;
+    if args.rt_priority > 0 {
+        // Before the tracker: the estimator's helper threads inherit the policy.
+        let got = common::node::realtime_scheduling(args.rt_priority);
+        eprintln!("vision: real-time scheduling: {got}");
+    }
     let new_tracker = || Tracker::new(&cfg, &file.scene).map_err(anyhow::Error::msg);
     let mut tracker = new_tracker()?;
     let domain =
@@ -97,10 +102,6 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         }
         None => None,
     };
-    if args.rt_priority > 0 {
-        let got = common::node::realtime_scheduling(args.rt_priority);
-        eprintln!("vision: real-time scheduling: {got}");
-    }
     let mut node = Node::join(&domain, "vision")?;
     let frames = node.frame_input()?;
     let psi_out = node.output::<HeadPose>()?;

@@ -339,6 +339,13 @@ impl Fitness {
         total / active.len().max(1) as f32
     }
 
+    /// Wakes the team's helpers ahead of a frame's evaluations (nothing without a team).
+    pub(crate) fn wake(&self) {
+        if let Some(s) = &self.split {
+            s.team.wake();
+        }
+    }
+
     /// [`Fitness::fitness`] with the spheres scored in parts on `split`'s team: each part
     /// writes the scores of its run of `active` into their slots, then they are summed in
     /// order (the same operations as [`Fitness::fitness_any`], so the same value).

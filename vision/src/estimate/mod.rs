@@ -392,6 +392,7 @@ impl Estimator {
                 in_view: 0,
             };
         }
+        self.fitness.wake();
         self.frame.fill(image);
         // The previous best where it was, in case the head reversed (the rest are moved by
         // the constant-velocity prediction).
