@@ -218,6 +218,9 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     }
     cfg.vision.source = a.source.into();
     cfg.vision.fill_camera_rate();
+    cfg.vision.threads = cfg
+        .vision
+        .resolved_threads(a.mode == plant::node::Mode::Realtime);
     let camera = cfg.vision.source == vision::Source::Vision;
     cfg.validate()?;
     std::fs::create_dir_all(&a.out)

@@ -190,9 +190,8 @@ pub struct VisionConfig {
     /// Threads the estimator works on one frame with, the calling one included: each fitness
     /// evaluation scores the pose's spheres in parts on this many ([`common::par::Team`],
     /// helpers that spin 100 µs after a job, then sleep). 1: the calling thread alone. ψ is
-    /// the same, bit for bit, for any value; 2 (the default) uses the second core of a
-    /// 2-core machine within a frame, which in lockstep is otherwise idle while the frame is
-    /// estimated. 1..=8.
+    /// the same, bit for bit, for any value. 0 (the default): automatic, see
+    /// [`VisionConfig::resolved_threads`]. 0..=8.
     pub threads: usize,
 }
 
@@ -208,7 +207,7 @@ impl Default for VisionConfig {
             start_head: [0.0, 0.0, 1.57],
             max_head_speed: 2.0,
             truth_noise_mm: 0.0,
-            threads: 2,
+            threads: 0,
         }
     }
 }
@@ -218,6 +217,20 @@ impl VisionConfig {
     pub fn fill_camera_rate(&mut self) {
         if self.source == Source::Vision && self.rate_hz == 0.0 {
             self.rate_hz = CAMERA_RATE_HZ;
+        }
+    }
+
+    /// The estimator's threads as used: `threads`, or with 0 (automatic) 2 in lockstep and in
+    /// process — the second core of a 2-core machine, otherwise idle while a frame is
+    /// estimated — and 1 in real time (`realtime`), where the plant's busy-polling loop keeps
+    /// a core to itself and a helper thread cost deadline misses instead of saving time
+    /// (docs/results.md, section `processes`). `biped run` writes the resolved value into the
+    /// run's config.
+    pub fn resolved_threads(&self, realtime: bool) -> usize {
+        match self.threads {
+            0 if realtime => 1,
+            0 => 2,
+            n => n,
         }
     }
 
@@ -277,8 +290,8 @@ impl VisionConfig {
         if !(self.max_head_speed.is_finite() && self.max_head_speed > 0.0) {
             return bad("max_head_speed", self.max_head_speed, "must be > 0 m/s");
         }
-        if !(1..=8).contains(&self.threads) {
-            return bad("threads", self.threads as f64, "must be 1..=8");
+        if self.threads > 8 {
+            return bad("threads", self.threads as f64, "must be 0 (automatic) ..= 8");
         }
         let e = &self.estimator;
         if e.population < 4 || e.population > 1000 {

@@ -121,7 +121,7 @@ impl Tracker {
         e.min_quality = x.min_quality;
         e.min_spheres = x.min_spheres;
         e.min_radius_px = x.min_radius_px;
-        e.threads = cfg.threads;
+        e.threads = cfg.resolved_threads(false);
         let s = cfg.start_head;
         let start = w_t_r.inverse()
             * Isometry3::from_parts(
