@@ -192,3 +192,45 @@ fn a_jump_is_implausible_until_the_next_frame_confirms_it() {
     let (p, _) = psi_error(&next, &truth);
     assert!(p < 0.01, "the confirmed ψ is {p} m off");
 }
+
+#[test]
+fn the_same_frames_give_the_same_psi_on_one_two_or_three_threads() {
+    // A head walking along the course with a sway, a lost frame (a jump) and a recovery: the
+    // tracking, relocalisation and re-seed paths all run their fitness evaluations split.
+    let run = |threads: usize| -> Vec<(u32, [u64; 7], u8)> {
+        let mut cfg = VisionConfig {
+            source: Source::Vision,
+            rate_hz: 100.0,
+            threads,
+            ..VisionConfig::default()
+        };
+        cfg.course.count = 16;
+        let mut s = InProcessCamera::new(&cfg, &common::Scene::default()).expect("source");
+        (0..120u64)
+            .map(|k| {
+                let jump = if (60..64).contains(&k) { 0.3 } else { 0.0 };
+                let x = 0.004 * k as f64 + jump;
+                let yaw = 8.0 * (0.2 * k as f64).sin();
+                let (m, _) = capture(&mut s, 10 * k, x, yaw);
+                let bits = [
+                    m.position[0],
+                    m.position[1],
+                    m.position[2],
+                    m.orientation[0],
+                    m.orientation[1],
+                    m.orientation[2],
+                    m.orientation[3],
+                ]
+                .map(f64::to_bits);
+                (m.quality.to_bits(), bits, m.valid)
+            })
+            .collect()
+    };
+    let one = run(1);
+    assert!(
+        one.iter().filter(|m| m.2 == 1).count() > 100,
+        "the walk should be tracked"
+    );
+    assert_eq!(one, run(2), "2 threads");
+    assert_eq!(one, run(3), "3 threads");
+}
