@@ -291,7 +291,11 @@ impl VisionConfig {
             return bad("max_head_speed", self.max_head_speed, "must be > 0 m/s");
         }
         if self.threads > 8 {
-            return bad("threads", self.threads as f64, "must be 0 (automatic) ..= 8");
+            return bad(
+                "threads",
+                self.threads as f64,
+                "must be 0 (automatic) ..= 8",
+            );
         }
         let e = &self.estimator;
         if e.population < 4 || e.population > 1000 {

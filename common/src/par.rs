@@ -6,7 +6,9 @@
 //! and the helpers, and returns when all are done. Parts are claimed one at a time from a
 //! shared counter, so **the caller never waits for a part no helper has started**: a helper
 //! that is asleep, descheduled or slow to wake only means the caller does more parts itself.
-//! The caller waits only for parts a helper has claimed and not yet finished.
+//! The caller waits only for parts a helper has claimed and not yet finished; if such a wait
+//! is long (the helper was descheduled on a loaded machine), the next
+//! [`Team::BACKOFF_JOBS`] jobs run on the caller alone.
 //!
 //! Determinism is the caller's: each part must compute the same thing whichever thread runs
 //! it (write its own slots, read only shared data), and results are combined by the caller
@@ -18,7 +20,7 @@
 //! a real-time run).
 
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::thread::{JoinHandle, Thread};
 use std::time::{Duration, Instant};
@@ -67,6 +69,8 @@ pub struct Team {
     /// Taken while a job runs: a second thread calling [`Team::for_each`] at the same time
     /// runs its parts serially instead.
     busy: AtomicBool,
+    /// Jobs still to run on the caller alone after a helper kept it waiting too long.
+    serial_left: AtomicU32,
     threads: usize,
 }
 
@@ -80,6 +84,13 @@ impl std::fmt::Debug for Team {
 }
 
 impl Team {
+    /// A caller kept waiting longer than this for a part a helper holds (descheduled: the
+    /// machine's cores are busy with other work) runs the next [`Team::BACKOFF_JOBS`] jobs
+    /// alone, so that a loaded machine costs at most one such wait per that many jobs.
+    pub const WAIT_LIMIT: Duration = Duration::from_micros(20);
+    /// See [`Team::WAIT_LIMIT`] (about two frames' fitness evaluations).
+    pub const BACKOFF_JOBS: u32 = 256;
+
     /// The default spin of a helper after its last part.
     pub const SPIN: Duration = Duration::from_micros(100);
 
@@ -114,6 +125,7 @@ impl Team {
             shared,
             helpers,
             busy: AtomicBool::new(false),
+            serial_left: AtomicU32::new(0),
             threads: n + 1,
         })
     }
@@ -144,6 +156,12 @@ impl Team {
     /// re-raised here. With no helper, one part, or more than [`MAX_PARTS`], a plain loop.
     pub fn for_each(&self, n: usize, f: impl Fn(usize) + Sync) {
         if self.helpers.is_empty() || n <= 1 || n > MAX_PARTS {
+            (0..n).for_each(f);
+            return;
+        }
+        let left = self.serial_left.load(Ordering::Relaxed);
+        if left > 0 {
+            self.serial_left.store(left - 1, Ordering::Relaxed);
             (0..n).for_each(f);
             return;
         }
@@ -189,6 +207,7 @@ impl Team {
         }
         // Parts a helper claimed and has not finished yet.
         let mut waited = 0u32;
+        let mut yielding: Option<Instant> = None;
         while s.done.load(Ordering::Acquire) + mine < n {
             // A part takes about a µs: longer, the helper holding it was descheduled (a
             // loaded machine), so let it run.
@@ -196,8 +215,15 @@ impl Team {
             if waited < 64 {
                 core::hint::spin_loop();
             } else {
+                yielding.get_or_insert_with(Instant::now);
                 std::thread::yield_now();
             }
+        }
+        if yielding.is_some_and(|t| t.elapsed() > Self::WAIT_LIMIT) {
+            // The helpers cannot keep up (the cores are busy with other work): the next jobs
+            // run on this thread alone, then the helpers are tried again.
+            self.serial_left
+                .store(Self::BACKOFF_JOBS, Ordering::Relaxed);
         }
         self.busy.store(false, Ordering::Release);
         if let Err(p) = own {
@@ -283,7 +309,6 @@ fn helper(s: &Shared, k: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::atomic::AtomicU32;
 
     #[test]
     fn every_part_runs_exactly_once_for_any_team_size() {
