@@ -87,7 +87,7 @@ impl Team {
     /// A caller kept waiting longer than this for a part a helper holds (descheduled: the
     /// machine's cores are busy with other work) runs the next [`Team::BACKOFF_JOBS`] jobs
     /// alone, so that a loaded machine costs at most one such wait per that many jobs.
-    pub const WAIT_LIMIT: Duration = Duration::from_micros(20);
+    pub const WAIT_LIMIT: Duration = Duration::from_micros(200);
     /// See [`Team::WAIT_LIMIT`] (about two frames' fitness evaluations).
     pub const BACKOFF_JOBS: u32 = 256;
 
