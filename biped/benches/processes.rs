@@ -9,6 +9,14 @@
 //!
 //! `cargo build --release --workspace && cargo bench -p biped --bench processes`
 //! (`-- --quick`: 10 steps and 10 s).
+//!
+//! The estimator scores each pose on `vision.threads` threads (2 in lockstep, 1 in real time).
+//! On this 2-core machine the lockstep runs reach 2× when the second core is free: 2.9–3.2× in
+//! `biped run` with the lockstep arguments below (commits f6b2142 and 7c7ada0), main's
+//! executables 2.4–2.7× in turn with them. Not under the load of other jobs: in five `--quick`
+//! runs (commit 4af364c) with other builds and tests on both cores the ten lockstep runs gave
+//! 1.37–2.02× (median 1.78×), main's executables 1.41–2.20× (median 1.88×) in turn with them.
+//! docs/vision-profile.md, section "Three processes in lockstep", has the details.
 
 use biped::launch::{run, RunArgs};
 use biped::{RunConfig, Runner};
