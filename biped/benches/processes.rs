@@ -11,9 +11,10 @@
 //! (`-- --quick`: 10 steps and 10 s).
 //!
 //! The estimator scores each pose on `vision.threads` threads (2 in lockstep, 1 in real time).
-//! On this 2-core machine the lockstep runs reach 2× when the second core is free: 2.9–3.2× in
-//! `biped run` with the lockstep arguments below (commits f6b2142 and 7c7ada0), main's
-//! executables 2.4–2.7× in turn with them. Not under the load of other jobs: in five `--quick`
+//! On this 2-core machine the lockstep runs reach 2× when the second core is free: at commit
+//! 391187d, seven `biped run`s with the lockstep arguments below gave a median of 2.97×
+//! (2.46–3.48×), main's executables 2.63× (2.49–2.72×) in turn with them, this commit's with
+//! `--set vision.threads=1` 2.68×; this bench (30 steps) 2.77× and 2.86× (docs/results.md). Not under the load of other jobs: in five `--quick`
 //! runs (commit 4af364c) with other builds and tests on both cores the ten lockstep runs gave
 //! 1.37–2.02× (median 1.78×), main's executables 1.41–2.20× (median 1.88×) in turn with them.
 //! docs/vision-profile.md, section "Three processes in lockstep", has the details.
