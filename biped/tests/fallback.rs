@@ -151,6 +151,26 @@ fn a_gap_of_60_s_then_a_new_walk() {
     }
 }
 
+#[test]
+fn a_fresh_walk_takes_over_from_the_walk_at_every_instant_of_a_step() {
+    // A 0 s gap: the new walk finds the robot walking (its restart ramp starts ψd at the
+    // head's speed; from rest, ψd braked the head and the walk fell after 4–14 steps).
+    let mut fell = Vec::new();
+    for d in [25.0, 50.0] {
+        for i in instants(d).1 {
+            let o = run_gap(&walk(), d, &Gap::new(i.t, 0.0)).expect("run");
+            assert!(o.error.is_none(), "{:?}", o.error);
+            if o.fall.is_some() || o.steps_after < 20 {
+                fell.push(format!(
+                    "D = {d}, {:.3} s ({}): {} steps, {:?}",
+                    i.t, i.label, o.steps_after, o.fall
+                ));
+            }
+        }
+    }
+    assert!(fell.is_empty(), "{}", fell.join("\n"));
+}
+
 /// Stand from t = 0 with `law` for `seconds`; the time of the fall, if any.
 fn stand(cfg: &RunConfig, law: &mut dyn ControlLaw, seconds: f64) -> Option<f64> {
     let humanoid = model::Humanoid::default_model().expect("model");

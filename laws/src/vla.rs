@@ -84,10 +84,15 @@ pub struct VlaConfig {
     /// D of Eq. (9), N·m.
     pub d: f64,
     /// Not in the paper: a law started after the run's start (it finds the robot as the plant's
-    /// fallback or another law left it, standing still, without the initial push of
-    /// `plant.initial_speed` the run starts with) starts from rest: its twist drive τw8
-    /// (Eq. (9)) fades in and ψd accelerates to its speed over this many seconds of the law's
-    /// time; 0: at once. A law started at t = 0 is unaffected.
+    /// fallback, the balance law or another walk left it, without the initial push of
+    /// `plant.initial_speed` the run starts with) fades its twist drive τw8 (Eq. (9)) in over
+    /// this many seconds of the law's time (its step clock starts at the law's start, so its
+    /// phase is its own), and ψd accelerates to its speed over the same time from the head's
+    /// forward speed at the law's first observation (measured from the joint rates over a foot
+    /// on the floor, as a fraction of `desired_head.speed`, 0..1): from rest when it finds the
+    /// robot standing, at once when it finds it walking (a ψd started from rest under a
+    /// moving head brakes it: walks taken over mid-step fell, docs/fallback.md).
+    /// 0: at once. A law started at t = 0 is unaffected.
     pub restart_ramp: f64,
     /// ψd(t).
     pub desired_head: DesiredHead,
@@ -212,6 +217,19 @@ pub struct Terms {
     pub delta_psi: [f64; 3],
 }
 
+/// Where a law's own clock starts: its first observation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Start {
+    /// Time, s.
+    t: f64,
+    /// Support switches then.
+    switches: u32,
+    /// A law started after the run's start with a restart ramp: the fraction of ψd's speed
+    /// the head already had, 0..1, where ψd's speed starts ([`VlaConfig::restart_ramp`]);
+    /// `None`: no ramp.
+    head_from: Option<f64>,
+}
+
 /// The VLA controller.
 #[derive(Debug, Clone)]
 pub struct Vla {
@@ -226,8 +244,8 @@ pub struct Vla {
     psi: PsiGate,
     /// The gait terms.
     gait: Gait,
-    /// The law's own start: time (s) and support switches of its first observation.
-    start: Option<(f64, u32)>,
+    /// The law's own start (its first observation).
+    start: Option<Start>,
     /// The terms of the last call.
     pub terms: Terms,
 }
@@ -283,7 +301,7 @@ impl Vla {
         let head = self.target * psi.inverse();
         // ψd's origin: where the head is when this controller starts, shifted back by how far
         // ψd would have moved by now, so a controller started mid-walk takes over bumplessly.
-        let moved = head_travel(&self.cfg, self.start, obs.t);
+        let moved = head_travel(&self.cfg, self.start.as_ref(), obs.t);
         let head0 = *self
             .head0
             .get_or_insert(Translation3::new(-moved, 0.0, 0.0) * head);
@@ -370,10 +388,8 @@ impl Vla {
     /// at t = 0, no ramp, or the ramp is over).
     fn restart_scale(&self, t: f64) -> Option<f64> {
         let ramp = self.cfg.restart_ramp;
-        match self.start {
-            Some((t0, _)) if t0 > 0.0 && ramp > 0.0 && t < ramp => Some((t / ramp).max(0.0)),
-            _ => None,
-        }
+        self.start?.head_from?;
+        (t < ramp).then(|| (t / ramp).max(0.0))
     }
 
     /// `obs` on the law's own clock: time from its first observation, the last switch no
@@ -381,7 +397,18 @@ impl Vla {
     /// walk started then (Eqs. (8), (10)–(13) and ψd read t from the law's start); one started
     /// at t = 0 sees `obs` unchanged, bit for bit (x − 0 = x).
     fn own_clock(&mut self, obs: &Observation) -> Observation {
-        let (t0, s0) = *self.start.get_or_insert((obs.t, obs.switches));
+        let (t0, s0) = match self.start {
+            Some(s) => (s.t, s.switches),
+            None => {
+                let ramped = obs.t > 0.0 && self.cfg.restart_ramp > 0.0;
+                self.start = Some(Start {
+                    t: obs.t,
+                    switches: obs.switches,
+                    head_from: ramped.then(|| self.head_speed_found(obs)),
+                });
+                (obs.t, obs.switches)
+            }
+        };
         Observation {
             t: obs.t - t0,
             t_switch: obs.t_switch.max(t0) - t0,
@@ -390,26 +417,67 @@ impl Vla {
             ..*obs
         }
     }
+
+    /// The fraction of ψd's speed the head has in `obs`, 0..1: its forward speed over
+    /// `desired_head.speed` (0 if that is not positive or the kinematics refuse q or q̇).
+    /// The speed is the head's over a foot that stands, from the joint rates and the foot
+    /// switches (what the robot senses): over the free foot while that is on the floor and not
+    /// sliding (its sole centre, or the edge it pivots on, held still), else over the support
+    /// foot. Just after a support switch the new support foot may still be landing, or off the
+    /// floor again, while the old one carries the robot; over it the head's speed reads wrong
+    /// by as much as that foot's own motion (backwards, for a head moving forward).
+    fn head_speed_found(&mut self, obs: &Observation) -> f64 {
+        let speed = self.cfg.desired_head.speed;
+        let model = self.humanoid.fixed(obs.support);
+        let (link, p) = self.humanoid.head_point(obs.support);
+        let data = &mut self.data[obs.support.index()];
+        if speed <= 0.0
+            || model::forward_kinematics(model, data, &obs.q).is_err()
+            || model::world_velocities(model, data, &obs.qd).is_err()
+        {
+            return 0.0;
+        }
+        let velocity = |link: usize, local: &Vector3<f64>| {
+            let r = data.world_rot[link] * local;
+            data.vel[link] + data.omega[link].cross(&r)
+        };
+        let [heel, toe] = self.humanoid.sole_edges(obs.support)[1];
+        let anchor = match obs.free_foot {
+            ContactPhase::Flat => Some(0.5 * (heel + toe)),
+            ContactPhase::Heel => Some(heel),
+            ContactPhase::Toe => Some(toe),
+            ContactPhase::Swing | ContactPhase::Slipping => None,
+        };
+        let mut v = velocity(link, &p);
+        if let Some(a) = anchor {
+            v -= velocity(FREE_FOOT_LINK, &a);
+        }
+        (v.x / speed).clamp(0.0, 1.0)
+    }
 }
 
+/// The free foot's link in the tree rooted at the support foot (0-based, link i ↔ joint i).
+const FREE_FOOT_LINK: usize = 6;
+
 /// How far ψd's head position has moved forward by the law's time `t` (s), m: at
-/// `desired_head.speed` from `desired_head.start`; a law started after the run's start (`start`:
-/// its first observation's time and switches) accelerates to that speed over
-/// [`VlaConfig::restart_ramp`] (it starts from rest).
-fn head_travel(cfg: &VlaConfig, start: Option<(f64, u32)>, t: f64) -> f64 {
+/// `desired_head.speed` from `desired_head.start`; a law started after the run's start with a
+/// restart ramp (`start`) accelerates to that speed over [`VlaConfig::restart_ramp`], from the
+/// fraction of it the robot had when the law started.
+fn head_travel(cfg: &VlaConfig, start: Option<&Start>, t: f64) -> f64 {
     let h = &cfg.desired_head;
     let ramp = cfg.restart_ramp;
-    let restarted = start.is_some_and(|(t0, _)| t0 > 0.0);
     let s = (t - h.start).max(0.0);
-    if restarted && ramp > 0.0 {
-        h.speed
-            * if s < ramp {
-                s * s / (2.0 * ramp)
-            } else {
-                s - 0.5 * ramp
-            }
-    } else {
-        h.speed * s
+    match start.and_then(|st| st.head_from) {
+        // Speed f0 + (1 − f0) s / ramp over the ramp, integrated.
+        Some(f0) if ramp > 0.0 => {
+            h.speed
+                * if s < ramp {
+                    f0 * s + (1.0 - f0) * s * s / (2.0 * ramp)
+                } else {
+                    s - (1.0 - f0) * 0.5 * ramp
+                }
+        }
+        _ => h.speed * s,
     }
 }
 
@@ -464,5 +532,95 @@ impl ControlLaw for Vla {
 
     fn psi_used(&self) -> Option<Isometry3<f64>> {
         self.psi.used()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::joints::SUPPORT_PIVOT;
+
+    fn law() -> Vla {
+        let cfg = VlaConfig {
+            restart_ramp: 0.75,
+            desired_head: DesiredHead {
+                speed: 0.25,
+                start: 0.0,
+                ..DesiredHead::default()
+            },
+            ..VlaConfig::default()
+        };
+        let humanoid = Humanoid::default_model().expect("model");
+        Vla::new(humanoid, cfg, &Scene::default()).expect("law")
+    }
+
+    /// Upright, the support foot turning at `w` (rad/s, its pitch q1) under a body that does
+    /// not turn (the support ankle turning back, −w): the support foot flaps, off the floor,
+    /// and in the tree rooted at it the whole body moves with its ankle. The free foot in
+    /// `free`.
+    fn obs(w: f64, free: ContactPhase) -> Observation {
+        let mut qd = [0.0; N_JOINTS];
+        qd[SUPPORT_PIVOT] = w;
+        qd[SUPPORT_ANKLE] = -w;
+        Observation {
+            t: 5.0,
+            t_switch: 4.5,
+            support: Side::Right,
+            switches: 6,
+            q: [0.0; N_JOINTS],
+            qd,
+            free_foot: free,
+            psi: None,
+            psi_captured: f64::NAN,
+        }
+    }
+
+    #[test]
+    fn the_head_speed_found_is_taken_over_a_foot_that_stands() {
+        let mut law = law();
+        assert_eq!(law.head_speed_found(&obs(0.0, ContactPhase::Swing)), 0.0);
+        // Over the support foot the head moves (forward for one sign) ...
+        let forward = [5.0, -5.0]
+            .into_iter()
+            .find(|&w| law.head_speed_found(&obs(w, ContactPhase::Swing)) > 0.99)
+            .expect("one sign moves the head forward at ≥ ψd's speed");
+        // ... but not over the free foot, when that stands on the floor: the support foot is
+        // the one moving.
+        for phase in [ContactPhase::Flat, ContactPhase::Heel, ContactPhase::Toe] {
+            let f = law.head_speed_found(&obs(forward, phase));
+            assert!(f.abs() < 1e-9, "{phase:?}: {f}");
+        }
+        let f = law.head_speed_found(&obs(forward, ContactPhase::Slipping));
+        assert!(f > 0.99, "a sliding free foot is no anchor: {f}");
+    }
+
+    #[test]
+    fn a_restarted_psi_d_starts_from_the_head_speed_found() {
+        let cfg = law().cfg;
+        let start = |f0| Start {
+            t: 4.0,
+            switches: 5,
+            head_from: Some(f0),
+        };
+        let speed = cfg.desired_head.speed;
+        for s in [0.1, 0.3, 0.6, 0.75, 2.0] {
+            // Found at speed: ψd moves at its speed at once, as if never restarted.
+            let full = head_travel(&cfg, Some(&start(1.0)), s);
+            assert!((full - speed * s).abs() < 1e-12, "{s}: {full}");
+            // Found at rest: ψd accelerates from 0 over the ramp.
+            let rest = head_travel(&cfg, Some(&start(0.0)), s);
+            let ramp = cfg.restart_ramp;
+            let expect = if s < ramp {
+                speed * s * s / (2.0 * ramp)
+            } else {
+                speed * (s - 0.5 * ramp)
+            };
+            assert!((rest - expect).abs() < 1e-12, "{s}: {rest} vs {expect}");
+            // Half way: in between, and continuous in the speed found.
+            let half = head_travel(&cfg, Some(&start(0.5)), s);
+            assert!((half - 0.5 * (full + rest)).abs() < 1e-12, "{s}: {half}");
+        }
+        // Not restarted: no ramp.
+        assert_eq!(head_travel(&cfg, None, 0.3), speed * 0.3);
     }
 }
