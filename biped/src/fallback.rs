@@ -267,6 +267,117 @@ pub fn run_gap_traced(cfg: &RunConfig, d: f64, gap: &Gap, trace: &mut Trace) -> 
     Ok(out)
 }
 
+/// A loss of ψ in-process: the walk runs in the controller process's standby
+/// ([`controller::standby::Standby`], the balance law while ψ is lost, then a fresh walk),
+/// ψ from the true head pose; from `start` for `length` s of simulated time no new ψ comes
+/// (the vision process is gone: the controller keeps the last ψ message it received).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PsiLoss {
+    /// When ψ stops, s of simulated time.
+    pub start: f64,
+    /// How long it stays away, s.
+    pub length: f64,
+    /// `controller run --stand-after`, s.
+    pub stand_after: f64,
+    /// `controller run --walk-after`, s.
+    pub walk_after: f64,
+    /// The run stops this many forward steps after ψ is back ...
+    pub steps_after: u32,
+    /// ... or this much simulated time after, s.
+    pub max_after: f64,
+}
+
+impl PsiLoss {
+    /// ψ lost at `start` for `length` s, the controller's defaults (`--stand-after` the walk's
+    /// `psi_max_age`, `--walk-after 0.5`), then 20 steps within 30 s.
+    pub fn new(cfg: &RunConfig, start: f64, length: f64) -> Self {
+        Self {
+            start,
+            length,
+            stand_after: controller::standby::default_stand_after(
+                cfg.controller.psi_max_age,
+                cfg.plant.dt,
+            ),
+            walk_after: controller::standby::WALK_AFTER,
+            steps_after: 20,
+            max_after: 30.0,
+        }
+    }
+}
+
+/// What a loss of ψ did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PsiLossOutcome {
+    /// When and how the robot fell, if it did.
+    pub fall: Option<(f64, String)>,
+    /// Times the balance law took over.
+    pub stood: u64,
+    /// Forward steps after ψ came back.
+    pub steps_after: u32,
+    /// Simulated time at the end, s.
+    pub end: f64,
+}
+
+/// The walk `cfg` at `d` through `loss`.
+pub fn run_psi_loss(cfg: &RunConfig, d: f64, loss: &PsiLoss) -> Result<PsiLossOutcome> {
+    let mut cfg = cfg.clone();
+    cfg.controller.d = d;
+    cfg.validate()?;
+    let humanoid = Humanoid::default_model().context("model")?;
+    let mut plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
+    let make = || -> Result<Box<dyn ControlLaw>> {
+        Ok(Box::new(Vla::new(
+            humanoid.clone(),
+            cfg.controller.clone(),
+            &cfg.scene,
+        )?))
+    };
+    let mut walk = make()?;
+    let mut standby = controller::standby::Standby::new(
+        humanoid.clone(),
+        loss.stand_after,
+        loss.walk_after,
+        cfg.controller.psi_max_age,
+        controller::standby::RAMP,
+    )?;
+    let dt = plant.config().dt;
+    let periods = |t: f64| (t / dt).round() as u64;
+    let (k_lost, k_back) = (periods(loss.start), periods(loss.start + loss.length));
+    let k_end = k_back + periods(loss.max_after);
+    let mut last = None;
+    let mut out = PsiLossOutcome {
+        fall: None,
+        stood: 0,
+        steps_after: 0,
+        end: 0.0,
+    };
+    for k in 0..k_end {
+        let mut obs = crate::observe(&plant, &cfg.scene, k);
+        if (k_lost..k_back).contains(&k) {
+            if let Some((psi, captured)) = last {
+                (obs.psi, obs.psi_captured) = (psi, captured);
+            }
+        } else {
+            last = Some((obs.psi, obs.psi_captured));
+        }
+        let tau = standby.torque(&obs, &mut walk, make)?;
+        let info = plant.step(&tau)?;
+        if k >= k_back && info.switched && info.step_length > 0.0 {
+            out.steps_after += 1;
+        }
+        if let Some(f) = &plant.state.fall {
+            out.fall = Some((plant.state.t, f.to_string()));
+            break;
+        }
+        if out.steps_after >= loss.steps_after {
+            break;
+        }
+    }
+    out.stood = standby.entries;
+    out.end = plant.state.t;
+    Ok(out)
+}
+
 /// What the fallback sees: the observation without ψ (it must not depend on vision).
 pub fn blind(obs: &Observation) -> Observation {
     Observation {

@@ -5,7 +5,7 @@
 //! both handovers stay small. The balance law also stands from t = 0 (the `stand` law); the
 //! posture hold it replaces falls.
 
-use biped::fallback::{gait_instants, max_of, run_gap, Gap, Instant, Part};
+use biped::fallback::{gait_instants, max_of, run_gap, run_psi_loss, Gap, Instant, Part, PsiLoss};
 use biped::RunConfig;
 use laws::ControlLaw;
 
@@ -169,6 +169,42 @@ fn a_fresh_walk_takes_over_from_the_walk_at_every_instant_of_a_step() {
         }
     }
     assert!(fell.is_empty(), "{}", fell.join("\n"));
+}
+
+/// ψ lost for `length` s from each named instant of two steps at D = 25 and 50, through the
+/// controller's standby with `--stand-after` `stand_after`: the losses after which the robot
+/// fell or did not walk 20 steps.
+fn psi_losses(length: f64, stand_after: Option<f64>) -> Vec<String> {
+    let mut bad = Vec::new();
+    for d in [25.0, 50.0] {
+        for i in instants(d).1 {
+            let mut loss = PsiLoss::new(&walk(), i.t, length);
+            if let Some(s) = stand_after {
+                loss.stand_after = s;
+            }
+            let o = run_psi_loss(&walk(), d, &loss).expect("run");
+            assert!(o.stood >= 1, "D = {d}, {:.3} s: never stood: {o:?}", i.t);
+            if o.fall.is_some() || o.steps_after < 20 {
+                bad.push(format!(
+                    "D = {d}, ψ lost at {:.3} s ({}): {o:?}",
+                    i.t, i.label
+                ));
+            }
+        }
+    }
+    bad
+}
+
+#[test]
+fn with_psi_lost_the_balance_law_stands_the_robot_and_a_fresh_walk_walks_on() {
+    // The default: the balance law as soon as the walk's ψ gate stops bridging.
+    for length in [0.3, 2.0] {
+        let bad = psi_losses(length, None);
+        assert!(bad.is_empty(), "{length} s:\n{}", bad.join("\n"));
+    }
+    // The walk without τh falls within a second: standing only after 1 s drops the robot.
+    let late = psi_losses(2.0, Some(1.0));
+    assert!(late.len() >= 4, "{late:?}");
 }
 
 /// Stand from t = 0 with `law` for `seconds`; the time of the fall, if any.

@@ -63,12 +63,14 @@ pub struct RunArgs {
     #[arg(long)]
     pub once: bool,
     /// The walk (`--law vla`) hands the joints to the balance law when the newest valid ψ is
-    /// older than this, s of simulated time (0: never), and a fresh walk takes over once ψ
-    /// has been fresh for `--walk-after` s (see [`crate::standby`]).
-    #[arg(long, default_value_t = 1.0)]
-    pub stand_after: f64,
+    /// older than this, s of simulated time (0: never; default: the walk's
+    /// `controller.psi_max_age`, where its ψ gate stops bridging, at least one control period),
+    /// and a fresh walk takes over once ψ has been fresh for `--walk-after` s (see
+    /// [`crate::standby`]).
+    #[arg(long)]
+    pub stand_after: Option<f64>,
     /// See `--stand-after`, s of simulated time.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = crate::standby::WALK_AFTER)]
     pub walk_after: f64,
     /// Ask for SCHED_FIFO at this priority (1..99; 0 = stay SCHED_OTHER), for real-time
     /// runs on a loaded machine. Needs root or CAP_SYS_NICE; without it the process says so.
@@ -128,12 +130,13 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         humanoid.clone(),
         if args.law == Law::Vla {
             args.stand_after
+                .unwrap_or(crate::standby::default_stand_after(cfg.psi_max_age, dt))
         } else {
             0.0
         },
         args.walk_after,
         cfg.psi_max_age,
-        0.1,
+        crate::standby::RAMP,
     )?;
     let log = match &args.out {
         Some(d) => {

@@ -1,15 +1,32 @@
 //! Standing while ψ is lost: the walk (`laws::Vla`) needs the head pose; when the newest valid
 //! ψ is older than `--stand-after` seconds of simulated time (the vision process is gone, or
-//! sees nothing), the controller hands the joints to the balance law ([`laws::Balance`], on
-//! the state alone), which lands the free foot and stands. Once ψ has been fresh again (no
-//! older than the walk's `psi_max_age`) for `--walk-after` seconds, a fresh walk takes over
-//! from standing, as a new controller would (its restart ramp). Both handovers go through a
+//! sees nothing; counted from the controller's first state of the run while no valid ψ has
+//! come yet), the controller hands the joints to the balance law ([`laws::Balance`], on the
+//! state alone), which lands the free foot and stands. By default that is the walk's own ψ
+//! gate's limit, `controller.psi_max_age`: the walk's gate bridges a short loss by holding the
+//! last ψ, and where it stops (τh = 0) the balance law takes over, because the walk without τh
+//! falls within a second (docs/fallback.md). Once ψ has been fresh again (no older than
+//! `psi_max_age`) for `--walk-after` seconds, a fresh walk takes over, as a new controller
+//! would (its restart ramp, from whatever motion it finds). Both handovers go through a
 //! [`laws::Handover`]: no jump in torque. With ψ never lost the walk's torque passes bit for
 //! bit.
 
 use common::N_JOINTS;
 use laws::{Balance, ControlLaw, Handover, Observation};
 use model::Humanoid;
+
+/// The ramp of the standby's handovers (balance law in, fresh walk in), s: as the plant's
+/// (`plant.fallback_ramp`'s default).
+pub const RAMP: f64 = 0.1;
+
+/// `--walk-after`'s default, s: how long ψ must have been fresh before a fresh walk takes over.
+pub const WALK_AFTER: f64 = 0.5;
+
+/// `--stand-after`'s default for a walk whose ψ gate holds a ψ up to `psi_max_age` s
+/// (`controller.psi_max_age`), with control period `dt` s: the gate's limit, at least a period.
+pub fn default_stand_after(psi_max_age: f64, dt: f64) -> f64 {
+    psi_max_age.max(dt)
+}
 
 /// The balance law standing in for the walk while ψ is lost.
 pub struct Standby {
@@ -19,7 +36,8 @@ pub struct Standby {
     fresh_age: f64,
     stand: Option<Balance>,
     fresh_since: Option<f64>,
-    /// Capture time of the newest valid ψ seen, s.
+    /// Capture time of the newest valid ψ seen, or the time of the first observation while
+    /// none has come, s.
     last_psi: Option<f64>,
     hand: Handover,
     /// Times the balance law took over.
@@ -80,6 +98,8 @@ impl Standby {
         let fresh = obs.psi.is_some() && age <= self.fresh_age;
         if obs.psi.is_some() {
             self.last_psi = Some(obs.psi_captured);
+        } else if self.last_psi.is_none() {
+            self.last_psi = Some(obs.t);
         }
         if self.stand.is_some() {
             if !fresh {
