@@ -11,10 +11,10 @@ use laws::ControlLaw;
 
 /// Largest torque step per period (N·m, any joint) over the first 5 ms after the fallback took
 /// over, and after the new walk did, measured over the named instants of two steps at D = 25
-/// and 50 (`-- --nocapture` prints them; 43–50 N·m into the new walk without its ramp); the
+/// and 50 (`-- --nocapture` prints them; 42–54 N·m into the new walk without its ramp); the
 /// test allows twice these.
 const STEP_IN: f64 = 22.0;
-const STEP_OUT: f64 = 0.5;
+const STEP_OUT: f64 = 0.55;
 
 fn walk() -> RunConfig {
     RunConfig::load("walk").expect("walk preset")

@@ -11,6 +11,11 @@
 //!
 //! The controller outlives plant runs: a state of a new run (`run_id`) starts a fresh law; the
 //! run's last state (SHUTDOWN) ends the process with `--once`, else it waits for the next run.
+//! A state flagged `FALLBACK_ACTIVE` (the plant's fallback, not this controller, drove the
+//! robot in the period before it) also starts a fresh law for that state: the law's own clock
+//! (its restart ramp, ψd) must start where its torques are applied, not at states whose answers
+//! the plant did not take (a new controller in lockstep answers a few states the fallback,
+//! running at free pace, has already passed; one that stalled in real time answers late).
 //! On SIGINT/SIGTERM it sends a last command flagged SHUTDOWN, so the plant's fallback takes
 //! over at once instead of after the silence.
 
@@ -97,6 +102,10 @@ pub struct Summary {
     pub runs: u64,
     /// Times the walk handed the joints to the balance law for want of ψ (`--stand-after`).
     pub stood_for_psi: u64,
+    /// Times a fresh law took over because the plant's fallback had driven the robot in the
+    /// period before a state (its `FALLBACK_ACTIVE` flag): the law's torques had not been
+    /// applied, so its clock restarts where they are.
+    pub fresh_after_fallback: u64,
     /// Stopped by SIGINT/SIGTERM.
     pub interrupted: bool,
 }
@@ -167,6 +176,8 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     let mut newest_psi: Option<HeadPose> = None;
     let mut last_state: Option<PlantState> = None;
     let mut seq = 0u64;
+    // The law in charge has answered a state since it was made.
+    let mut law_used = false;
     loop {
         let state = match node.next(&states)? {
             Next::Stop => {
@@ -185,6 +196,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             run = Some(state.run_id);
             newest_psi = None;
             summary.runs += 1;
+            law_used = false;
         }
         if state.flags & state_flags::SHUTDOWN != 0 {
             eprintln!("controller {id}: the plant ended its run");
@@ -196,6 +208,12 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             continue;
         }
         node.hop("state_to_controller", state.stamp_publish_ns, received);
+        if state.flags & state_flags::FALLBACK_ACTIVE != 0 && law_used {
+            law = make_law()?;
+            standby.reset();
+            law_used = false;
+            summary.fresh_after_fallback += 1;
+        }
         while let Some(p) = psis.try_receive()? {
             if p.valid != 0 && !laws::wire::psi_in_contract(&p) {
                 summary.bad_psi += 1;
@@ -248,6 +266,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         };
         let t0 = monotonic_ns();
         let tau = standby.torque(&obs, &mut law, make_law)?;
+        law_used = true;
         summary.stood_for_psi = standby.entries;
         let compute = monotonic_ns() - t0;
         node.record("controller_compute", compute as i64);

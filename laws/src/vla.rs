@@ -87,7 +87,9 @@ pub struct VlaConfig {
     /// fallback, the balance law or another walk left it, without the initial push of
     /// `plant.initial_speed` the run starts with) fades its twist drive τw8 (Eq. (9)) in over
     /// this many seconds of the law's time (its step clock starts at the law's start, so its
-    /// phase is its own), and ψd accelerates to its speed over the same time from the head's
+    /// phase is its own), raises ψd from the head's height to `desired_head.height_offset`
+    /// above it over the same time (so that its head force starts from 0 whenever its first ψ
+    /// comes), and ψd accelerates to its speed over the same time from the head's
     /// forward speed at the law's first observation (measured from the joint rates over a foot
     /// on the floor, as a fraction of `desired_head.speed`, 0..1): from rest when it finds the
     /// robot standing, at once when it finds it walking (a ψd started from rest under a
@@ -282,6 +284,9 @@ impl Vla {
         let s = obs.support.index();
         let model = self.humanoid.fixed(obs.support);
         let (link, p) = self.humanoid.head_point(obs.support);
+        // A restarted law raises ψd to its height offset over its ramp: its head force starts
+        // from 0 whenever its first ψ comes (a new controller's first states may have none).
+        let lift = self.restart_scale(obs.t).unwrap_or(1.0);
         let data = &mut self.data[s];
         if model::forward_kinematics(model, data, &obs.q).is_err() {
             return;
@@ -306,7 +311,7 @@ impl Vla {
             .head0
             .get_or_insert(Translation3::new(-moved, 0.0, 0.0) * head);
         let h = &self.cfg.desired_head;
-        let mut desired = Translation3::new(moved, 0.0, h.height_offset) * head0;
+        let mut desired = Translation3::new(moved, 0.0, lift * h.height_offset) * head0;
         if self.cfg.desired_head.mode == HeadMode::Support {
             // The head held `ahead` m in front of the support ankle: the support ankle's world x
             // is the head's (from ψ) minus the head's offset from it (from q).

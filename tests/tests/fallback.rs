@@ -208,10 +208,7 @@ fn read_gap(dir: &Path, ramp: f64) -> Gap {
     }
 }
 
-/// `handover_out`: also hold the new controller's first 5 ms to its bar (real time). In
-/// lockstep the new controller's first 5 ms stepped by 134 N·m in two of three runs (a known
-/// defect, docs/fallback.md), so there it is printed, not asserted.
-fn check_gap(tag: &str, g: &Gap, gap: f64, handover_out: bool) {
+fn check_gap(tag: &str, g: &Gap, gap: f64) {
     eprintln!(
         "{tag}: fallback {:.3}..{:.3} s, {} steps after; largest torque step {:.1} N·m in the \
          walk, {:.1} ({:.1} in 5 ms) when the fallback took over, {:.1} ({:.1} in 5 ms) when \
@@ -238,7 +235,7 @@ fn check_gap(tag: &str, g: &Gap, gap: f64, handover_out: bool) {
     // Bumpless both ways: over the first 5 ms of each handover the torque moves by a few
     // N·m a period at most (the offset fades over the ramp) ...
     assert!(
-        g.first_in <= HANDOVER_IN && (!handover_out || g.first_out <= HANDOVER_OUT),
+        g.first_in <= HANDOVER_IN && g.first_out <= HANDOVER_OUT,
         "{tag}: torque jump at a handover: {:.1} N·m (fallback in), {:.1} N·m (new controller)",
         g.first_in,
         g.first_out
@@ -286,7 +283,7 @@ fn realtime_gap(d: f64) {
     let st = second.stop().expect("stopped");
     assert!(st.success(), "{tag}: {}", second.stderr());
     let g = read_gap(&dir, ramp);
-    check_gap(&tag, &g, gap, true);
+    check_gap(&tag, &g, gap);
     assert_no_leftovers(&dom);
 }
 
@@ -333,7 +330,7 @@ fn lockstep_gap(d: f64) {
     let st = second.stop().expect("stopped");
     assert!(st.success(), "{tag}: {}", second.stderr());
     let g = read_gap(&dir, ramp);
-    check_gap(&tag, &g, gap, false);
+    check_gap(&tag, &g, gap);
     assert_no_leftovers(&dom);
 }
 

@@ -245,8 +245,8 @@ fn every_state_flag_is_set_when_it_should_be_and_only_then() {
     assert_eq!(runs.len(), 3, "{runs:?}");
     assert_eq!(runs[0], vec![rejected_at + 1]);
     assert_eq!(runs[1][0], silent_at + 1, "{runs:?}");
-    // Each ended with the test's first answer after it began, taken at once however late the
-    // test (descheduled under load) sent it.
+    // Each ended with an answer the test sent during it, taken at once however late the test
+    // (descheduled under load) sent it.
     let cmds = taken(&dir);
     taken_at_once(&states, &cmds, back, *runs[1].last().expect("run"));
     assert_eq!(runs[2][0], shutdown_at + 1, "{runs:?}");

@@ -3,8 +3,13 @@
 //! Before the first answer it waits as long as it takes, re-publishing its first state so that
 //! a late joiner sees it. Afterwards a controller silent for `plant.lockstep_patience` of wall
 //! time hands the robot to the fallback; while the fallback holds it, the plant paces itself
-//! by `plant.fallback_pace` (the wall clock, or as fast as it can) and takes the first torque of
-//! any controller that answers a state published since — from then on it waits again.
+//! by `plant.fallback_pace` (the wall clock, or as fast as it can). A controller that answers
+//! a state published since is taken back with its answer to the state the plant has just
+//! published (waited for up to the patience): the first torque it applies answers the state it
+//! is applied at, as every torque in lockstep does, and the plant waits again from then on.
+//! (Taking the first answer that arrived instead applied a torque computed for a state up to
+//! 0.1 s of free-paced simulation older, and the controller's next answer then stepped by as
+//! much as its law had moved on in between.)
 
 use std::time::Duration;
 
@@ -51,12 +56,35 @@ pub(super) fn answer(
             pace.wait(|| Ok(()))?;
         }
         let since = s.fallback.since_seq;
+        let mut answering = false;
         while let Some(c) = s.ports.torque.try_receive()? {
             if c.run_id == run_id && c.state_seq >= since {
-                return Ok(s.accept(c));
+                if c.state_seq == state.seq {
+                    s.record_answer(&c, state);
+                    return Ok(s.accept(c));
+                }
+                answering = true;
             }
         }
-        return Ok(None);
+        if !answering {
+            return Ok(None);
+        }
+        // A controller answers again: take it back with its answer to this state.
+        let got = s.ports.torque.wait_for(s.silence, |c| {
+            c.run_id == run_id
+                && (c.state_seq == state.seq || c.flags & torque_flags::SHUTDOWN != 0)
+        })?;
+        return match got {
+            Some(c) => {
+                s.record_answer(&c, state);
+                Ok(s.accept(c))
+            }
+            None => {
+                // It went silent again: the fallback goes on, paced from now.
+                pace.anchor(std::time::Instant::now());
+                Ok(None)
+            }
+        };
     }
     let got = s.ports.torque.wait_for(s.silence, |c| {
         c.run_id == run_id && (c.state_seq == state.seq || c.flags & torque_flags::SHUTDOWN != 0)
