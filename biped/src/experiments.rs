@@ -64,6 +64,10 @@ pub fn ablations() -> Vec<Variant> {
             c.controller.gait.stance.foot_kp = 0.0;
             c.controller.gait.stance.foot_kd = 0.0;
         }),
+        v(
+            "without shoulder damping (Table 1's d11 = d14 = 0.03 alone)",
+            |c| c.controller.gait.arms.on = false,
+        ),
         v("without the τh force cap", |c| {
             c.controller.gait.head_force_limit = 0.0
         }),
@@ -164,10 +168,12 @@ pub fn table(base: &RunConfig, variants: &[Variant], ds: &[f64], steps: u32) -> 
         rule += "---|---|";
     }
     println!("{head}\n{rule}");
+    let bar = crate::progress::runs((variants.len() * ds.len()) as u64, "gait-table");
     for var in variants {
         let mut line = format!("| {} |", var.name);
         for &d in ds {
             let r = run_variant(base, var, d, steps)?;
+            bar.inc(1);
             let what = match &r.fall {
                 Some(f) => format!("fell at {:.1} s: {f}", r.sim_time),
                 None => format!(
@@ -179,5 +185,6 @@ pub fn table(base: &RunConfig, variants: &[Variant], ds: &[f64], steps: u32) -> 
         }
         println!("{line}");
     }
+    bar.finish_and_clear();
     Ok(())
 }

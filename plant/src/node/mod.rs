@@ -42,7 +42,7 @@ use serde::Serialize;
 
 use crate::eval::Truth;
 use crate::record::Recorder;
-use crate::wire::{state_message, LogRecord};
+use crate::wire::{state_message, SimRecord};
 use crate::{Plant, PlantConfig};
 use fallback::{Cause, Fallback};
 use logbook::Level;
@@ -78,7 +78,8 @@ pub struct RunArgs {
     /// Lockstep or real time.
     #[arg(long, value_enum, default_value = "lockstep")]
     pub mode: Mode,
-    /// Where to write run.mcap, summary.json and timing_plant.json.
+    /// Where to write run.mcap (unless `--no-log` or `run.log = false`), summary.json and
+    /// timing_plant.json.
     #[arg(long, default_value = "out/plant")]
     pub out: PathBuf,
     /// Override `plant.dt` = the control period, s.
@@ -252,8 +253,12 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     ]
     .into_iter()
     .collect();
-    let log = Recorder::create(&args.out.join("run.mcap"), &plant, run.frame_rate, metadata)
-        .context("cannot create run.mcap")?;
+    let log = if args.peer.logs(&file) {
+        Recorder::create(&args.out.join("run.mcap"), &plant, run.frame_rate, metadata)
+            .context("cannot create run.mcap")?
+    } else {
+        Recorder::off(&plant)
+    };
     let strategy = match args.mode {
         Mode::Lockstep => WaitStrategy::Hybrid {
             spin: Duration::from_micros(50),
@@ -368,9 +373,9 @@ impl Session {
                 break;
             }
             let (tau, fallback) = self.decide(cmd, &state);
-            if k.is_multiple_of(u64::from(self.run.log_every)) {
+            if k.is_multiple_of(u64::from(self.run.log_every)) && self.log.is_on() {
                 self.log
-                    .period(&LogRecord::capture(&self.plant, &tau, fallback))?;
+                    .period(&state, &SimRecord::capture(&self.plant, k, &tau, fallback))?;
             }
             k += 1;
             if !self.step(&tau, fallback) {
@@ -622,6 +627,7 @@ impl Session {
                 format!("simulation stopped: {e}"),
             );
         }
+        let logged = self.log.is_on();
         let rows = self.log.finish().context("cannot write run.mcap");
         match &sensors {
             Ok((timings, counts)) => {
@@ -639,13 +645,20 @@ impl Session {
             .write_timings(Some(&out.join("timing_plant.json")))?;
         let rows = rows?;
         eprintln!(
-            "plant: {} periods, {:.2} s simulated in {:.2} s, {} steps, {} messages logged in {}",
+            "plant: {} periods, {:.2} s simulated in {:.2} s, {} steps, {}",
             self.summary.periods,
             self.summary.sim_time_s,
             self.summary.wall_time_s,
             self.summary.steps,
-            rows.messages,
-            out.join("run.mcap").display()
+            if logged {
+                format!(
+                    "{} messages logged in {}",
+                    rows.messages,
+                    out.join("run.mcap").display()
+                )
+            } else {
+                "no log (--no-log or run.log = false)".to_owned()
+            }
         );
         if let Some(r) = &self.stop_reason {
             eprintln!("plant: {r}");
