@@ -40,6 +40,7 @@ fn unreachable_observation(state: &common::msg::PlantState) -> Observation {
         q: state.q,
         qd: state.qd,
         free_foot: common::ContactPhase::Swing,
+        support_foot: common::ContactPhase::Flat,
         psi: None,
         psi_captured: f64::NAN,
     }

@@ -172,10 +172,10 @@ fn a_fresh_walk_takes_over_from_the_walk_at_every_instant_of_a_step() {
 }
 
 /// ψ lost for `length` s from each named instant of two steps at D = 25 and 50, through the
-/// controller's standby with `--stand-after` `stand_after`: the losses after which the robot
-/// fell or did not walk 20 steps.
+/// controller's standby with `--stand-after` `stand_after` (its default if `None`): the losses
+/// after which the robot fell or did not walk 20 steps (and prints how many of how many).
 fn psi_losses(length: f64, stand_after: Option<f64>) -> Vec<String> {
-    let mut bad = Vec::new();
+    let (mut bad, mut runs) = (Vec::new(), 0);
     for d in [25.0, 50.0] {
         for i in instants(d).1 {
             let mut loss = PsiLoss::new(&walk(), i.t, length);
@@ -183,6 +183,7 @@ fn psi_losses(length: f64, stand_after: Option<f64>) -> Vec<String> {
                 loss.stand_after = s;
             }
             let o = run_psi_loss(&walk(), d, &loss).expect("run");
+            runs += 1;
             assert!(o.stood >= 1, "D = {d}, {:.3} s: never stood: {o:?}", i.t);
             if o.fall.is_some() || o.steps_after < 20 {
                 bad.push(format!(
@@ -192,6 +193,12 @@ fn psi_losses(length: f64, stand_after: Option<f64>) -> Vec<String> {
             }
         }
     }
+    eprintln!(
+        "ψ lost for {length} s, --stand-after {}: {} of {runs} losses fell or walked fewer than \
+         20 steps after",
+        stand_after.map_or("default".into(), |s| format!("{s} s")),
+        bad.len()
+    );
     bad
 }
 

@@ -951,9 +951,138 @@ fn limit_share(last: &mut Option<(f64, f64)>, rate: f64, obs: &Observation, want
     to_right(right)
 }
 
+impl Balance {
+    /// `obs` seen from the free foot, for when the robot stands on it and the support foot is
+    /// off the floor: the tree rooted at the free foot (the legs swap roles, the root's pitch
+    /// is the free foot's world pitch from the kinematics), the support foot now the free one
+    /// and in the air. Its switch count is odd, `obs`'s own even ([`Self::torque`]), so the
+    /// law's step memory starts afresh both when it begins and when it ends, as at a switch.
+    /// `None` if the kinematics refuse q or q̇.
+    fn from_free_foot(&mut self, obs: &Observation) -> Option<Observation> {
+        let model = self.humanoid.fixed(obs.support);
+        let d = &mut self.data[obs.support.index()];
+        model::forward_kinematics(model, d, &obs.q).ok()?;
+        model::world_velocities(model, d, &obs.qd).ok()?;
+        let (mut q, mut qd) = (obs.q, obs.qd);
+        common::joints::swap_leg_roles(&mut q);
+        common::joints::swap_leg_roles(&mut qd);
+        q[SUPPORT_PIVOT] = pitch(&d.world_rot[FREE_FOOT]);
+        qd[SUPPORT_PIVOT] = pitch_rate(&d.omega[FREE_FOOT]);
+        Some(Observation {
+            support: obs.support.other(),
+            switches: 2 * obs.switches + 1,
+            q,
+            qd,
+            free_foot: obs.support_foot,
+            support_foot: obs.free_foot,
+            ..*obs
+        })
+    }
+}
+
 impl ControlLaw for Balance {
+    /// The torques for `obs`. The law stands on the support foot, the root of the plant's
+    /// tree — unless that foot is off the floor while the free foot stands on it (flat, or
+    /// pivoting on its heel or toe, not sliding): a foot that lands toe first, steeply, can
+    /// take the support and bounce off the floor again while the other foot carries the
+    /// robot. The law then stands on the free foot ([`Self::from_free_foot`]): its ankle holds
+    /// the robot and the foot in the air is stepped down, instead of an ankle in the air
+    /// pushing against nothing (the robot then sank into a split it never left). Torques are
+    /// returned in the plant's roles either way.
     fn torque(&mut self, obs: &Observation) -> [f64; N_JOINTS] {
+        let on_free_foot = obs.support_foot == ContactPhase::Swing
+            && matches!(
+                obs.free_foot,
+                ContactPhase::Flat | ContactPhase::Heel | ContactPhase::Toe
+            );
+        let tau = if on_free_foot {
+            self.from_free_foot(obs)
+                .and_then(|o| self.compute(&o))
+                .map(|mut tau| {
+                    common::joints::swap_leg_roles(&mut tau);
+                    tau[SUPPORT_PIVOT] = 0.0;
+                    tau
+                })
+        } else {
+            self.compute(&Observation {
+                switches: 2 * obs.switches,
+                ..*obs
+            })
+        };
         // Not finite q or q̇ (a broken sensor): no torque rather than a wrong one.
-        self.compute(obs).unwrap_or([0.0; N_JOINTS])
+        tau.unwrap_or([0.0; N_JOINTS])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use plant::{Plant, PlantConfig};
+
+    /// The observation of `plant` (no ψ), the support foot's phase `support_foot`.
+    fn observe(plant: &Plant, support_foot: ContactPhase) -> Observation {
+        let s = &plant.state;
+        Observation {
+            t: s.t,
+            t_switch: s.t_switch,
+            support: s.support,
+            switches: s.switches,
+            q: s.joints(),
+            qd: s.joint_rates(),
+            free_foot: ContactPhase::Flat,
+            support_foot,
+            psi: None,
+            psi_captured: f64::NAN,
+        }
+    }
+
+    #[test]
+    fn seen_from_the_free_foot_the_joints_are_the_plants_own_after_a_switch() {
+        let humanoid = Humanoid::default_model().expect("model");
+        let cfg = PlantConfig {
+            initial_speed: 0.3,
+            ..PlantConfig::default()
+        };
+        let mut plant = Plant::new(humanoid.clone(), cfg).expect("plant");
+        for _ in 0..80 {
+            plant.step(&[0.0; N_JOINTS]).expect("step"); // moving, legs apart
+        }
+        let obs = observe(&plant, ContactPhase::Swing);
+        let mut law = Balance::with_defaults(humanoid);
+        let seen = law.from_free_foot(&obs).expect("kinematics");
+        // The plant's own re-rooting (every link keeps its world pose and velocity).
+        let mut rerooted = plant.clone();
+        rerooted.switch_support().expect("switch");
+        assert_eq!(seen.support, rerooted.state.support);
+        let (q, qd) = (rerooted.state.joints(), rerooted.state.joint_rates());
+        for k in 0..N_JOINTS {
+            assert!((seen.q[k] - q[k]).abs() < 1e-9, "q{}: {} vs {}", k + 1, seen.q[k], q[k]);
+            assert!(
+                (seen.qd[k] - qd[k]).abs() < 1e-6,
+                "q̇{}: {} vs {}",
+                k + 1,
+                seen.qd[k],
+                qd[k]
+            );
+        }
+        assert_eq!(seen.free_foot, ContactPhase::Swing);
+        assert_ne!(seen.switches, 2 * obs.switches, "the step memory starts afresh");
+    }
+
+    #[test]
+    fn the_foot_the_law_stands_on_follows_the_support_foots_contact() {
+        let humanoid = Humanoid::default_model().expect("model");
+        let plant = Plant::new(humanoid.clone(), PlantConfig::default()).expect("plant");
+        let on_floor = observe(&plant, ContactPhase::Flat);
+        let in_air = observe(&plant, ContactPhase::Swing);
+        let mut a = Balance::with_defaults(humanoid.clone());
+        let mut b = Balance::with_defaults(humanoid);
+        let (ta, tb) = (a.torque(&on_floor), b.torque(&in_air));
+        assert_eq!(ta[SUPPORT_PIVOT], 0.0);
+        assert_eq!(tb[SUPPORT_PIVOT], 0.0);
+        // Standing on the other foot: the ankle on the floor (now the free one, joint 7)
+        // holds the robot; the support ankle (joint 2) is the foot in the air's.
+        assert_ne!(ta, tb);
+        assert!(ta.iter().chain(&tb).all(|v| v.is_finite()));
     }
 }

@@ -95,6 +95,10 @@ pub struct Observation {
     pub qd: [f64; N_JOINTS],
     /// Contact phase of the free foot (link 7).
     pub free_foot: ContactPhase,
+    /// Contact phase of the support foot (link 1): `Swing` when the foot the plant roots the
+    /// body at is off the floor (it may land on its toe and rebound while the other foot
+    /// carries the robot).
+    pub support_foot: ContactPhase,
     /// ψ(t) from the newest ψ message if that is valid; `None` when the newest is invalid
     /// or none has arrived (the law then falls back, see [`psi_gate`]).
     pub psi: Option<Psi>,

@@ -582,6 +582,7 @@ mod tests {
             q: [0.0; N_JOINTS],
             qd,
             free_foot: free,
+            support_foot: ContactPhase::Flat,
             psi: None,
             psi_captured: f64::NAN,
         }

@@ -56,6 +56,7 @@ pub fn observation(state: &PlantState, psi: Option<&HeadPose>) -> Result<Observa
         q: state.q,
         qd: state.qd,
         free_foot: free,
+        support_foot: phases[support.index()],
         psi: psi.and_then(psi_of),
         psi_captured: psi.map_or(f64::NAN, |p| p.t_sim_capture),
     })

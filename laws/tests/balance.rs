@@ -17,6 +17,7 @@ fn observation(plant: &Plant, free_foot: ContactPhase) -> Observation {
         q: plant.state.joints(),
         qd,
         free_foot,
+        support_foot: ContactPhase::Flat,
         psi: None,
         psi_captured: f64::NAN,
     }

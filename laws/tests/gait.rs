@@ -30,6 +30,7 @@ fn obs(humanoid: &Humanoid, scene: &Scene) -> Observation {
         q: plant.state.joints(),
         qd,
         free_foot: ContactPhase::Swing,
+        support_foot: ContactPhase::Flat,
         psi: Some(Psi::from_head_pose(&p, &r, scene)),
         psi_captured: 2.0,
     }

@@ -67,6 +67,7 @@ fn observe(plant: &Plant, scene: &Scene, t: f64, psi: bool) -> Observation {
         q: plant.state.joints(),
         qd: plant.state.joint_rates(),
         free_foot: ContactPhase::Swing,
+        support_foot: ContactPhase::Flat,
         psi: psi.then(|| Psi::from_head_pose(&p, &r, scene)),
         psi_captured: t,
     }

@@ -25,6 +25,7 @@ fn observations(cfg: &VlaConfig) -> Vec<Observation> {
             q: s.joints(),
             qd: s.joint_rates(),
             free_foot: s.free_contact().phase,
+            support_foot: s.support_contact().phase,
             psi: Some(Psi::from_head_pose(&p, &r, &scene)),
             psi_captured: k as f64 * 0.001,
         };
