@@ -566,6 +566,10 @@ pub struct FallbackTableArgs {
     /// ... over this many steps.
     #[arg(long, default_value_t = 2)]
     pub over_steps: u32,
+    /// Start the gaps every this many s over those steps instead (s of simulated time; the
+    /// named instants are the default).
+    #[arg(long)]
+    pub every: Option<f64>,
     /// Steps the new controller walks after the gap (the run stops there).
     #[arg(long, default_value_t = 20)]
     pub steps_after: u32,
@@ -605,7 +609,14 @@ fn fallback_table(a: &FallbackTableArgs) -> Result<()> {
     }
     let mut named = vec![];
     for &d in &a.d {
-        named.push(gait_instants(&cfg, d, a.first_switch, a.over_steps, 0.05)?.1);
+        let (periodic, named_d) = gait_instants(
+            &cfg,
+            d,
+            a.first_switch,
+            a.over_steps,
+            a.every.unwrap_or(0.05),
+        )?;
+        named.push(if a.every.is_some() { periodic } else { named_d });
     }
     let runs: usize = named.iter().map(Vec::len).sum::<usize>() * a.gaps.len() * a.hold.len();
     let bar = crate::progress::runs(runs as u64, "fallback-table");
