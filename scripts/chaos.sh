@@ -6,10 +6,10 @@
 # it leaves at the plant's last state). Checks, printing each figure:
 #   - no fall and the run reaches its end;
 #   - every fallback counted: the plant's fallback_entries equals the fallbacks its log
-#     announces, and each kill of a controller in charge (one whose answers the plant used,
-#     summary.json's controllers) is one of them (a controller killed while still starting is
-#     printed; other silences longer than plant.fallback_after, e.g. a stalled process, count
-#     too and are printed);
+#     announces, and each kill of a controller in charge (one that took the robot back from
+#     the fallback, plant.log) is one of them (a controller killed before it did is printed;
+#     other silences longer than plant.fallback_after, e.g. a stalled process, count too and
+#     are printed);
 #   - nothing of the run's domain left in /dev/shm after the stop.
 # Exit status 0 only if every bar holds. Usage: bash scripts/chaos.sh [DURATION] [KILLS]
 # Environment: OUT (default out/chaos), BIN (default target/release), SEED (for $RANDOM).
@@ -96,16 +96,27 @@ ok &= good
 print(f"  simulated {s['sim_time_s']:.1f} s, {s['steps']} steps, fall {s['fall']}, error {s['error']} {'ok' if good else 'FAIL'}")
 announced = sum("the fallback holds the robot" in l for l in open(f"{out}/plant.log"))
 n = s["fallback_entries"]
-# A controller killed before the plant used any answer of it (still starting, while the
-# fallback of the kill before holds) leaves no silence of its own to fall back from.
+# A controller killed before it took the robot back (still starting, or answering while the
+# fallback of the kill before finishes its step) leaves no silence of its own to fall back
+# from. In charge: the first controller, and each whose "took over" line in plant.log is
+# followed by "fallback ends" before the fallback holds the robot again.
 seen = set(s["controllers"])
+charge, pending = set(s["controllers"][:1]), None
+for line in open(f"{out}/plant.log"):
+    if " took over at " in line:
+        pending = int(line.split()[2])
+    elif "fallback ends" in line and pending is not None:
+        charge.add(pending)
+        pending = None
+    elif "the fallback holds the robot" in line:
+        pending = None
 victims = [int(r.split(",")[2]) for r in open(f"{out}/kills.csv").read().split()[1:]
            if r.split(",")[1] == "controller" and r.split(",")[2]]
-in_charge = sum(v in seen for v in victims)
+in_charge = sum(v in charge for v in victims)
 good = n == announced and n >= in_charge
 ok &= good
 print(f"  fallbacks counted {n}, announced {announced}, for {in_charge} kills of a controller in "
-      f"charge ({ctl - in_charge} killed before they answered; {n - in_charge} other silences; "
+      f"charge ({ctl - in_charge} killed before they took it back; {n - in_charge} other silences; "
       f"{s['fallback_periods']} periods in all), {len(seen)} controllers seen "
       f"{'ok' if good else 'FAIL'}")
 print(f"  plant: {s['periods']} periods, {s['deadline_misses']} deadline misses, drift {1e3 * s['drift_s']:.2f} ms")

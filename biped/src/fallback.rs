@@ -145,7 +145,9 @@ pub fn run_gap_traced(cfg: &RunConfig, d: f64, gap: &Gap, trace: &mut Trace) -> 
     let dt = plant.config().dt;
     let periods = |t: f64| (t / dt).round() as u64;
     let (k_silent, k_fallback) = (periods(gap.start), periods(gap.start + gap.hold));
-    let k_after = periods(gap.start + gap.hold + gap.length);
+    // When the new walk takes over: after the gap, once the fallback is not settling (as the
+    // plant hands back, `plant::node`'s fallback).
+    let mut k_after = periods(gap.start + gap.hold + gap.length);
     let k_end = k_after + periods(gap.max_after);
     let mut out = GapOutcome {
         fall: None,
@@ -170,6 +172,9 @@ pub fn run_gap_traced(cfg: &RunConfig, d: f64, gap: &Gap, trace: &mut Trace) -> 
     let mut held = [0.0; N_JOINTS];
     for k in 0..k_end {
         let obs = crate::observe(&plant, &cfg.scene, k);
+        if k == k_after && k > k_fallback && fallback.settling() {
+            k_after += 1;
+        }
         let part = if k < k_silent {
             Part::Before
         } else if k < k_after {

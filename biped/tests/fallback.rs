@@ -171,6 +171,32 @@ fn a_fresh_walk_takes_over_from_the_walk_at_every_instant_of_a_step() {
     assert!(fell.is_empty(), "{}", fell.join("\n"));
 }
 
+#[test]
+fn in_real_time_a_new_walk_takes_over_once_the_fallback_has_caught_the_robot() {
+    // The silent walk's last torque held 50 ms (real time), gaps of 0.3 and 1 s from each named
+    // instant at D = 25: 1 ms after a toe-first landing that torque throws the robot back and
+    // the fallback is still stepping after 1 s; a walk that took over then fell within 9 steps.
+    // The new walk now waits until the fallback is not settling (laws::Balance::settling).
+    let mut fell = Vec::new();
+    for i in instants(25.0).1 {
+        for length in [0.3, 1.0] {
+            let gap = Gap {
+                hold: 0.05,
+                ..Gap::new(i.t, length)
+            };
+            let o = run_gap(&walk(), 25.0, &gap).expect("run");
+            assert!(o.error.is_none(), "{:?}", o.error);
+            if o.fall.is_some() || o.steps_after < 20 {
+                fell.push(format!(
+                    "{length} s gap at {:.3} s ({}): {} steps, {:?}",
+                    i.t, i.label, o.steps_after, o.fall
+                ));
+            }
+        }
+    }
+    assert!(fell.is_empty(), "{}", fell.join("\n"));
+}
+
 /// ψ lost for `length` s from each named instant of two steps at D = 25 and 50, through the
 /// controller's standby with `--stand-after` `stand_after` (its default if `None`): the losses
 /// after which the robot fell or did not walk 20 steps (and prints how many of how many).

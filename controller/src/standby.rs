@@ -6,7 +6,8 @@
 //! gate's limit, `controller.psi_max_age`: the walk's gate bridges a short loss by holding the
 //! last ψ, and where it stops (τh = 0) the balance law takes over, because the walk without τh
 //! falls within a second (docs/fallback.md). Once ψ has been fresh again (no older than
-//! `psi_max_age`) for `--walk-after` seconds, a fresh walk takes over, as a new controller
+//! `psi_max_age`) for `--walk-after` seconds and the balance law is not settling
+//! ([`laws::Balance::settling`]), a fresh walk takes over, as a new controller
 //! would (its restart ramp, from whatever motion it finds). Both handovers go through a
 //! [`laws::Handover`]: no jump in torque. With ψ never lost the walk's torque passes bit for
 //! bit.
@@ -104,7 +105,9 @@ impl Standby {
         if self.stand.is_some() {
             if !fresh {
                 self.fresh_since = None;
-            } else if obs.t - *self.fresh_since.get_or_insert(obs.t) >= self.walk_after {
+            } else if obs.t - *self.fresh_since.get_or_insert(obs.t) >= self.walk_after
+                && !self.stand.as_ref().is_some_and(Balance::settling)
+            {
                 *walk = make()?;
                 self.stand = None;
                 self.fresh_since = None;

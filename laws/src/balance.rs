@@ -417,6 +417,8 @@ pub struct Balance {
     knee: Option<(f64, f64)>,
     /// The torque returned last (N·m), the support it was numbered for, and when (s).
     last: Option<([f64; N_JOINTS], Side, f64)>,
+    /// The last call found the robot standing at rest ([`Self::settling`]).
+    at_rest: bool,
     /// What the last call measured and decided.
     pub state: BalanceState,
 }
@@ -431,6 +433,18 @@ impl Balance {
     /// The law with the default gains.
     pub fn with_defaults(humanoid: Humanoid) -> Self {
         Self::build(humanoid, BalanceConfig::default())
+    }
+
+    /// Whether its last call found the robot still being caught, not yet standing at rest:
+    /// stepping ([`Mode::Step`]) or the centre of mass moving (forward or up/down) faster than
+    /// `settle_speed`, from the joint angles and rates over the standing feet; `true` before
+    /// its first call. A walk started before takes over a body the law has not yet stopped:
+    /// gaps 1 ms after a toe-first landing, the silent walk's last torque held 50 ms, threw the
+    /// robot back at 0.5 m/s or left it rising from a split, and a walk that took over 0.3 or
+    /// 1 s later fell within 9 steps. Whoever hands the joints back from this law waits until
+    /// it is not settling.
+    pub fn settling(&self) -> bool {
+        !self.at_rest
     }
 
     fn build(humanoid: Humanoid, cfg: BalanceConfig) -> Self {
@@ -462,6 +476,7 @@ impl Balance {
             right_share: None,
             knee: None,
             last: None,
+            at_rest: false,
             state: BalanceState::default(),
         }
     }
@@ -614,6 +629,7 @@ impl Balance {
             free_ankle: [m.ankle_f.x, m.ankle_f.z - m.floor],
             ..BalanceState::default()
         };
+        self.at_rest = mode == Mode::Stand && m.v.x.hypot(m.v.z) < self.cfg.settle_speed;
         let knee = self.knee_setpoint(obs, mode);
         let upper = self.posture(obs, &mut tau);
         let (support_load, free_hip) = match mode {

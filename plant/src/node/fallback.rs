@@ -109,6 +109,13 @@ impl Fallback {
         );
     }
 
+    /// Whether a controller that answers may take the robot back now: not while the balance
+    /// law is settling ([`Balance::settling`]); it then answers again next period (a new
+    /// controller starts a fresh law at every state flagged `FALLBACK_ACTIVE`).
+    pub fn may_leave(&self) -> bool {
+        self.cause == Some(Cause::Rejected) || !self.law.as_ref().is_some_and(Balance::settling)
+    }
+
     /// Hands back to a controller at time `t_sim` (s): its next torque starts from the one
     /// applied last.
     pub fn leave(&mut self, t_sim: f64) {

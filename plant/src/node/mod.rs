@@ -526,6 +526,8 @@ impl Session {
                 }
             }
         }
+        // A controller that answers while the fallback is still catching the robot waits.
+        let tau = tau.filter(|_| self.fallback.may_leave());
         match tau {
             Some(t) => {
                 self.rejected_now = false;
