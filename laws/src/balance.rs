@@ -974,7 +974,7 @@ impl Balance {
     /// and in the air. Its switch count is odd, `obs`'s own even ([`Self::torque`]), so the
     /// law's step memory starts afresh both when it begins and when it ends, as at a switch.
     /// `None` if the kinematics refuse q or q̇.
-    fn from_free_foot(&mut self, obs: &Observation) -> Option<Observation> {
+    fn seen_from_free_foot(&mut self, obs: &Observation) -> Option<Observation> {
         let model = self.humanoid.fixed(obs.support);
         let d = &mut self.data[obs.support.index()];
         model::forward_kinematics(model, d, &obs.q).ok()?;
@@ -1001,7 +1001,7 @@ impl ControlLaw for Balance {
     /// tree — unless that foot is off the floor while the free foot stands on it (flat, or
     /// pivoting on its heel or toe, not sliding): a foot that lands toe first, steeply, can
     /// take the support and bounce off the floor again while the other foot carries the
-    /// robot. The law then stands on the free foot ([`Self::from_free_foot`]): its ankle holds
+    /// robot. The law then stands on the free foot ([`Self::seen_from_free_foot`]): its ankle holds
     /// the robot and the foot in the air is stepped down, instead of an ankle in the air
     /// pushing against nothing (the robot then sank into a split it never left). Torques are
     /// returned in the plant's roles either way.
@@ -1012,7 +1012,7 @@ impl ControlLaw for Balance {
                 ContactPhase::Flat | ContactPhase::Heel | ContactPhase::Toe
             );
         let tau = if on_free_foot {
-            self.from_free_foot(obs)
+            self.seen_from_free_foot(obs)
                 .and_then(|o| self.compute(&o))
                 .map(|mut tau| {
                     common::joints::swap_leg_roles(&mut tau);
@@ -1065,14 +1065,20 @@ mod tests {
         }
         let obs = observe(&plant, ContactPhase::Swing);
         let mut law = Balance::with_defaults(humanoid);
-        let seen = law.from_free_foot(&obs).expect("kinematics");
+        let seen = law.seen_from_free_foot(&obs).expect("kinematics");
         // The plant's own re-rooting (every link keeps its world pose and velocity).
         let mut rerooted = plant.clone();
         rerooted.switch_support().expect("switch");
         assert_eq!(seen.support, rerooted.state.support);
         let (q, qd) = (rerooted.state.joints(), rerooted.state.joint_rates());
         for k in 0..N_JOINTS {
-            assert!((seen.q[k] - q[k]).abs() < 1e-9, "q{}: {} vs {}", k + 1, seen.q[k], q[k]);
+            assert!(
+                (seen.q[k] - q[k]).abs() < 1e-9,
+                "q{}: {} vs {}",
+                k + 1,
+                seen.q[k],
+                q[k]
+            );
             assert!(
                 (seen.qd[k] - qd[k]).abs() < 1e-6,
                 "q̇{}: {} vs {}",
@@ -1082,7 +1088,11 @@ mod tests {
             );
         }
         assert_eq!(seen.free_foot, ContactPhase::Swing);
-        assert_ne!(seen.switches, 2 * obs.switches, "the step memory starts afresh");
+        assert_ne!(
+            seen.switches,
+            2 * obs.switches,
+            "the step memory starts afresh"
+        );
     }
 
     #[test]
