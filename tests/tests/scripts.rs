@@ -36,8 +36,6 @@ fn a_short_soak_holds_every_bar() {
 }
 
 #[test]
-#[ignore = "known failure: the robot falls when the balance law takes over for lost ψ in the \
-            first steps of a restarted walk (docs/fallback.md, chaos); run with --ignored"]
 fn a_short_chaos_run_holds_every_bar() {
     // 40 s in real time, 5 SIGKILLs of controller or vision, each restarted after 0-5 s.
     script("chaos.sh", &["40", "5"], &[], "chaos");
