@@ -12,13 +12,7 @@
 
 use biped::launch::{run, RunArgs};
 use biped::{RunConfig, Runner};
-
-fn env_or(key: &str, default: f64) -> f64 {
-    std::env::var(key)
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default)
-}
+use common::bench::env_or;
 
 fn main() -> anyhow::Result<()> {
     let quick = std::env::args().any(|a| a == "--quick");
@@ -49,7 +43,7 @@ fn main() -> anyhow::Result<()> {
     let ip = Runner::new(&cfg)?.run(Some(&ip_dir), |_, _| {})?;
     let reference = biped::analysis::log_records(&ip_dir.join("run.mcap"))?;
 
-    let bar = biped::progress::runs(3, "processes");
+    let bar = common::progress::runs(3, "processes");
     let mut lock = Vec::new();
     for k in 0..2 {
         let dir = format!("lockstep-{k}");

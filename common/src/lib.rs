@@ -7,6 +7,7 @@
 //! transport over iceoryx2, and [`node`] the small runtime every process loop is built on.
 
 pub mod alloc_count;
+pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod contact;
@@ -16,6 +17,7 @@ pub mod ipc;
 pub mod joints;
 pub mod msg;
 pub mod node;
+pub mod progress;
 pub mod rng;
 pub mod scene;
 pub mod service;
