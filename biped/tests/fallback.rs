@@ -5,16 +5,16 @@
 //! both handovers stay small. The balance law also stands from t = 0 (the `stand` law); the
 //! posture hold it replaces falls.
 
-use biped::fallback::{gait_instants, max_of, run_gap, Gap, Instant, Part};
+use biped::fallback::{gait_instants, max_of, run_gap, run_psi_loss, Gap, Instant, Part, PsiLoss};
 use biped::RunConfig;
 use laws::ControlLaw;
 
 /// Largest torque step per period (N·m, any joint) over the first 5 ms after the fallback took
 /// over, and after the new walk did, measured over the named instants of two steps at D = 25
-/// and 50 (`-- --nocapture` prints them; 43–50 N·m into the new walk without its ramp); the
+/// and 50 (`-- --nocapture` prints them; 42–54 N·m into the new walk without its ramp); the
 /// test allows twice these.
 const STEP_IN: f64 = 22.0;
-const STEP_OUT: f64 = 0.5;
+const STEP_OUT: f64 = 0.55;
 
 fn walk() -> RunConfig {
     RunConfig::load("walk").expect("walk preset")
@@ -149,6 +149,95 @@ fn a_gap_of_60_s_then_a_new_walk() {
         assert!(o.fall.is_none(), "D = {d}: {o:?}");
         assert!(o.steps_after >= 20, "D = {d}: {} steps", o.steps_after);
     }
+}
+
+#[test]
+fn a_fresh_walk_takes_over_from_the_walk_at_every_instant_of_a_step() {
+    // A 0 s gap: the new walk finds the robot walking (its restart ramp starts ψd at the
+    // head's speed; from rest, ψd braked the head and the walk fell after 4–14 steps).
+    let mut fell = Vec::new();
+    for d in [25.0, 50.0] {
+        for i in instants(d).1 {
+            let o = run_gap(&walk(), d, &Gap::new(i.t, 0.0)).expect("run");
+            assert!(o.error.is_none(), "{:?}", o.error);
+            if o.fall.is_some() || o.steps_after < 20 {
+                fell.push(format!(
+                    "D = {d}, {:.3} s ({}): {} steps, {:?}",
+                    i.t, i.label, o.steps_after, o.fall
+                ));
+            }
+        }
+    }
+    assert!(fell.is_empty(), "{}", fell.join("\n"));
+}
+
+#[test]
+fn in_real_time_a_new_walk_takes_over_once_the_fallback_has_caught_the_robot() {
+    // The silent walk's last torque held 50 ms (real time), gaps of 0.3 and 1 s from each named
+    // instant at D = 25: 1 ms after a toe-first landing that torque throws the robot back and
+    // the fallback is still stepping after 1 s; a walk that took over then fell within 9 steps.
+    // The new walk now waits until the fallback is not settling (laws::Balance::settling).
+    let mut fell = Vec::new();
+    for i in instants(25.0).1 {
+        for length in [0.3, 1.0] {
+            let gap = Gap {
+                hold: 0.05,
+                ..Gap::new(i.t, length)
+            };
+            let o = run_gap(&walk(), 25.0, &gap).expect("run");
+            assert!(o.error.is_none(), "{:?}", o.error);
+            if o.fall.is_some() || o.steps_after < 20 {
+                fell.push(format!(
+                    "{length} s gap at {:.3} s ({}): {} steps, {:?}",
+                    i.t, i.label, o.steps_after, o.fall
+                ));
+            }
+        }
+    }
+    assert!(fell.is_empty(), "{}", fell.join("\n"));
+}
+
+/// ψ lost for `length` s from each named instant of two steps at D = 25 and 50, through the
+/// controller's standby with `--stand-after` `stand_after` (its default if `None`): the losses
+/// after which the robot fell or did not walk 20 steps (and prints how many of how many).
+fn psi_losses(length: f64, stand_after: Option<f64>) -> Vec<String> {
+    let (mut bad, mut runs) = (Vec::new(), 0);
+    for d in [25.0, 50.0] {
+        for i in instants(d).1 {
+            let mut loss = PsiLoss::new(&walk(), i.t, length);
+            if let Some(s) = stand_after {
+                loss.stand_after = s;
+            }
+            let o = run_psi_loss(&walk(), d, &loss).expect("run");
+            runs += 1;
+            assert!(o.stood >= 1, "D = {d}, {:.3} s: never stood: {o:?}", i.t);
+            if o.fall.is_some() || o.steps_after < 20 {
+                bad.push(format!(
+                    "D = {d}, ψ lost at {:.3} s ({}): {o:?}",
+                    i.t, i.label
+                ));
+            }
+        }
+    }
+    eprintln!(
+        "ψ lost for {length} s, --stand-after {}: {} of {runs} losses fell or walked fewer than \
+         20 steps after",
+        stand_after.map_or("default".into(), |s| format!("{s} s")),
+        bad.len()
+    );
+    bad
+}
+
+#[test]
+fn with_psi_lost_the_balance_law_stands_the_robot_and_a_fresh_walk_walks_on() {
+    // The default: the balance law as soon as the walk's ψ gate stops bridging.
+    for length in [0.3, 2.0] {
+        let bad = psi_losses(length, None);
+        assert!(bad.is_empty(), "{length} s:\n{}", bad.join("\n"));
+    }
+    // The walk without τh falls within a second: standing only after 1 s drops the robot.
+    let late = psi_losses(2.0, Some(1.0));
+    assert!(late.len() >= 4, "{late:?}");
 }
 
 /// Stand from t = 0 with `law` for `seconds`; the time of the fall, if any.
