@@ -49,10 +49,10 @@ pub enum Command {
     Export(ExportArgs),
     /// The surveyed course map an estimator needs, as JSON: every marker sphere in Σ_R, Σ_R in
     /// the world, the camera model and the starting place.
-    CourseMap(CourseMapArgs),
+    CourseMap(ConfigArgs),
     /// A config with every key at its value (defaults filled in), as TOML: the reference of the
     /// keys, and a starting point for your own file.
-    Config(CourseMapArgs),
+    Config(ConfigArgs),
     /// The paper's Section 5 beside ours: δq, δq̇ of Figs. 4–6 at D = 25 and 50, the step
     /// period and the step lengths of Fig. 7 over several runs, the pictures side by side.
     Section5(Section5Args),
@@ -144,12 +144,30 @@ fn export(a: &ExportArgs) -> Result<()> {
     Ok(())
 }
 
-/// `biped course-map`.
+/// `biped config` and `biped course-map`: a config, keys set on top of it.
 #[derive(Debug, clap::Args)]
-pub struct CourseMapArgs {
+pub struct ConfigArgs {
     /// A preset name or a TOML config.
     #[arg(long, default_value = "walk")]
     pub config: String,
+    /// Set a config key, `section.key=value` (TOML value syntax, e.g.
+    /// `vision.source="vision"`); repeatable.
+    #[arg(long = "set")]
+    pub set: Vec<String>,
+}
+
+impl ConfigArgs {
+    /// The config with the keys set, validated, the camera's rate filled in as every process
+    /// resolves it (200 Hz with `vision.source = "vision"` and no rate).
+    pub fn load(&self) -> Result<RunConfig> {
+        let mut cfg = RunConfig::load(&self.config)?;
+        for kv in &self.set {
+            cfg.set(kv)?;
+        }
+        cfg.vision.fill_camera_rate();
+        cfg.validate()?;
+        Ok(cfg)
+    }
 }
 
 /// The course map of `cfg` as JSON: what an estimator of another language needs (spheres in
@@ -993,12 +1011,11 @@ pub fn run(args: Args) -> Result<()> {
             Ok(())
         }
         Command::CourseMap(a) => {
-            let cfg = RunConfig::load(&a.config)?;
+            let cfg = a.load()?;
             print_out(&(serde_json::to_string_pretty(&course_map(&cfg))? + "\n"))
         }
         Command::Config(a) => {
-            let cfg = RunConfig::load(&a.config)?;
-            cfg.validate()?;
+            let cfg = a.load()?;
             print_out(&cfg.to_toml()?)
         }
         Command::Stand(a) => stand(&a),

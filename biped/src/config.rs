@@ -123,7 +123,8 @@ impl RunConfig {
 
     /// Set one key, `section.key.sub = value` with the value in TOML syntax (`1.5`, `true`,
     /// `"edge"`, `[1, 2, 3]`), as if the file had said so: the key must exist (an unknown key
-    /// is an error naming it) and the result is validated section by section.
+    /// is an error naming it) and the result is validated section by section, the camera
+    /// source with no rate at 200 Hz ([`VisionConfig::fill_camera_rate`]).
     pub fn set(&mut self, assignment: &str) -> Result<()> {
         let (key, value) = assignment
             .split_once('=')
@@ -147,11 +148,32 @@ impl RunConfig {
                 assignment.split_once('=').map_or("", |x| x.1).trim()
             )
         })?;
+        // As every process resolves it: the camera source with no rate runs at 200 Hz.
+        self.vision.fill_camera_rate();
         self.validate_sections()
     }
 
     /// The configuration as TOML, to hand the same run to every process.
     pub fn to_toml(&self) -> Result<String> {
         Ok(toml::to_string(self)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_set_key_must_exist_and_the_camera_source_alone_gets_the_cameras_rate() {
+        let mut cfg = RunConfig::load("walk").expect("walk");
+        let err = cfg.set("vision.sauce=1").expect_err("unknown key");
+        assert!(format!("{err:#}").contains("vision.sauce"), "{err:#}");
+        assert_eq!(cfg.vision.rate_hz, 0.0);
+        cfg.set("vision.source=\"vision\"")
+            .expect("the camera source");
+        assert_eq!(cfg.vision.source, vision::Source::Vision);
+        assert_eq!(cfg.vision.rate_hz, vision::config::CAMERA_RATE_HZ);
+        cfg.set("vision.rate_hz=100").expect("a rate");
+        assert_eq!(cfg.vision.rate_hz, 100.0);
     }
 }
