@@ -26,7 +26,7 @@ use std::time::Instant;
 
 use biped::launch::{run, RunArgs};
 use biped::{svg, RunConfig, Runner};
-use common::bench::{env_or, median};
+use common::bench::{arg_after, env_or, median};
 
 fn size(dir: &Path, names: &[&str]) -> u64 {
     names
@@ -83,11 +83,7 @@ fn children_cpu() -> f64 {
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
-    let figure = args
-        .iter()
-        .position(|a| a == "--figure")
-        .and_then(|i| args.get(i + 1))
-        .map(std::path::PathBuf::from);
+    let figure = arg_after(&args, "--figure").map(std::path::PathBuf::from);
     let seconds = env_or("BIPED_LOG_SECONDS", if quick { 5.0 } else { 20.0 });
     let lock_seconds = env_or("BIPED_LOCKSTEP_SECONDS", if quick { 5.0 } else { 10.0 });
     let rounds = env_or("BIPED_ROUNDS", if quick { 3.0 } else { 7.0 }) as usize;

@@ -16,7 +16,7 @@ use std::time::Duration;
 
 use biped::launch::{run, RunArgs};
 use biped::svg;
-use common::bench::{env_or, median};
+use common::bench::{arg_after, env_or, median};
 
 fn tools() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/tools/bin")
@@ -105,11 +105,7 @@ fn one(
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
-    let figure = args
-        .iter()
-        .position(|a| a == "--figure")
-        .and_then(|i| args.get(i + 1))
-        .map(PathBuf::from);
+    let figure = arg_after(&args, "--figure").map(PathBuf::from);
     anyhow::ensure!(
         tools().join("iox2").exists(),
         "iox2 is missing: `source scripts/tools.sh` installs it into target/tools"

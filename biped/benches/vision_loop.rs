@@ -9,11 +9,10 @@
 //! `-- --runs N --steps S`).
 
 use biped::{RunConfig, Runner};
-use common::bench::{median, thread_cpu_s};
+use common::bench::{arg_after, median, thread_cpu_s};
 
 fn arg(args: &[String], name: &str) -> Option<u32> {
-    let k = args.iter().position(|a| a == name)?;
-    args.get(k + 1)?.parse().ok()
+    arg_after(args, name)?.parse().ok()
 }
 
 /// Per source: (simulated s, wall s, CPU s) of each run, steps reached, estimator work.

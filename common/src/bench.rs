@@ -22,6 +22,12 @@ pub fn env_or(key: &str, default: f64) -> f64 {
         .unwrap_or(default)
 }
 
+/// The argument after `name` in `args` (`--figure out.svg` gives `out.svg`), if both are there.
+pub fn arg_after<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
+    let k = args.iter().position(|a| a == name)?;
+    args.get(k + 1).map(String::as_str)
+}
+
 /// CPU time the calling thread has run, s (`CLOCK_THREAD_CPUTIME_ID`, cheap enough to read
 /// per frame); NaN if the clock cannot be read.
 pub fn thread_cpu_s() -> f64 {
@@ -46,6 +52,16 @@ mod tests {
         assert_eq!(median([3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median([4.0, 1.0, 3.0, 2.0]), 2.5);
         assert!(median([]).is_nan());
+    }
+
+    #[test]
+    fn the_argument_after_a_flag_is_found_only_when_both_are_given() {
+        let args: Vec<String> = ["bench", "--figure", "a.svg", "--quick"]
+            .map(String::from)
+            .to_vec();
+        assert_eq!(arg_after(&args, "--figure"), Some("a.svg"));
+        assert_eq!(arg_after(&args, "--quick"), None);
+        assert_eq!(arg_after(&args, "--runs"), None);
     }
 
     #[test]
