@@ -69,22 +69,8 @@ pub(super) fn answer(
         if !answering {
             return Ok(None);
         }
-        // A controller answers again: take it back with its answer to this state.
-        let got = s.ports.torque.wait_for(s.silence, |c| {
-            c.run_id == run_id
-                && (c.state_seq == state.seq || c.flags & torque_flags::SHUTDOWN != 0)
-        })?;
-        return match got {
-            Some(c) => {
-                s.record_answer(&c, state);
-                Ok(s.accept(c))
-            }
-            None => {
-                // It went silent again: the fallback goes on, paced from now.
-                pace.anchor(std::time::Instant::now());
-                Ok(None)
-            }
-        };
+        // A controller answers again: take it back with its answer to this state, waited
+        // for as any answer is below.
     }
     let got = s.ports.torque.wait_for(s.silence, |c| {
         c.run_id == run_id && (c.state_seq == state.seq || c.flags & torque_flags::SHUTDOWN != 0)
@@ -95,7 +81,8 @@ pub(super) fn answer(
             Ok(s.accept(c))
         }
         None => {
-            // Silence: the fallback takes this period; pace it from now.
+            // Silence (or a returning controller silent again): the fallback takes this
+            // period; pace it from now.
             pace.anchor(std::time::Instant::now());
             Ok(None)
         }
