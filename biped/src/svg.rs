@@ -57,6 +57,23 @@ pub struct Rect<'a> {
     pub dashed: bool,
 }
 
+/// The opening of a `w` × `h` picture (px) on white with `title` centred at its top: what
+/// [`plot`] and [`bars`] draw on; the caller closes the `<svg>`.
+fn titled_page(w: f64, h: f64, title: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
+        w / 2.0
+    );
+    s
+}
+
 /// An x-y plot with axes, ticks, labels and a legend.
 pub fn plot(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> String {
     plot_with_rects(title, xlabel, ylabel, lines, &[])
@@ -117,17 +134,7 @@ pub fn plot_with_rects(
     let ((x0, x1), (y0, y1)) = (pad(x0, x1), pad(y0, y1));
     let sx = |x: f64| ml + (x - x0) / (x1 - x0) * (w - ml - mr);
     let sy = |y: f64| h - mb - (y - y0) / (y1 - y0) * (h - mt - mb);
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
-        w / 2.0
-    );
+    let mut s = titled_page(w, h, title);
     let _ = writeln!(
         s,
         r#"<rect x="{ml}" y="{mt}" width="{}" height="{}" fill="none" stroke="black"/>"#,
@@ -290,17 +297,7 @@ pub fn bars(title: &str, ylabel: &str, groups: &[String], series: &[Bars], log_y
         y1 = (y1 + 0.12 * (y1 - y0)).max(y0 + 1e-9);
     }
     let sy = |v: f64| h - mb - (v - y0) / (y1 - y0) * (h - mt - mb);
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{title}</text>"#,
-        w / 2.0
-    );
+    let mut s = titled_page(w, h, title);
     let ticks: Vec<f64> = if log_y {
         (y0 as i32..=y1 as i32).map(f64::from).collect()
     } else {
