@@ -73,9 +73,13 @@ impl Search {
     /// `p` turned by `dq` (Σ_C axes) about the pivot.
     pub(crate) fn rotate(&self, p: Pose, dq: UnitQuaternion<f32>) -> Pose {
         let c = self.pivot_in_camera(&p);
+        // Renormalised: a hypothesis turned frame after frame in f32 drifts off the unit
+        // sphere (by 5e-5 over a minute's walk), and ψ's quaternion with it.
+        let mut q = dq * p.q;
+        q.renormalize();
         Pose {
             t: dq * (p.t - c) + c,
-            q: dq * p.q,
+            q,
         }
     }
 

@@ -24,7 +24,10 @@ impl Pose {
     }
 
     pub(crate) fn to_iso(self) -> Isometry3<f64> {
-        Isometry3::from_parts(Translation3::from(self.t.cast::<f64>()), self.q.cast())
+        // Unit in f64 too (an f32 unit quaternion is unit to about 1e-7).
+        let mut q: UnitQuaternion<f64> = self.q.cast();
+        q.renormalize();
+        Isometry3::from_parts(Translation3::from(self.t.cast::<f64>()), q)
     }
 }
 
