@@ -195,11 +195,23 @@ fn the_vision_process_refuses_the_truth_source() {
     );
 }
 
-#[test]
-fn the_vision_process_killed_mid_walk_is_replaced_and_the_walk_goes_on() {
-    let dir = test_dir("vision-swap");
-    let cfg = config_with(&dir, 4.0, camera);
-    let dom = domain("vswap");
+/// What a vision swap left: the test's directory, the plant's summary, and the second vision
+/// process's `summary_vision.json` and stderr.
+struct VisionSwap {
+    dir: biped_tests::TestDir,
+    cfg: String,
+    plant: serde_json::Value,
+    second: serde_json::Value,
+    second_stderr: String,
+}
+
+/// A lockstep walk of `max_time` s with ψ from the camera; the vision process SIGKILLed once
+/// the plant has logged `kill_at` periods, and a new one started 300 ms later on the same
+/// domain. Checks that the walk ends without a fall and leaves nothing in shared memory.
+fn vision_swap(tag: &str, max_time: f64, kill_at: usize) -> VisionSwap {
+    let dir = test_dir(tag);
+    let cfg = config_with(&dir, max_time, camera);
+    let dom = domain(tag);
     let mut plant = start("plant", &cfg, &dom, &dir, &[]);
     let first_dir = dir.join("vision1");
     std::fs::create_dir_all(&first_dir).expect("dir");
@@ -208,12 +220,12 @@ fn the_vision_process_killed_mid_walk_is_replaced_and_the_walk_goes_on() {
     let mut ctl = start("controller", &cfg, &dom, &dir, &[]);
     let rows = || plant_log(&dir).len();
     let t0 = std::time::Instant::now();
-    while rows() < 2000 && t0.elapsed() < Duration::from_secs(60) {
+    while rows() < kill_at && t0.elapsed() < Duration::from_secs(120) {
         std::thread::sleep(Duration::from_millis(20));
     }
     assert!(
-        rows() >= 2000,
-        "the walk did not get going: {}",
+        rows() >= kill_at,
+        "the walk did not get to {kill_at} periods: {}",
         plant.stderr()
     );
     first.signal(libc::SIGKILL);
@@ -224,7 +236,7 @@ fn the_vision_process_killed_mid_walk_is_replaced_and_the_walk_goes_on() {
     let out2 = second_dir.to_string_lossy().into_owned();
     let mut second = start("vision", &cfg, &dom, &dir, &["--out", &out2]);
     let status = plant
-        .wait_timeout(Duration::from_secs(180))
+        .wait_timeout(Duration::from_secs(240))
         .expect("the plant should finish");
     assert!(status.success(), "plant failed: {}", plant.stderr());
     let _ = second.stop();
@@ -232,34 +244,123 @@ fn the_vision_process_killed_mid_walk_is_replaced_and_the_walk_goes_on() {
     let s = summary(&dir);
     assert!(
         s["fall"].is_null(),
-        "the robot fell across the vision swap: {s}"
+        "the robot fell across the vision swap: {s}\n{}",
+        second.stderr()
     );
-    assert!(s["sim_time_s"].as_f64().unwrap_or(0.0) >= 4.0 - 1e-6, "{s}");
-    // The new vision process served the rest of the walk with valid ψ.
-    let v2: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(second_dir.join("summary_vision.json")).expect("summary"),
-    )
-    .expect("json");
-    assert!(v2["valid"].as_u64().unwrap_or(0) >= 100, "{v2}");
-    // The controller bridged the gap on the last ψ (its gate), not on a fallback: states
-    // went out without the ψ they waited for, answered with a ψ older than one frame.
-    let ctl_summary = read_json(&dir.join("summary_controller.json"));
     assert!(
-        ctl_summary["without_fresh_psi"].as_u64().unwrap_or(0) > 0,
-        "no state went without its ψ across the swap: {ctl_summary}"
+        s["sim_time_s"].as_f64().unwrap_or(0.0) >= max_time - 1e-6,
+        "{s}"
     );
-    let psi = read_json(&dir.join("psi_controller.json"));
-    let max_age = psi["max_age_s"].as_f64().unwrap_or(0.0);
-    assert!(
-        max_age > 0.005,
-        "ψ never older than one camera frame (5 ms) across the swap: {psi}"
-    );
-    assert_eq!(s["fallback_periods"].as_u64(), Some(0), "{s}");
     assert!(
         leftovers(&dom).is_empty() || {
             std::thread::sleep(Duration::from_millis(500));
             leftovers(&dom).is_empty()
         }
+    );
+    VisionSwap {
+        second: read_json(&second_dir.join("summary_vision.json")),
+        second_stderr: second.stderr(),
+        dir,
+        cfg,
+        plant: s,
+    }
+}
+
+#[test]
+fn the_vision_process_killed_mid_walk_is_replaced_and_the_walk_goes_on() {
+    let swap = vision_swap("vswap", 4.0, 2000);
+    // The new vision process served the rest of the walk with valid ψ.
+    assert!(
+        swap.second["valid"].as_u64().unwrap_or(0) >= 100,
+        "{}",
+        swap.second
+    );
+    // The controller bridged the gap on the last ψ (its gate), not on a fallback: states
+    // went out without the ψ they waited for, answered with a ψ older than one frame.
+    let ctl_summary = read_json(&swap.dir.join("summary_controller.json"));
+    assert!(
+        ctl_summary["without_fresh_psi"].as_u64().unwrap_or(0) > 0,
+        "no state went without its ψ across the swap: {ctl_summary}"
+    );
+    let psi = read_json(&swap.dir.join("psi_controller.json"));
+    let max_age = psi["max_age_s"].as_f64().unwrap_or(0.0);
+    assert!(
+        max_age > 0.005,
+        "ψ never older than one camera frame (5 ms) across the swap: {psi}"
+    );
+    assert_eq!(
+        swap.plant["fallback_periods"].as_u64(),
+        Some(0),
+        "{}",
+        swap.plant
+    );
+}
+
+#[test]
+fn a_vision_process_started_far_along_the_course_resumes_at_the_saved_psi() {
+    // Killed 18 s into the walk, several metres on: farther than half the course's period of
+    // repeating marker codes (4.5 m), where a search from the run's starting place can lock
+    // onto the wrong period or find nothing.
+    let kill_t = 18.0;
+    let swap = vision_swap("vfar", 30.0, (kill_t * 1000.0) as usize);
+    assert_eq!(swap.second["resumed"].as_u64(), Some(1), "{}", swap.second);
+    assert!(
+        swap.second_stderr
+            .contains("the search starts at the ψ saved at"),
+        "{}",
+        swap.second_stderr
+    );
+    // Every valid ψ of the new process is where the head truly is: millimetres, not a
+    // course period, away.
+    let rec = logbook::Recording::read(&swap.dir.join("run.mcap")).expect("run.mcap");
+    let names = plant::record::topic::NAMES;
+    let truth: std::collections::HashMap<u64, plant::eval::Truth> = rec
+        .messages::<plant::eval::Truth>(names[plant::record::topic::TRUTH])
+        .map(|t| (t.seq, t))
+        .collect();
+    let w_t_r = common::config::ConfigFile::load(&swap.cfg)
+        .expect("config")
+        .scene
+        .target_pose();
+    let head_x0 = truth
+        .values()
+        .min_by_key(|t| t.seq)
+        .expect("truth")
+        .head_position[0];
+    let mut errors: Vec<f64> = rec
+        .messages::<common::msg::HeadPose>(names[plant::record::topic::PSI])
+        .filter(|p| p.valid != 0 && p.t_sim_capture > kill_t + 0.2)
+        .filter_map(|p| {
+            let t = truth.get(&p.state_seq)?;
+            let h = vision::pose_of(&common::msg::HeadPose {
+                position: t.head_position,
+                orientation: t.head_orientation,
+                ..p
+            });
+            Some(vision::psi_error(&p, &(w_t_r.inverse() * h)).0)
+        })
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    assert!(
+        errors.len() >= 1000,
+        "{} valid ψ after the swap",
+        errors.len()
+    );
+    let p95 = errors[errors.len() * 95 / 100];
+    assert!(p95 < 0.01, "ψ error p95 {p95} m after the swap");
+    // Far enough along for the test to mean something, and the walk went on after.
+    let log = plant_log(&swap.dir);
+    let at = |t: f64| log.iter().find(|r| r.t >= t).expect("record");
+    let (k, end) = (at(kill_t), log.last().expect("record"));
+    assert!(
+        k.head[0] - head_x0 > 2.5,
+        "only {} m along at the kill",
+        k.head[0] - head_x0
+    );
+    assert!(
+        end.switches >= k.switches + 8,
+        "{} support switches after the swap",
+        end.switches - k.switches
     );
 }
 

@@ -9,6 +9,7 @@
 //!   plausibility), and the evaluation helpers ([`PsiErrorStats`]).
 //! - [`trajectory`]: synthetic head motions (walking, still) for tests and the benchmark.
 //! - [`node`]: the vision process: frames in over shared memory, ψ out.
+//! - [`resume`]: the last valid ψ, saved so that a vision process started mid-run resumes.
 //!
 //! The camera model, the course and the renderer are the [`camera`] crate's, shared with the
 //! plant, which renders the frames. Everything but [`node`] is pure: no IPC, no clock.
@@ -20,6 +21,7 @@
 pub mod estimate;
 pub mod node;
 pub mod pipeline;
+pub mod resume;
 pub mod trajectory;
 
 pub use camera::config::{self, CameraConfig, EstimatorSettings, Source, VisionConfig};

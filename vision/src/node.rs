@@ -9,6 +9,9 @@
 //! the wrong size or encoding, is dropped, counted and reported. A frame of a new plant run
 //! (another `run_id`) restarts the tracker; the run's last frame (`SHUTDOWN`) ends the process
 //! with `--once`, else it waits for the next run.
+//!
+//! The last valid ψ is saved ([`crate::resume`], `--pose-file`): a vision process started
+//! on a run that has one (its predecessor was killed or stopped) starts its search there.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -18,12 +21,13 @@ use camera::image::ImageView;
 use camera::{Source, VisionConfig};
 use common::config::ConfigFile;
 use common::ipc::monotonic_ns;
-use common::msg::{frame_flags, HeadPose};
+use common::msg::{frame_flags, FrameHeader, HeadPose};
 use common::node::{Next, Node};
 use common::service::{Domain, Topic};
 use serde::Serialize;
 
-use crate::pipeline::Tracker;
+use crate::pipeline::{pose_of, Tracker};
+use crate::resume::PoseFile;
 
 /// `vision run`.
 #[derive(Debug, Clone, clap::Args)]
@@ -42,6 +46,10 @@ pub struct RunArgs {
     /// runs on a loaded machine. Needs root or CAP_SYS_NICE; without it the process says so.
     #[arg(long, default_value_t = 0)]
     pub rt_priority: i32,
+    /// Where the last valid ψ is saved for a vision process started again on the same run
+    /// (default: `biped-{domain}-vision-pose.json` in the temporary directory).
+    #[arg(long)]
+    pub pose_file: Option<PathBuf>,
 }
 
 /// What the vision process did (`summary_vision.json`).
@@ -61,6 +69,34 @@ pub struct Summary {
     pub runs: u64,
     /// Stopped by SIGINT/SIGTERM.
     pub interrupted: bool,
+    /// Runs joined mid-way whose search started at the pose a predecessor saved.
+    pub resumed: u64,
+    /// Where the last valid ψ was saved.
+    pub pose_file: String,
+}
+
+/// On a run's first frame: start `tracker` at the pose a predecessor saved for this run, if
+/// there is one; say which prior the search starts from when it joins a run mid-way.
+fn resume(tracker: &mut Tracker, file: &PoseFile, h: &FrameHeader, summary: &mut Summary) {
+    match file.load(h.run_id) {
+        Ok(Some(p)) => {
+            tracker.start_from(pose_of(&p.as_head_pose()));
+            summary.resumed += 1;
+            eprintln!(
+                "vision: joining the run at t = {:.3} s: the search starts at the ψ saved at t = {:.3} s ({})",
+                h.t_sim,
+                p.t_sim,
+                file.path().display()
+            );
+        }
+        Ok(None) if h.t_sim > 1.0 => eprintln!(
+            "vision: joining the run at t = {:.3} s with no saved ψ of it in {}: the search starts at vision.start_head, and ψ may lock a course period (repeating marker codes) away or not at all",
+            h.t_sim,
+            file.path().display()
+        ),
+        Ok(None) => {}
+        Err(e) => eprintln!("vision: {e}: the search starts at vision.start_head"),
+    }
 }
 
 /// Run until SIGINT/SIGTERM (or, with `--once`, the end of the plant's run).
@@ -102,6 +138,10 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         }
         None => None,
     };
+    let mut pose_file = args
+        .pose_file
+        .clone()
+        .map_or_else(|| PoseFile::for_domain(&domain), PoseFile::new);
     let mut node = Node::join(&domain, "vision")?;
     let frames = node.frame_input()?;
     let psi_out = node.output::<HeadPose>()?;
@@ -114,6 +154,9 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     let mut run: Option<u64> = None;
     let mut last_seq: Option<u64> = None;
     let mut refused_note = Instant::now();
+    let mut save_failed = false;
+    let mut first_frame_t: Option<f64> = None;
+    let mut first_valid = false;
     loop {
         let frame = match node.next(&frames)? {
             Next::Stop => {
@@ -132,8 +175,16 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             run = Some(h.run_id);
             last_seq = None;
             summary.runs += 1;
+            first_frame_t = None;
+            first_valid = false;
+            if h.flags & frame_flags::SHUTDOWN == 0 {
+                resume(&mut tracker, &pose_file, &h, &mut summary);
+            }
         }
         if h.flags & frame_flags::SHUTDOWN != 0 {
+            if let Err(e) = pose_file.remove() {
+                eprintln!("vision: cannot remove {}: {e}", pose_file.path().display());
+            }
             eprintln!("vision: the plant ended its run");
             if args.once {
                 break;
@@ -188,6 +239,27 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         );
         summary.published += 1;
         summary.valid += u64::from(psi.valid != 0);
+        let t_first = *first_frame_t.get_or_insert(h.t_sim);
+        if psi.valid != 0 && !first_valid {
+            first_valid = true;
+            eprintln!(
+                "vision: first valid ψ at t = {:.3} s, {:.3} s after this process's first frame",
+                h.t_sim,
+                h.t_sim - t_first
+            );
+        }
+        match pose_file.save(&psi) {
+            Ok(_) => save_failed = false,
+            Err(e) if !save_failed => {
+                // Once per failure streak: a read-only temporary directory must not flood the log.
+                save_failed = true;
+                eprintln!(
+                    "vision: cannot save the pose to {}: {e} (a restarted vision process will start from vision.start_head)",
+                    pose_file.path().display()
+                );
+            }
+            Err(_) => {}
+        }
         if let Some(l) = &log {
             l.message(0, logbook::time_ns(psi.t_sim_capture), &psi)?;
         }
@@ -195,6 +267,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     if let Some(l) = log {
         l.finish().context("cannot write vision.mcap")?;
     }
+    summary.pose_file = pose_file.path().display().to_string();
     eprintln!(
         "vision: {} frames, {} ψ published ({} valid), {} stale and {} refused frames dropped",
         summary.frames,

@@ -5,7 +5,8 @@
 //!
 //! What the tracker knows: the image and its header (time, sequence numbers), the camera
 //! model and nominal mount, the marker model and the surveyed course map, and, for the very
-//! first frame, the configured starting place `vision.start_head`. It never sees the true
+//! first frame, the configured starting place `vision.start_head` (or, started mid-run, the
+//! last ψ a predecessor saved: [`Tracker::start_from`]). It never sees the true
 //! head pose: rendering is the simulated world's ([`camera::HeadCamera`], in the plant).
 
 use common::msg::{FrameHeader, HeadPose, PoseSource, PsiInvalid, NO_SEQ};
@@ -144,6 +145,15 @@ impl Tracker {
             started: false,
             work: TrackerWork::default(),
         })
+    }
+
+    /// Start the search at `head` (ψ, R_T_H in Σ_R) instead of `vision.start_head`: a
+    /// tracker started mid-run resumes from the last ψ its predecessor saved
+    /// ([`crate::resume`]). Only before the first frame; after it, the tracker's own ψ lead.
+    pub fn start_from(&mut self, head: Isometry3<f64>) {
+        if !self.started {
+            self.start = head;
+        }
     }
 
     /// What the tracker has spent so far.

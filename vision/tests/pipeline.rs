@@ -234,3 +234,56 @@ fn the_same_frames_give_the_same_psi_on_one_two_or_three_threads() {
     assert_eq!(one, run(2), "2 threads");
     assert_eq!(one, run(3), "3 threads");
 }
+
+#[test]
+fn psi_stays_a_unit_quaternion_over_thousands_of_frames() {
+    // A head walking on and twisting, 15 s at 200 Hz: each frame's hypotheses are turned in
+    // f32 from the last frame's, and ψ must still be a unit quaternion to f64 precision.
+    let mut s = source(16);
+    let mut worst: f64 = 0.0;
+    let mut valid = 0;
+    for k in 0..3000u64 {
+        let t = k as f64 * 0.005;
+        let (m, _) = capture(&mut s, 5 * k, 0.2 * t, 25.0 * (1.5 * t).sin());
+        if m.valid == 1 {
+            valid += 1;
+            let n = m.orientation.iter().map(|v| v * v).sum::<f64>().sqrt();
+            worst = worst.max((n - 1.0).abs());
+        }
+    }
+    assert!(valid > 2500, "{valid} valid ψ of 3000");
+    assert!(worst < 1e-12, "|q| off 1 by {worst}");
+}
+
+#[test]
+fn a_tracker_started_far_along_the_course_needs_the_saved_psi() {
+    // The head 6 m along the course, more than half the period of its repeating marker codes
+    // (4.5 m) from the run's starting place.
+    let x = 6.0;
+    let head = head_at(x, 10.0);
+    let truth = common::Scene::default().target_pose().inverse() * head;
+    let run = |prior: Option<Isometry3<f64>>| {
+        let mut s = source(16);
+        if let Some(p) = prior {
+            s.tracker.start_from(p);
+        }
+        let mut last = None;
+        for k in 0..10u64 {
+            last = Some(s.capture(&head, 5 * k, 5e-3 * k as f64));
+        }
+        last.expect("captured")
+    };
+    // From a saved ψ 0.2 m behind and turned by 10°: the head where it is.
+    let saved = Translation3::new(-0.2, 0.0, 0.0)
+        * truth
+        * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), (-10f64).to_radians());
+    let m = run(Some(saved));
+    assert_eq!(m.valid, 1, "reason {}", m.invalid_reason);
+    let (p, _) = psi_error(&m, &truth);
+    assert!(p < 0.005, "{p} m from the truth");
+    // From the starting place: no valid ψ near the truth (nothing found, or a pose a period
+    // away).
+    let m = run(None);
+    let (p, _) = psi_error(&m, &truth);
+    assert!(m.valid == 0 || p > 1.0, "valid {} and {p} m off", m.valid);
+}

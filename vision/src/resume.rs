@@ -1,0 +1,220 @@
+//! The estimator's last pose, saved so that a vision process started again mid-run resumes
+//! from it, as a localiser saves its last pose for its next start.
+//!
+//! Without a prior, a [`crate::Tracker`] starts its search at `vision.start_head`, the run's
+//! starting place. The course repeats its colour codes every three stations (4.5 m with the
+//! default 1.5 m spacing), so the view from a head one period further on is the view from the
+//! start: a tracker started there from scratch can lock onto a pose a period behind the true
+//! one, and one started farther away finds nothing near its prior and never re-acquires. So
+//! the vision process saves its own last valid ψ (never the truth) with the plant run's id and
+//! the capture time, at most every [`SAVE_EVERY`] s of simulated time, and a vision process
+//! that starts on a run with a saved pose starts its search there
+//! ([`crate::Tracker::start_from`]). A pose of another run is ignored, and the run's last frame
+//! removes the file.
+//!
+//! The file is small JSON, written to a temporary file and renamed over the old one, so a
+//! process killed while writing leaves the previous pose whole. By default it lives in the
+//! system's temporary directory, one per domain ([`PoseFile::for_domain`]).
+
+use std::path::{Path, PathBuf};
+
+use common::msg::HeadPose;
+use common::service::Domain;
+use serde::{Deserialize, Serialize};
+
+/// Simulated time between two saves of the pose, s (10 Hz: the head moves about 3 cm
+/// meanwhile at walking speed, well inside the tracker's re-acquisition reach).
+pub const SAVE_EVERY: f64 = 0.1;
+
+/// A saved ψ: the head's pose in Σ_R when `t_sim` s of run `run_id` had passed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SavedPose {
+    /// `PlantState::run_id` of the run.
+    pub run_id: u64,
+    /// Capture time of the ψ, s since the plant's start.
+    pub t_sim: f64,
+    /// Head position in Σ_R, m.
+    pub position: [f64; 3],
+    /// Head orientation in Σ_R, unit quaternion `[w, x, y, z]`.
+    pub orientation: [f64; 4],
+}
+
+impl SavedPose {
+    /// ψ as a message would carry it (position, orientation and capture time; the rest zero).
+    pub fn as_head_pose(&self) -> HeadPose {
+        HeadPose {
+            run_id: self.run_id,
+            t_sim_capture: self.t_sim,
+            position: self.position,
+            orientation: self.orientation,
+            ..HeadPose::default()
+        }
+    }
+}
+
+/// Where the pose is saved, and when it was last.
+#[derive(Debug, Clone)]
+pub struct PoseFile {
+    path: PathBuf,
+    saved_at: Option<(u64, f64)>,
+}
+
+impl PoseFile {
+    /// The pose file at `path`.
+    pub fn new(path: impl Into<PathBuf>) -> Self {
+        Self {
+            path: path.into(),
+            saved_at: None,
+        }
+    }
+
+    /// The default for `domain`: `biped-{domain}-vision-pose.json` in the temporary
+    /// directory (`$TMPDIR`, else `/tmp`).
+    pub fn for_domain(domain: &Domain) -> Self {
+        Self::new(std::env::temp_dir().join(format!("biped-{}-vision-pose.json", domain.as_str())))
+    }
+
+    /// The file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The pose saved for run `run_id`, if there is one. No file, or one of another run:
+    /// `Ok(None)`; a file that cannot be read or parsed, or holds a non-finite pose: an error
+    /// naming the file and the problem (the caller starts from scratch).
+    pub fn load(&self, run_id: u64) -> Result<Option<SavedPose>, String> {
+        let text = match std::fs::read_to_string(&self.path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(format!("cannot read {}: {e}", self.path.display())),
+        };
+        let p: SavedPose = serde_json::from_str(&text)
+            .map_err(|e| format!("{} is not a saved pose: {e}", self.path.display()))?;
+        let finite = p.t_sim.is_finite()
+            && p.position
+                .iter()
+                .chain(&p.orientation)
+                .all(|v| v.is_finite());
+        let norm = p.orientation.iter().map(|v| v * v).sum::<f64>().sqrt();
+        // ψ's quaternion is unit to a few 1e-5 (the estimator's composed poses); a pose far
+        // from unit is no ψ.
+        if !finite || (norm - 1.0).abs() > 1e-3 {
+            return Err(format!(
+                "{} holds no valid pose (position {:?}, orientation {:?}, t_sim {})",
+                self.path.display(),
+                p.position,
+                p.orientation,
+                p.t_sim
+            ));
+        }
+        Ok((p.run_id == run_id).then_some(p))
+    }
+
+    /// Save `psi` if it is valid and [`SAVE_EVERY`] s have passed since the last save of its
+    /// run. Whether it was written.
+    pub fn save(&mut self, psi: &HeadPose) -> std::io::Result<bool> {
+        if psi.valid == 0
+            || self
+                .saved_at
+                .is_some_and(|(run, t)| run == psi.run_id && psi.t_sim_capture - t < SAVE_EVERY)
+        {
+            return Ok(false);
+        }
+        let pose = SavedPose {
+            run_id: psi.run_id,
+            t_sim: psi.t_sim_capture,
+            position: psi.position,
+            orientation: psi.orientation,
+        };
+        let mut tmp = self.path.clone().into_os_string();
+        tmp.push(".tmp");
+        std::fs::write(&tmp, serde_json::to_string(&pose)? + "\n")?;
+        std::fs::rename(&tmp, &self.path)?;
+        self.saved_at = Some((psi.run_id, psi.t_sim_capture));
+        Ok(true)
+    }
+
+    /// Remove the file (the run is over). No file is no error.
+    pub fn remove(&mut self) -> std::io::Result<()> {
+        self.saved_at = None;
+        match std::fs::remove_file(&self.path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+            _ => Ok(()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn psi(run_id: u64, t: f64, x: f64) -> HeadPose {
+        HeadPose {
+            run_id,
+            t_sim_capture: t,
+            position: [x, 0.1, 1.2],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+            valid: 1,
+            ..HeadPose::default()
+        }
+    }
+
+    fn file(tag: &str) -> PoseFile {
+        let dir = std::env::temp_dir().join(format!("vision-resume-{}-{tag}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("test dir");
+        PoseFile::new(dir.join("pose.json"))
+    }
+
+    #[test]
+    fn a_saved_pose_comes_back_for_its_run_only() {
+        let mut f = file("run");
+        assert_eq!(f.load(7), Ok(None), "no file yet");
+        assert!(f.save(&psi(7, 1.0, 2.5)).expect("written"));
+        let back = f.load(7).expect("readable").expect("saved");
+        assert_eq!(back.as_head_pose().position, [2.5, 0.1, 1.2]);
+        assert_eq!(back.t_sim, 1.0);
+        assert_eq!(f.load(8), Ok(None), "another run's pose is not ours");
+        f.remove().expect("removed");
+        assert_eq!(f.load(7), Ok(None), "removed");
+        f.remove().expect("removed");
+    }
+
+    #[test]
+    fn saves_come_every_tenth_of_a_second_and_only_valid_ones() {
+        let mut f = file("rate");
+        assert!(f.save(&psi(1, 1.0, 1.0)).expect("written"));
+        assert!(!f.save(&psi(1, 1.05, 2.0)).expect("written"), "too soon");
+        let invalid = HeadPose {
+            valid: 0,
+            ..psi(1, 1.2, 3.0)
+        };
+        assert!(!f.save(&invalid).expect("written"), "an invalid ψ is never saved");
+        assert_eq!(f.load(1).expect("readable").expect("saved").position[0], 1.0);
+        assert!(f.save(&psi(1, 1.1, 4.0)).expect("written"));
+        assert_eq!(f.load(1).expect("readable").expect("saved").position[0], 4.0);
+        assert!(
+            f.save(&psi(2, 0.0, 5.0)).expect("written"),
+            "a new run saves at once"
+        );
+        f.remove().expect("removed");
+    }
+
+    #[test]
+    fn a_bad_file_is_an_error_that_names_it() {
+        let f = file("bad");
+        std::fs::write(f.path(), "{\"run_id\": 1}").expect("test file");
+        let e = f.load(1).expect_err("a bad file");
+        assert!(
+            e.contains("pose.json") && e.contains("not a saved pose"),
+            "{e}"
+        );
+        std::fs::write(
+            f.path(),
+            "{\"run_id\":1,\"t_sim\":1.0,\"position\":[0,0,0],\"orientation\":[2,0,0,0]}",
+        )
+        .expect("test file");
+        let e = f.load(1).expect_err("a bad file");
+        assert!(e.contains("no valid pose"), "{e}");
+        std::fs::remove_file(f.path()).expect("test file");
+    }
+}
