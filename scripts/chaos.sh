@@ -10,6 +10,9 @@
 #     the fallback, plant.log) is one of them (a controller killed before it did is printed;
 #     other silences longer than plant.fallback_after, e.g. a stalled process, count too and
 #     are printed);
+#   - every vision process started again that lived 3 s or more re-acquired: its first valid
+#     ψ came within 2 s of its first frame (vision-K/vision.log), from the ψ its predecessor
+#     saved;
 #   - nothing of the run's domain left in /dev/shm after the stop.
 # Exit status 0 only if every bar holds. Usage: bash scripts/chaos.sh [DURATION] [KILLS]
 # Environment: OUT (default out/chaos), BIN (default target/release), SEED (for $RANDOM).
@@ -119,6 +122,25 @@ print(f"  fallbacks counted {n}, announced {announced}, for {in_charge} kills of
       f"charge ({ctl - in_charge} killed before they took it back; {n - in_charge} other silences; "
       f"{s['fallback_periods']} periods in all), {len(seen)} controllers seen "
       f"{'ok' if good else 'FAIL'}")
+kills = [r.split(",") for r in open(f"{out}/kills.csv").read().split()[1:]]
+restarts, lived, quick, resumed = 0, 0, 0, 0
+for k, (t, role, _, delay) in enumerate(kills):
+    if role != "vision":
+        continue
+    restarts += 1
+    up = float(t) + float(delay)
+    later = [float(x[0]) for x in kills[k + 1:] if x[1] == "vision"]
+    if (later[0] if later else duration) - up < 3.0:
+        continue
+    lived += 1
+    log = open(f"{out}/vision-{k}/vision.log").read()
+    resumed += "the search starts at the ψ saved at" in log
+    first = [l for l in log.splitlines() if "first valid ψ at" in l]
+    quick += bool(first) and float(first[0].split(", ")[1].split()[0]) <= 2.0
+good = quick == lived
+ok &= good
+print(f"  vision restarts: {restarts}; of the {lived} that lived 3 s or more, {quick} re-acquired "
+      f"within 2 s, {resumed} from the ψ saved before {'ok' if good else 'FAIL'}")
 print(f"  plant: {s['periods']} periods, {s['deadline_misses']} deadline misses, drift {1e3 * s['drift_s']:.2f} ms")
 print(f"  shared memory left: {'yes (FAIL), see leftovers.txt' if left else 'none ok'}")
 ok &= not left

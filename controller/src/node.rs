@@ -102,6 +102,9 @@ pub struct Summary {
     pub runs: u64,
     /// Times the walk handed the joints to the balance law for want of ψ (`--stand-after`).
     pub stood_for_psi: u64,
+    /// Periods, while the balance law stood for want of ψ, whose fresh ψ was not trusted: it
+    /// came back farther than `standby::STAND_REACH` from where it was lost.
+    pub untrusted_psi: u64,
     /// Times a fresh law took over because the plant's fallback had driven the robot in the
     /// period before a state (its `FALLBACK_ACTIVE` flag): the law's torques had not been
     /// applied, so its clock restarts where they are.
@@ -271,6 +274,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         let tau = standby.torque(&obs, &mut law, make_law)?;
         law_used = true;
         summary.stood_for_psi = standby.entries;
+        summary.untrusted_psi = standby.untrusted;
         let compute = monotonic_ns() - t0;
         node.record("controller_compute", compute as i64);
         if !tau.iter().all(|v| v.is_finite()) {
