@@ -188,10 +188,19 @@ mod tests {
             valid: 0,
             ..psi(1, 1.2, 3.0)
         };
-        assert!(!f.save(&invalid).expect("written"), "an invalid ψ is never saved");
-        assert_eq!(f.load(1).expect("readable").expect("saved").position[0], 1.0);
+        assert!(
+            !f.save(&invalid).expect("written"),
+            "an invalid ψ is never saved"
+        );
+        assert_eq!(
+            f.load(1).expect("readable").expect("saved").position[0],
+            1.0
+        );
         assert!(f.save(&psi(1, 1.1, 4.0)).expect("written"));
-        assert_eq!(f.load(1).expect("readable").expect("saved").position[0], 4.0);
+        assert_eq!(
+            f.load(1).expect("readable").expect("saved").position[0],
+            4.0
+        );
         assert!(
             f.save(&psi(2, 0.0, 5.0)).expect("written"),
             "a new run saves at once"
