@@ -248,8 +248,14 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
                 h.t_sim - t_first
             );
         }
+        let t_save = monotonic_ns();
         match pose_file.save(&psi) {
-            Ok(_) => save_failed = false,
+            Ok(written) => {
+                save_failed = false;
+                if written {
+                    node.hop_to_now("pose_saved", t_save);
+                }
+            }
             Err(e) if !save_failed => {
                 // Once per failure streak: a read-only temporary directory must not flood the log.
                 save_failed = true;
