@@ -56,6 +56,8 @@ pub struct Fallback {
     pub entries: u64,
     /// Periods it was applied.
     pub periods: u64,
+    /// A controller's answer has been held back since it last took over (said once).
+    held_back: bool,
 }
 
 impl Fallback {
@@ -70,6 +72,7 @@ impl Fallback {
             since_seq: 0,
             entries: 0,
             periods: 0,
+            held_back: false,
         })
     }
 
@@ -92,6 +95,7 @@ impl Fallback {
         }
         self.cause = Some(cause);
         self.law = Some(Balance::with_defaults(self.humanoid.clone()));
+        self.held_back = false;
         self.hand.begin(state.t_sim);
         if cause == Cause::Rejected {
             return;
@@ -111,9 +115,18 @@ impl Fallback {
 
     /// Whether a controller that answers may take the robot back now: not while the balance
     /// law is settling ([`Balance::settling`]); it then answers again next period (a new
-    /// controller starts a fresh law at every state flagged `FALLBACK_ACTIVE`).
-    pub fn may_leave(&self) -> bool {
-        self.cause == Some(Cause::Rejected) || !self.law.as_ref().is_some_and(Balance::settling)
+    /// controller starts a fresh law at every state flagged `FALLBACK_ACTIVE`). The first
+    /// answer held back after each takeover is said, at time `t_sim` (s).
+    pub fn may_leave(&mut self, t_sim: f64) -> bool {
+        let may = self.cause == Some(Cause::Rejected)
+            || !self.law.as_ref().is_some_and(Balance::settling);
+        if !may && !self.held_back {
+            self.held_back = true;
+            eprintln!(
+                "plant: a controller answers at t = {t_sim:.3} s; the balance law hands it the robot once it stands at rest"
+            );
+        }
+        may
     }
 
     /// Hands back to a controller at time `t_sim` (s): its next torque starts from the one

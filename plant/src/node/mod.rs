@@ -527,7 +527,8 @@ impl Session {
             }
         }
         // A controller that answers while the fallback is still catching the robot waits.
-        let tau = tau.filter(|_| self.fallback.may_leave());
+        let t_sim = self.plant.state.t;
+        let tau = tau.filter(|_| self.fallback.may_leave(t_sim));
         match tau {
             Some(t) => {
                 self.rejected_now = false;
