@@ -250,12 +250,11 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         }
         let t_save = monotonic_ns();
         match pose_file.save(&psi) {
-            Ok(written) => {
+            Ok(true) => {
                 save_failed = false;
-                if written {
-                    node.hop_to_now("pose_saved", t_save);
-                }
+                node.hop_to_now("pose_saved", t_save);
             }
+            Ok(false) => {}
             Err(e) if !save_failed => {
                 // Once per failure streak: a read-only temporary directory must not flood the log.
                 save_failed = true;
