@@ -163,7 +163,8 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     let id = std::process::id();
     if args.rt_priority > 0 {
         let got = common::node::realtime_scheduling(args.rt_priority);
-        eprintln!("controller: real-time scheduling: {got}");
+        let writer = log.as_ref().map_or("no log".into(), |l| l.realtime());
+        eprintln!("controller: real-time scheduling: {got}; log {writer}");
     }
     let mut node = Node::join(&domain, "controller")?;
     let states = node.input::<PlantState>()?;
@@ -314,7 +315,12 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         });
     }
     if let Some(l) = log {
-        l.finish().context("cannot write controller.mcap")?;
+        let w = l.finish().context("cannot write controller.mcap")?;
+        eprintln!(
+            "controller {id}: {} records logged (the writer at most {} behind; {} waits for it, \
+             {} dropped)",
+            w.messages, w.max_backlog, w.waits, w.dropped
+        );
     }
     eprintln!(
         "controller {id}: answered {} states ({} without a fresh ψ)",

@@ -1,9 +1,12 @@
 //! Run logs as MCAP, the log format Foxglove, PlotJuggler and rerun open.
 //!
-//! A [`Logbook`] is fed by the process loop over a channel and written by a thread of its own
-//! (through the `foxglove` SDK's MCAP writer, zstd-compressed chunks), so logging never blocks
-//! the loop. It flushes as it goes and is finished on every exit path, so what was logged up to
-//! a failure is kept. Three kinds of channel:
+//! A [`Logbook`] is fed by the process loop over a queue and written by a thread of its own
+//! (through the `foxglove` SDK's MCAP writer, zstd-compressed chunks), so logging does not
+//! block the loop. The queue is of a fixed size, allocated at the start
+//! ([`LogbookSpec::queue`]): a writer falling behind costs no memory, and a loop that finds it
+//! full waits, or in real time ([`Logbook::realtime`]) drops the message (both counted). It
+//! flushes as it goes and is finished on every exit path, so what was logged up to a failure
+//! is kept. Three kinds of channel:
 //!
 //! - **raw**: a wire message as it crossed shared memory (`biped::v2::PlantState`, …), its bytes
 //!   unchanged; MCAP message encoding `biped-wire`, schema encoding `biped-contract` with the
@@ -25,7 +28,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
-use crossbeam_channel::{unbounded, Sender, TryRecvError};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+use crossbeam_channel::{bounded, Sender, TryRecvError, TrySendError};
 use foxglove::messages::log::Level as LogLevel;
 use foxglove::messages::{FrameTransform, FrameTransforms, Log, Quaternion, Timestamp, Vector3};
 use foxglove::{Context, McapCompression, McapWriteOptions, PartialMetadata, Schema};
@@ -85,7 +90,7 @@ impl RawTopic {
 }
 
 /// What a log file holds.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct LogbookSpec {
     /// The raw channels, by index ([`Logbook::raw`] takes the index).
     pub raw: Vec<RawTopic>,
@@ -95,7 +100,33 @@ pub struct LogbookSpec {
     pub urdf: Option<String>,
     /// Key–value metadata of the run (config name, D, mode, …).
     pub metadata: BTreeMap<String, String>,
+    /// How many messages the writer may fall behind the loop by: the queue between them,
+    /// allocated (and, in a process with locked memory, resident) from [`Logbook::create`]
+    /// on, [`ENTRY_BYTES`] an entry, so that a writer falling behind costs no memory. A loop
+    /// that finds it full waits for the writer ([`LogStats::waits`]), or, once
+    /// [`Logbook::realtime`], drops the message ([`LogStats::dropped`]).
+    /// [`QUEUE_DEFAULT`] by default.
+    pub queue: usize,
 }
+
+impl Default for LogbookSpec {
+    fn default() -> Self {
+        Self {
+            raw: Vec::new(),
+            links: Vec::new(),
+            urdf: None,
+            metadata: BTreeMap::new(),
+            queue: QUEUE_DEFAULT,
+        }
+    }
+}
+
+/// The default [`LogbookSpec::queue`]: 1 s of a loop logging one message a period at
+/// 1 kHz (the controller's terms), 5 s of the camera's ψ at 200 Hz.
+pub const QUEUE_DEFAULT: usize = 1024;
+
+/// Bytes an entry of the queue takes ([`LogbookSpec::queue`]).
+pub const ENTRY_BYTES: usize = std::mem::size_of::<Entry>();
 
 /// Severity of an event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -135,6 +166,13 @@ pub struct LogStats {
     pub messages: u64,
     /// File size, bytes.
     pub bytes: u64,
+    /// The most messages queued when the writer woke: how far it fell behind the loop
+    /// (at most [`LogbookSpec::queue`]).
+    pub max_backlog: u64,
+    /// Messages the loop had to wait to queue, the queue being full.
+    pub waits: u64,
+    /// Messages not logged, the queue being full in a real-time loop ([`Logbook::realtime`]).
+    pub dropped: u64,
 }
 
 /// An MCAP log written by a thread of its own.
@@ -143,6 +181,11 @@ pub struct Logbook {
     handle: Option<JoinHandle<Result<LogStats, LogError>>>,
     topics: Vec<String>,
     path: PathBuf,
+    waits: AtomicU64,
+    dropped: AtomicU64,
+    realtime: AtomicBool,
+    /// The writer thread's id (0: none).
+    writer_tid: libc::pid_t,
 }
 
 impl std::fmt::Debug for Logbook {
@@ -237,15 +280,18 @@ impl Logbook {
         }
         let topics = spec.raw.iter().map(|t| t.topic.clone()).collect();
         let links = spec.links.clone();
-        let (tx, rx) = unbounded::<Entry>();
+        let (tx, rx) = bounded::<Entry>(spec.queue.max(1));
         let file = path.to_path_buf();
+        let (tid_tx, tid_rx) = bounded::<libc::pid_t>(1);
         let handle = std::thread::Builder::new()
             .name("logbook".into())
             .spawn(move || {
+                // SAFETY: gettid on the calling thread, no memory involved.
+                let _ = tid_tx.send(unsafe { libc::syscall(libc::SYS_gettid) } as libc::pid_t);
                 // The channels log only while their context lives.
                 let _ctx = ctx;
                 // Below the loop that feeds it: a logger never takes a core from the loop (the
-                // channel holds what it has not written yet).
+                // queue holds what it has not written yet).
                 lower_priority();
                 let write = |e: Entry| match e {
                     Entry::Raw {
@@ -280,11 +326,12 @@ impl Logbook {
                         PartialMetadata::with_log_time(time_ns),
                     ),
                 };
-                let mut messages = 0u64;
+                let (mut messages, mut max_backlog) = (0u64, 0u64);
                 let (mut pending, mut flushed) = (0u64, std::time::Instant::now());
                 let mut open = true;
                 while open {
                     std::thread::sleep(BATCH_EVERY);
+                    max_backlog = max_backlog.max(rx.len() as u64);
                     loop {
                         let e = match rx.try_recv() {
                             Ok(e) => e,
@@ -307,7 +354,12 @@ impl Logbook {
                 }
                 writer.close().map_err(|e| io(&file, e))?;
                 let bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
-                Ok(LogStats { messages, bytes })
+                Ok(LogStats {
+                    messages,
+                    bytes,
+                    max_backlog,
+                    ..LogStats::default()
+                })
             })
             .map_err(|e| io(path, e))?;
         Ok(Self {
@@ -315,6 +367,10 @@ impl Logbook {
             handle: Some(handle),
             topics,
             path: path.to_path_buf(),
+            waits: AtomicU64::new(0),
+            dropped: AtomicU64::new(0),
+            realtime: AtomicBool::new(false),
+            writer_tid: tid_rx.recv().unwrap_or(0),
         })
     }
 
@@ -326,6 +382,30 @@ impl Logbook {
             handle: None,
             topics: vec![],
             path: PathBuf::new(),
+            waits: AtomicU64::new(0),
+            dropped: AtomicU64::new(0),
+            realtime: AtomicBool::new(false),
+            writer_tid: 0,
+        }
+    }
+
+    /// The loop that feeds this logbook runs in real time from now on: a full queue drops the
+    /// message (counted, [`LogStats::dropped`]) instead of making the loop wait for a thread of
+    /// lower priority, and the writer asks for SCHED_FIFO 1, above every ordinary process (a
+    /// loaded machine does not starve it) and below every loop. Returns what the writer got.
+    pub fn realtime(&self) -> String {
+        if !self.is_on() || self.writer_tid == 0 {
+            return "no log".into();
+        }
+        self.realtime.store(true, Ordering::Relaxed);
+        let param = libc::sched_param { sched_priority: 1 };
+        // SAFETY: sched_setscheduler on the writer thread's id with a valid parameter.
+        match unsafe { libc::sched_setscheduler(self.writer_tid, libc::SCHED_FIFO, &param) } {
+            0 => "writer at SCHED_FIFO 1".into(),
+            _ => format!(
+                "writer at its own priority (SCHED_FIFO 1 refused: {})",
+                std::io::Error::last_os_error()
+            ),
         }
     }
 
@@ -389,7 +469,14 @@ impl Logbook {
     fn send(&self, e: Entry) {
         if let Some(tx) = &self.tx {
             // A writer that stopped on an error reports it from `finish`.
-            let _ = tx.send(e);
+            if let Err(TrySendError::Full(e)) = tx.try_send(e) {
+                if self.realtime.load(Ordering::Relaxed) {
+                    self.dropped.fetch_add(1, Ordering::Relaxed);
+                } else {
+                    self.waits.fetch_add(1, Ordering::Relaxed);
+                    let _ = tx.send(e);
+                }
+            }
         }
     }
 
@@ -400,12 +487,17 @@ impl Logbook {
 
     fn close(&mut self) -> Result<LogStats, LogError> {
         drop(self.tx.take());
-        match self.handle.take() {
+        let stats = match self.handle.take() {
             Some(h) => h
                 .join()
-                .map_err(|_| io(&self.path, "the log writer panicked"))?,
-            None => Ok(LogStats::default()),
-        }
+                .map_err(|_| io(&self.path, "the log writer panicked"))??,
+            None => LogStats::default(),
+        };
+        Ok(LogStats {
+            waits: self.waits.load(Ordering::Relaxed),
+            dropped: self.dropped.load(Ordering::Relaxed),
+            ..stats
+        })
     }
 }
 

@@ -129,3 +129,65 @@ fn a_log_written_again_at_the_same_path_replaces_the_old_one() {
     }
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn a_loop_ahead_of_the_writer_by_a_whole_queue_waits_and_loses_nothing() {
+    let d = dir("full");
+    let path = d.join("t.mcap");
+    let queue = 16;
+    let book = Logbook::create(&path, LogbookSpec { queue, ..spec() }).expect("create");
+    // Far faster than the writer, which drains the queue every 20 ms.
+    let n = 2000u64;
+    for i in 0..n {
+        book.message(0, time_ns(i as f64 * 1e-3), &cmd(i))
+            .expect("log");
+    }
+    let stats = book.finish().expect("finish");
+    assert_eq!(stats.messages, n, "{stats:?}");
+    assert!(
+        stats.waits > 0,
+        "the loop never found the queue full: {stats:?}"
+    );
+    assert_eq!(
+        stats.max_backlog, queue as u64,
+        "the writer woke to a full queue: {stats:?}"
+    );
+    let back: Vec<TorqueCmd> = Recording::read(&path)
+        .expect("read")
+        .messages("/controller/torque")
+        .collect();
+    assert_eq!(back.len() as u64, n);
+    assert!(back.iter().enumerate().all(|(i, c)| c.seq == i as u64));
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn a_real_time_loop_ahead_of_the_writer_by_a_whole_queue_drops_and_counts_and_never_waits() {
+    let d = dir("full-rt");
+    let path = d.join("t.mcap");
+    let book = Logbook::create(
+        &path,
+        LogbookSpec {
+            queue: 16,
+            ..spec()
+        },
+    )
+    .expect("create");
+    eprintln!("{}", book.realtime());
+    let n = 2000u64;
+    for i in 0..n {
+        book.message(0, time_ns(i as f64 * 1e-3), &cmd(i))
+            .expect("log");
+    }
+    let stats = book.finish().expect("finish");
+    assert_eq!(stats.waits, 0, "{stats:?}");
+    assert!(stats.dropped > 0, "nothing was dropped: {stats:?}");
+    assert_eq!(stats.messages + stats.dropped, n, "{stats:?}");
+    let back: Vec<TorqueCmd> = Recording::read(&path)
+        .expect("read")
+        .messages("/controller/torque")
+        .collect();
+    assert_eq!(back.len() as u64, stats.messages);
+    assert!(back.windows(2).all(|w| w[0].seq < w[1].seq), "in order");
+    std::fs::remove_dir_all(&d).ok();
+}

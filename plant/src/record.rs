@@ -140,6 +140,14 @@ impl StatePoses {
     }
 }
 
+/// The most messages a period logs: its state, the torque received, its `/plant/sim`, and at
+/// a frame the truth and a ψ.
+const MESSAGES_PER_PERIOD: usize = 5;
+
+/// How many periods of logging the writer may fall behind by ([`logbook::LogbookSpec::queue`]):
+/// 1 s at `plant.dt` = 1 ms, 3.4 MB queued.
+const QUEUE_PERIODS: usize = 1000;
+
 /// Writes `run.mcap`.
 #[derive(Debug)]
 pub struct Recorder {
@@ -170,6 +178,7 @@ impl Recorder {
             links: link_names(h),
             urdf: Some(model::DEFAULT_URDF.to_owned()),
             metadata,
+            queue: QUEUE_PERIODS * MESSAGES_PER_PERIOD,
         };
         Ok(Self {
             book: Logbook::create(path, spec)?,
@@ -192,6 +201,12 @@ impl Recorder {
     /// Whether it writes a file (not [`off`](Self::off)).
     pub fn is_on(&self) -> bool {
         self.book.is_on()
+    }
+
+    /// The plant runs in real time from now on ([`logbook::Logbook::realtime`]); what the
+    /// writer got.
+    pub fn realtime(&self) -> String {
+        self.book.realtime()
     }
 
     /// A published state.

@@ -332,8 +332,9 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     if args.mode == Mode::Realtime {
         session.summary.scheduling = common::node::realtime_scheduling(args.rt_priority);
         eprintln!(
-            "plant: real-time scheduling: {}",
-            session.summary.scheduling
+            "plant: real-time scheduling: {}; log {}",
+            session.summary.scheduling,
+            session.log.realtime()
         );
     }
     let outcome = session.periods();
@@ -654,9 +655,13 @@ impl Session {
             self.summary.steps,
             if logged {
                 format!(
-                    "{} messages logged in {}",
+                    "{} messages logged in {} (the writer at most {} messages behind; {} waits \
+                     for it, {} dropped)",
                     rows.messages,
-                    out.join("run.mcap").display()
+                    out.join("run.mcap").display(),
+                    rows.max_backlog,
+                    rows.waits,
+                    rows.dropped
                 )
             } else {
                 "no log (--no-log or run.log = false)".to_owned()
