@@ -72,8 +72,8 @@ fn a_file_whose_writer_is_still_open_reads_up_to_its_last_flush() {
         book.message(0, time_ns(i as f64 * 1e-3), &cmd(i))
             .expect("log");
     }
-    // The writer flushes within its time bound even without more messages.
-    std::thread::sleep(std::time::Duration::from_millis(800));
+    // The writer flushes within its time bound (2 s) even without more messages.
+    std::thread::sleep(std::time::Duration::from_secs(4));
     // A copy now is what a SIGKILL would leave: no footer.
     let copy = d.join("cut.mcap");
     std::fs::copy(&path, &copy).expect("copy");

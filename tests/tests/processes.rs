@@ -271,7 +271,7 @@ fn a_killed_controller_is_replaced_mid_walk_and_the_plant_lives_on() {
     let dom = domain("swap");
     let mut plant = start("plant", &cfg, &dom, &dir, &[]);
     let mut first = start("controller", &cfg, &dom, &dir, &[]);
-    // Let it walk a while (the log reaches the file at least every 250 ms).
+    // Let it walk a while (the log reaches the file at least every 2 s).
     let rows = || plant_log(&dir).len();
     let t0 = std::time::Instant::now();
     while rows() < 3000 && t0.elapsed() < Duration::from_secs(30) {
