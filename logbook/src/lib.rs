@@ -221,9 +221,9 @@ const BATCH_EVERY: std::time::Duration = std::time::Duration::from_millis(20);
 /// finished chunk (or [`CHUNK_BYTES`] end it first). Each chunk stays in the writer's memory
 /// until the file is closed, as its entry in the chunk index of MCAP's summary (kept by the
 /// `mcap` writer: a map of message-index offsets and a slot of a vector that doubles, 0.23 kB
-/// live, about 0.75 kB of the writer's heap with the fragmentation), so a log grows its
-/// process in proportion to the run's length, by 0.75 kB every FLUSH_AFTER: chunks every
-/// 250 ms grew each process of a 10-minute soak by 0.8-1 MB (docs/fallback.md, soak).
+/// live, more of the writer's heap with the allocator's fragmentation), so a log grows its
+/// process with the run's length: chunks every 250 ms grew each process of a 10-minute soak
+/// by 0.8-1 MB, every 2 s by 180-300 kB (docs/fallback.md, soak).
 const FLUSH_AFTER: std::time::Duration = std::time::Duration::from_secs(2);
 /// A chunk ends when its uncompressed messages pass this size: above what the plant logs in
 /// [`FLUSH_AFTER`] in real time (1 MB/s), so that chunks end by time there.
