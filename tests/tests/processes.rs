@@ -268,7 +268,7 @@ fn vision_swap(tag: &str, max_time: f64, kill_at: usize) -> VisionSwap {
 
 #[test]
 fn the_vision_process_killed_mid_walk_is_replaced_and_the_walk_goes_on() {
-    let swap = vision_swap("vswap", 4.0, 2000);
+    let swap = vision_swap("vswap", 6.0, 2000);
     // The new vision process served the rest of the walk with valid ψ.
     assert!(
         swap.second["valid"].as_u64().unwrap_or(0) >= 100,

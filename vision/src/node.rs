@@ -138,6 +138,11 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         }
         None => None,
     };
+    if args.rt_priority > 0 {
+        if let Some(l) = &log {
+            eprintln!("vision: log {}", l.realtime());
+        }
+    }
     let mut pose_file = args
         .pose_file
         .clone()
@@ -270,7 +275,11 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         }
     }
     if let Some(l) = log {
-        l.finish().context("cannot write vision.mcap")?;
+        let w = l.finish().context("cannot write vision.mcap")?;
+        eprintln!(
+            "vision: {} ψ logged (the writer at most {} behind; {} waits for it, {} dropped)",
+            w.messages, w.max_backlog, w.waits, w.dropped
+        );
     }
     summary.pose_file = pose_file.path().display().to_string();
     eprintln!(
