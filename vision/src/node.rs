@@ -27,7 +27,7 @@ use common::service::{Domain, Topic};
 use serde::Serialize;
 
 use crate::pipeline::{pose_of, Tracker};
-use crate::resume::PoseFile;
+use crate::resume::{PoseFile, PoseSaver};
 
 /// `vision run`.
 #[derive(Debug, Clone, clap::Args)]
@@ -143,10 +143,12 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             eprintln!("vision: log {}", l.realtime());
         }
     }
-    let mut pose_file = args
+    let pose_file = args
         .pose_file
         .clone()
         .map_or_else(|| PoseFile::for_domain(&domain), PoseFile::new);
+    let mut saver = PoseSaver::new(pose_file.clone(), "vision")
+        .context("cannot start the thread that saves the pose")?;
     let mut node = Node::join(&domain, "vision")?;
     let frames = node.frame_input()?;
     let psi_out = node.output::<HeadPose>()?;
@@ -159,7 +161,6 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     let mut run: Option<u64> = None;
     let mut last_seq: Option<u64> = None;
     let mut refused_note = Instant::now();
-    let mut save_failed = false;
     let mut first_frame_t: Option<f64> = None;
     let mut first_valid = false;
     loop {
@@ -187,9 +188,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             }
         }
         if h.flags & frame_flags::SHUTDOWN != 0 {
-            if let Err(e) = pose_file.remove() {
-                eprintln!("vision: cannot remove {}: {e}", pose_file.path().display());
-            }
+            saver.remove();
             eprintln!("vision: the plant ended its run");
             if args.once {
                 break;
@@ -254,21 +253,8 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             );
         }
         let t_save = monotonic_ns();
-        match pose_file.save(&psi) {
-            Ok(true) => {
-                save_failed = false;
-                node.hop_to_now("pose_saved", t_save);
-            }
-            Ok(false) => {}
-            Err(e) if !save_failed => {
-                // Once per failure streak: a read-only temporary directory must not flood the log.
-                save_failed = true;
-                eprintln!(
-                    "vision: cannot save the pose to {}: {e} (a restarted vision process will start from vision.start_head)",
-                    pose_file.path().display()
-                );
-            }
-            Err(_) => {}
+        if saver.offer(&psi) {
+            node.hop_to_now("pose_offered", t_save);
         }
         if let Some(l) = &log {
             l.message(0, logbook::time_ns(psi.t_sim_capture), &psi)?;
@@ -281,7 +267,8 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             w.messages, w.max_backlog, w.waits, w.dropped
         );
     }
-    summary.pose_file = pose_file.path().display().to_string();
+    summary.pose_file = saver.path().display().to_string();
+    drop(saver);
     eprintln!(
         "vision: {} frames, {} ψ published ({} valid), {} stale and {} refused frames dropped",
         summary.frames,

@@ -14,7 +14,10 @@
 //!
 //! The file is small JSON, written to a temporary file and renamed over the old one, so a
 //! process killed while writing leaves the previous pose whole. By default it lives in the
-//! system's temporary directory, one per domain ([`PoseFile::for_domain`]).
+//! system's temporary directory, one per domain ([`PoseFile::for_domain`]). The vision
+//! process writes it from a thread of its own ([`PoseSaver`]): on this project's machine a
+//! write and rename took 0.6 ms at the median and up to 8.6 ms, too long for a loop with a
+//! 5 ms frame period.
 
 use std::path::{Path, PathBuf};
 
@@ -144,6 +147,103 @@ impl PoseFile {
     }
 }
 
+/// What the saver thread is asked to do.
+enum Job {
+    Save(HeadPose),
+    Remove,
+}
+
+/// A [`PoseFile`] written from a thread of its own, so that a slow disk never holds up the
+/// loop. [`PoseSaver::offer`] hands a ψ over without waiting (one at a time: a ψ offered while
+/// the last is still being written is left out, the next one a tenth of a second on will do);
+/// a failure is said once per streak of failures, on the thread's standard error.
+pub struct PoseSaver {
+    path: PathBuf,
+    tx: Option<std::sync::mpsc::SyncSender<Job>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    /// The run and capture time of the last ψ handed over, s.
+    offered_at: Option<(u64, f64)>,
+}
+
+impl PoseSaver {
+    /// Starts the thread that writes `file`. `who` prefixes its messages (`vision`).
+    pub fn new(mut file: PoseFile, who: &'static str) -> std::io::Result<Self> {
+        let path = file.path().to_path_buf();
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Job>(1);
+        let thread = std::thread::Builder::new()
+            .name("pose-saver".into())
+            .spawn(move || {
+                let mut failing = false;
+                for job in rx {
+                    let done = match job {
+                        Job::Save(psi) => file.save(&psi).map(|_| ()),
+                        Job::Remove => file.remove(),
+                    };
+                    match done {
+                        Ok(()) => failing = false,
+                        Err(e) if !failing => {
+                            failing = true;
+                            eprintln!(
+                                "{who}: cannot write {}: {e} (a {who} process started again on this run will search from vision.start_head)",
+                                file.path().display()
+                            );
+                        }
+                        Err(_) => {}
+                    }
+                }
+            })?;
+        Ok(Self {
+            path,
+            tx: Some(tx),
+            thread: Some(thread),
+            offered_at: None,
+        })
+    }
+
+    /// The file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Hands `psi` to the thread if it is valid, [`SAVE_EVERY`] s have passed since the last
+    /// one of its run, and the thread is free. Never waits. Whether it was handed over.
+    pub fn offer(&mut self, psi: &HeadPose) -> bool {
+        if psi.valid == 0
+            || self
+                .offered_at
+                .is_some_and(|(run, t)| run == psi.run_id && psi.t_sim_capture - t < SAVE_EVERY)
+        {
+            return false;
+        }
+        let sent = self
+            .tx
+            .as_ref()
+            .is_some_and(|tx| tx.try_send(Job::Save(*psi)).is_ok());
+        if sent {
+            self.offered_at = Some((psi.run_id, psi.t_sim_capture));
+        }
+        sent
+    }
+
+    /// Removes the file (the run is over), after any save under way.
+    pub fn remove(&mut self) {
+        self.offered_at = None;
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(Job::Remove);
+        }
+    }
+}
+
+impl Drop for PoseSaver {
+    /// Waits for the thread to finish what it was given.
+    fn drop(&mut self) {
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -206,6 +306,30 @@ mod tests {
             "a new run saves at once"
         );
         f.remove().expect("removed");
+    }
+
+    #[test]
+    fn the_saver_writes_from_its_thread_and_removes_at_the_end() {
+        let f = file("saver");
+        let reader = PoseFile::new(f.path());
+        let mut s = PoseSaver::new(f, "test").expect("thread");
+        assert!(s.offer(&psi(3, 1.0, 7.0)));
+        assert!(!s.offer(&psi(3, 1.05, 8.0)), "too soon");
+        s.remove();
+        // Handed over once the thread is free (it takes one job at a time and never makes the
+        // caller wait).
+        let offered = (0..200).any(|_| {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+            s.offer(&psi(3, 2.0, 9.0))
+        });
+        assert!(offered, "a save after the removal");
+        drop(s);
+        let back = reader.load(3).expect("readable").expect("saved");
+        assert_eq!(back.position[0], 9.0, "the last ψ handed over is on disk");
+        let mut s = PoseSaver::new(PoseFile::new(reader.path()), "test").expect("thread");
+        s.remove();
+        drop(s);
+        assert_eq!(reader.load(3), Ok(None), "removed");
     }
 
     #[test]
