@@ -173,6 +173,13 @@ impl PoseSaver {
         let thread = std::thread::Builder::new()
             .name("pose-saver".into())
             .spawn(move || {
+                // SCHED_IDLE: woken by the loop's hand-over, the writer must not take the core
+                // from it (on CFS a woken thread preempts; under SCHED_FIFO it would inherit the
+                // loop's priority). It writes when a core is free; while it is busy, offers
+                // are left out.
+                let idle = libc::sched_param { sched_priority: 0 };
+                // SAFETY: sched_setscheduler on the calling thread (0) with a valid parameter.
+                let _ = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &idle) };
                 let mut failing = false;
                 for job in rx {
                     let done = match job {
