@@ -103,7 +103,8 @@ pub struct Summary {
     /// Times the walk handed the joints to the balance law for want of ψ (`--stand-after`).
     pub stood_for_psi: u64,
     /// Periods, while the balance law stood for want of ψ, whose fresh ψ was not trusted: it
-    /// came back farther than `standby::STAND_REACH` from where it was lost.
+    /// came back farther than `standby::STAND_REACH` from where it was lost, or
+    /// `standby::STAND_RISE` higher or lower.
     pub untrusted_psi: u64,
     /// Times a fresh law took over because the plant's fallback had driven the robot in the
     /// period before a state (its `FALLBACK_ACTIVE` flag): the law's torques had not been

@@ -13,10 +13,10 @@
 //! bit.
 //!
 //! A ψ that comes back farther than [`STAND_REACH`] from the last one before the loss, or
-//! higher or lower by more than [`STAND_RISE`], is not trusted: the robot stood meanwhile, so its head has not gone far, and such a ψ is an
-//! estimator locked onto the wrong place (a restarted one that searched from the run's start,
-//! where the course's repeating marker codes look alike). The balance law stands on until ψ
-//! is back near where it was lost.
+//! higher or lower by more than [`STAND_RISE`], is not trusted: the robot stood meanwhile, so
+//! its head has not gone far, and such a ψ is an estimator locked onto the wrong place (a
+//! restarted one that searched from the run's start, where the course's repeating marker
+//! codes look alike). The balance law stands on until ψ is back near where it was lost.
 
 use common::N_JOINTS;
 use laws::{Balance, ControlLaw, Handover, Observation};
@@ -65,8 +65,8 @@ pub struct Standby {
     lost_at: Option<(Vector3<f64>, bool)>,
     /// Times the balance law took over.
     pub entries: u64,
-    /// Periods with a fresh ψ not trusted while standing (farther than [`STAND_REACH`]
-    /// from where ψ was lost).
+    /// Periods with a fresh ψ not trusted while standing (farther than [`STAND_REACH`], or
+    /// higher or lower by more than [`STAND_RISE`], than where ψ was lost).
     pub untrusted: u64,
 }
 
