@@ -43,6 +43,16 @@ pub struct SavedPose {
 }
 
 impl SavedPose {
+    /// The pose of `psi` (its run, capture time, position and orientation).
+    pub fn of(psi: &HeadPose) -> Self {
+        Self {
+            run_id: psi.run_id,
+            t_sim: psi.t_sim_capture,
+            position: psi.position,
+            orientation: psi.orientation,
+        }
+    }
+
     /// ψ as a message would carry it (position, orientation and capture time; the rest zero).
     pub fn as_head_pose(&self) -> HeadPose {
         HeadPose {
@@ -55,20 +65,16 @@ impl SavedPose {
     }
 }
 
-/// Where the pose is saved, and when it was last.
+/// Where the pose is saved.
 #[derive(Debug, Clone)]
 pub struct PoseFile {
     path: PathBuf,
-    saved_at: Option<(u64, f64)>,
 }
 
 impl PoseFile {
     /// The pose file at `path`.
     pub fn new(path: impl Into<PathBuf>) -> Self {
-        Self {
-            path: path.into(),
-            saved_at: None,
-        }
+        Self { path: path.into() }
     }
 
     /// The default for `domain`: `biped-{domain}-vision-pose.json` in the temporary
@@ -99,8 +105,8 @@ impl PoseFile {
                 .chain(&p.orientation)
                 .all(|v| v.is_finite());
         let norm = p.orientation.iter().map(|v| v * v).sum::<f64>().sqrt();
-        // ψ's quaternion is unit to a few 1e-5 (the estimator's composed poses); a pose far
-        // from unit is no ψ.
+        // ψ's quaternion is unit to about 1e-12 (renormalised); a file rounded by hand may be
+        // a little off, but a pose far from unit is no ψ.
         if !finite || (norm - 1.0).abs() > 1e-3 {
             return Err(format!(
                 "{} holds no valid pose (position {:?}, orientation {:?}, t_sim {})",
@@ -113,33 +119,16 @@ impl PoseFile {
         Ok((p.run_id == run_id).then_some(p))
     }
 
-    /// Save `psi` if it is valid and [`SAVE_EVERY`] s have passed since the last save of its
-    /// run. Whether it was written.
-    pub fn save(&mut self, psi: &HeadPose) -> std::io::Result<bool> {
-        if psi.valid == 0
-            || self
-                .saved_at
-                .is_some_and(|(run, t)| run == psi.run_id && psi.t_sim_capture - t < SAVE_EVERY)
-        {
-            return Ok(false);
-        }
-        let pose = SavedPose {
-            run_id: psi.run_id,
-            t_sim: psi.t_sim_capture,
-            position: psi.position,
-            orientation: psi.orientation,
-        };
+    /// Write `pose` over the file's last (which ones and how often is [`PoseSaver`]'s).
+    pub fn save(&self, pose: &SavedPose) -> std::io::Result<()> {
         let mut tmp = self.path.clone().into_os_string();
         tmp.push(".tmp");
-        std::fs::write(&tmp, serde_json::to_string(&pose)? + "\n")?;
-        std::fs::rename(&tmp, &self.path)?;
-        self.saved_at = Some((psi.run_id, psi.t_sim_capture));
-        Ok(true)
+        std::fs::write(&tmp, serde_json::to_string(pose)? + "\n")?;
+        std::fs::rename(&tmp, &self.path)
     }
 
     /// Remove the file (the run is over). No file is no error.
-    pub fn remove(&mut self) -> std::io::Result<()> {
-        self.saved_at = None;
+    pub fn remove(&self) -> std::io::Result<()> {
         match std::fs::remove_file(&self.path) {
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
             _ => Ok(()),
@@ -149,7 +138,7 @@ impl PoseFile {
 
 /// What the saver thread is asked to do.
 enum Job {
-    Save(HeadPose),
+    Save(SavedPose),
     Remove,
 }
 
@@ -167,7 +156,7 @@ pub struct PoseSaver {
 
 impl PoseSaver {
     /// Starts the thread that writes `file`. `who` prefixes its messages (`vision`).
-    pub fn new(mut file: PoseFile, who: &'static str) -> std::io::Result<Self> {
+    pub fn new(file: PoseFile, who: &'static str) -> std::io::Result<Self> {
         let path = file.path().to_path_buf();
         let (tx, rx) = std::sync::mpsc::sync_channel::<Job>(1);
         let thread = std::thread::Builder::new()
@@ -183,7 +172,7 @@ impl PoseSaver {
                 let mut failing = false;
                 for job in rx {
                     let done = match job {
-                        Job::Save(psi) => file.save(&psi).map(|_| ()),
+                        Job::Save(pose) => file.save(&pose),
                         Job::Remove => file.remove(),
                     };
                     match done {
@@ -225,7 +214,7 @@ impl PoseSaver {
         let sent = self
             .tx
             .as_ref()
-            .is_some_and(|tx| tx.try_send(Job::Save(*psi)).is_ok());
+            .is_some_and(|tx| tx.try_send(Job::Save(SavedPose::of(psi))).is_ok());
         if sent {
             self.offered_at = Some((psi.run_id, psi.t_sim_capture));
         }
@@ -272,11 +261,20 @@ mod tests {
         PoseFile::new(dir.join("pose.json"))
     }
 
+    /// Offers `psi` until the saver's thread is free to take it (it takes one job at a time
+    /// and never makes the caller wait); whether it took it within a second.
+    fn offer_when_free(s: &mut PoseSaver, psi: &HeadPose) -> bool {
+        (0..200).any(|_| {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+            s.offer(psi)
+        })
+    }
+
     #[test]
     fn a_saved_pose_comes_back_for_its_run_only() {
-        let mut f = file("run");
+        let f = file("run");
         assert_eq!(f.load(7), Ok(None), "no file yet");
-        assert!(f.save(&psi(7, 1.0, 2.5)).expect("written"));
+        f.save(&SavedPose::of(&psi(7, 1.0, 2.5))).expect("written");
         let back = f.load(7).expect("readable").expect("saved");
         assert_eq!(back.as_head_pose().position, [2.5, 0.1, 1.2]);
         assert_eq!(back.t_sim, 1.0);
@@ -288,31 +286,34 @@ mod tests {
 
     #[test]
     fn saves_come_every_tenth_of_a_second_and_only_valid_ones() {
-        let mut f = file("rate");
-        assert!(f.save(&psi(1, 1.0, 1.0)).expect("written"));
-        assert!(!f.save(&psi(1, 1.05, 2.0)).expect("written"), "too soon");
+        let f = file("rate");
+        let reader = PoseFile::new(f.path());
+        let mut s = PoseSaver::new(f, "test").expect("thread");
+        assert!(s.offer(&psi(1, 1.0, 1.0)));
+        assert!(!s.offer(&psi(1, 1.05, 2.0)), "too soon");
         let invalid = HeadPose {
             valid: 0,
             ..psi(1, 1.2, 3.0)
         };
         assert!(
-            !f.save(&invalid).expect("written"),
+            !offer_when_free(&mut s, &invalid),
             "an invalid ψ is never saved"
         );
         assert_eq!(
-            f.load(1).expect("readable").expect("saved").position[0],
+            reader.load(1).expect("readable").expect("saved").position[0],
             1.0
         );
-        assert!(f.save(&psi(1, 1.1, 4.0)).expect("written"));
-        assert_eq!(
-            f.load(1).expect("readable").expect("saved").position[0],
-            4.0
-        );
+        assert!(offer_when_free(&mut s, &psi(1, 1.1, 4.0)));
         assert!(
-            f.save(&psi(2, 0.0, 5.0)).expect("written"),
+            offer_when_free(&mut s, &psi(2, 0.0, 5.0)),
             "a new run saves at once"
         );
-        f.remove().expect("removed");
+        drop(s);
+        assert_eq!(
+            reader.load(2).expect("readable").expect("saved").position[0],
+            5.0
+        );
+        reader.remove().expect("removed");
     }
 
     #[test]
@@ -323,13 +324,10 @@ mod tests {
         assert!(s.offer(&psi(3, 1.0, 7.0)));
         assert!(!s.offer(&psi(3, 1.05, 8.0)), "too soon");
         s.remove();
-        // Handed over once the thread is free (it takes one job at a time and never makes the
-        // caller wait).
-        let offered = (0..200).any(|_| {
-            std::thread::sleep(std::time::Duration::from_millis(5));
-            s.offer(&psi(3, 2.0, 9.0))
-        });
-        assert!(offered, "a save after the removal");
+        assert!(
+            offer_when_free(&mut s, &psi(3, 2.0, 9.0)),
+            "a save after the removal"
+        );
         drop(s);
         let back = reader.load(3).expect("readable").expect("saved");
         assert_eq!(back.position[0], 9.0, "the last ψ handed over is on disk");
