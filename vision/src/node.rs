@@ -267,7 +267,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             w.messages, w.max_backlog, w.waits, w.dropped
         );
     }
-    summary.pose_file = saver.path().display().to_string();
+    summary.pose_file = pose_file.path().display().to_string();
     drop(saver);
     eprintln!(
         "vision: {} frames, {} ψ published ({} valid), {} stale and {} refused frames dropped",

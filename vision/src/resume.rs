@@ -147,7 +147,6 @@ enum Job {
 /// the last is still being written is left out, the next one a tenth of a second on will do);
 /// a failure is said once per streak of failures, on the thread's standard error.
 pub struct PoseSaver {
-    path: PathBuf,
     tx: Option<std::sync::mpsc::SyncSender<Job>>,
     thread: Option<std::thread::JoinHandle<()>>,
     /// The run and capture time of the last ψ handed over, s.
@@ -157,7 +156,6 @@ pub struct PoseSaver {
 impl PoseSaver {
     /// Starts the thread that writes `file`. `who` prefixes its messages (`vision`).
     pub fn new(file: PoseFile, who: &'static str) -> std::io::Result<Self> {
-        let path = file.path().to_path_buf();
         let (tx, rx) = std::sync::mpsc::sync_channel::<Job>(1);
         let thread = std::thread::Builder::new()
             .name("pose-saver".into())
@@ -189,16 +187,10 @@ impl PoseSaver {
                 }
             })?;
         Ok(Self {
-            path,
             tx: Some(tx),
             thread: Some(thread),
             offered_at: None,
         })
-    }
-
-    /// The file's path.
-    pub fn path(&self) -> &Path {
-        &self.path
     }
 
     /// Hands `psi` to the thread if it is valid, [`SAVE_EVERY`] s have passed since the last
