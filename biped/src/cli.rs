@@ -160,10 +160,7 @@ impl ConfigArgs {
     /// The config with the keys set, validated, the camera's rate filled in as every process
     /// resolves it (200 Hz with `vision.source = "vision"` and no rate).
     pub fn load(&self) -> Result<RunConfig> {
-        let mut cfg = RunConfig::load(&self.config)?;
-        for kv in &self.set {
-            cfg.set(kv)?;
-        }
+        let mut cfg = RunConfig::load_set(&self.config, &self.set)?;
         cfg.vision.fill_camera_rate();
         cfg.validate()?;
         Ok(cfg)
@@ -286,10 +283,7 @@ pub struct IdentifyArgs {
 
 fn identify(a: &IdentifyArgs) -> Result<()> {
     use crate::identify::{fit, markdown, sweep};
-    let mut cfg = RunConfig::load(&a.config)?;
-    for kv in &a.set {
-        cfg.set(kv)?;
-    }
+    let cfg = RunConfig::load_set(&a.config, &a.set)?;
     cfg.validate()?;
     let params: Vec<crate::body::Param> = if a.params.is_empty() {
         crate::body::PARAMS.to_vec()
@@ -394,10 +388,7 @@ pub fn parse_body(items: &[String]) -> Result<crate::body::Body> {
 
 fn section5(a: &Section5Args) -> Result<()> {
     use crate::section5::{run_d, write_figures, Comparison, PAPER_D};
-    let mut base = RunConfig::load(&a.config)?;
-    for kv in &a.set {
-        base.set(kv)?;
-    }
+    let base = RunConfig::load_set(&a.config, &a.set)?;
     let limit = model::Humanoid::default_model()?
         .fixed(common::Side::Right)
         .joints[common::joints::WAIST_TWIST]
@@ -745,10 +736,7 @@ pub struct GaitTableArgs {
 
 fn gait_table(a: &GaitTableArgs) -> Result<()> {
     use crate::experiments::{ablations, robustness, table};
-    let mut base = RunConfig::load(&a.config)?;
-    for kv in &a.set {
-        base.set(kv)?;
-    }
+    let base = RunConfig::load_set(&a.config, &a.set)?;
     if a.table == "ablation" || a.table == "both" {
         println!(
             "Each term switched off ({}, {} steps):\n",
@@ -841,10 +829,7 @@ pub struct WalkSelection {
 impl WalkSelection {
     /// The configuration: the preset or file, `--set` applied, `--steps` if given.
     pub fn config(&self) -> Result<RunConfig> {
-        let mut cfg = RunConfig::load(&self.config)?;
-        for kv in &self.set {
-            cfg.set(kv)?;
-        }
+        let mut cfg = RunConfig::load_set(&self.config, &self.set)?;
         if let Some(s) = self.steps {
             cfg.run.steps = s;
         }

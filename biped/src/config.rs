@@ -54,6 +54,16 @@ impl RunConfig {
         Self::from_file(&ConfigFile::load(name_or_path)?)
     }
 
+    /// [`RunConfig::load`], then each of `assignments` applied by [`RunConfig::set`] (the
+    /// `--set section.key=value` flags of the commands).
+    pub fn load_set(name_or_path: &str, assignments: &[String]) -> Result<Self> {
+        let mut cfg = Self::load(name_or_path)?;
+        for kv in assignments {
+            cfg.set(kv)?;
+        }
+        Ok(cfg)
+    }
+
     /// Check every section and how they fit together (call it after overriding keys, e.g.
     /// from the command line: loading checks only the sections one by one).
     pub fn validate(&self) -> Result<()> {

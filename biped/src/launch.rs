@@ -203,10 +203,7 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
 
 /// Run the three processes and write everything; returns the report.
 pub fn run(a: &RunArgs) -> Result<Report> {
-    let mut cfg = RunConfig::load(&a.config)?;
-    for kv in &a.set {
-        cfg.set(kv)?;
-    }
+    let mut cfg = RunConfig::load_set(&a.config, &a.set)?;
     if let Some(d) = a.d {
         cfg.controller.d = d;
     }
