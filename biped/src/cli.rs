@@ -1181,11 +1181,15 @@ fn walk(w: &WalkArgs) -> Result<()> {
             );
         }
         println!("  report   {}", dir.join("report.json").display());
-        println!(
-            "  logs     {}, {} (biped export --csv turns them into CSV)",
-            dir.join("run.mcap").display(),
-            dir.join("controller.mcap").display()
-        );
+        if cfg.run.log {
+            println!(
+                "  logs     {}, {} (biped export --csv turns them into CSV)",
+                dir.join("run.mcap").display(),
+                dir.join("controller.mcap").display()
+            );
+        } else {
+            println!("  no logs (run.log = false)");
+        }
         println!("  pictures {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths,gait}}.svg, gait.html", dir.display());
         runs.push((d, o));
     }
