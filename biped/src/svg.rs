@@ -456,8 +456,10 @@ const GAIT_JS: &str = include_str!("../assets/gait.js");
 
 /// A self-contained HTML page (three.js inside, opens offline) showing the walk in 3-D: every
 /// link's visual box at each frame, in an orbit view, a top view (the trunk twist about z and
-/// the arms' counter-swing) and a side view, with a time slider. `sizes` are the boxes' sizes
-/// ([`crate::runner::box_sizes`]), `fps` the frames' rate.
+/// the arms' counter-swing) and a side view, with a time slider. In a browser without WebGL the
+/// page draws the top and side views with the canvas's 2-D context and says in place of the
+/// orbit view that it needs WebGL. `sizes` are the boxes' sizes ([`crate::runner::box_sizes`]),
+/// `fps` the frames' rate.
 pub fn animation(title: &str, frames: &[Frame], sizes: &[[f64; 3]], fps: f64) -> String {
     let mut data = String::new();
     let list = |v: &mut String, items: &mut dyn Iterator<Item = String>| {
@@ -519,13 +521,16 @@ body {{ font-family: sans-serif; margin: 12px; }}
 #stage {{ position: relative; width: 1200px; height: 600px; border: 1px solid #ccc; }}
 #view {{ width: 1200px; height: 600px; display: block; }}
 #orbit-area {{ position: absolute; left: 0; top: 0; width: 720px; height: 600px; }}
+#no-webgl {{ position: absolute; left: 0; top: 0; width: 720px; height: 600px; box-sizing: border-box; padding: 40px; display: flex; align-items: center; justify-content: center; text-align: center; font-size: 16px; color: #333; background: #f4f4f4; border-right: 1px solid #ccc; }}
+#no-webgl[hidden] {{ display: none; }}
 .label {{ position: absolute; font-size: 12px; color: #555; background: rgba(255,255,255,0.7); padding: 2px 4px; pointer-events: none; }}
 #controls {{ margin-top: 8px; display: flex; gap: 12px; align-items: center; }}
 #time {{ width: 700px; }}
 </style></head>
 <body><h3>{title}</h3>
 <div id="stage"><canvas id="view" width="1200" height="600"></canvas><div id="orbit-area"></div>
-<div class="label" style="left:6px;top:6px">3-D: drag to turn, wheel to zoom, right-drag to pan</div>
+<div id="no-webgl" hidden>The 3-D view needs WebGL, which this browser does not offer (or has turned off). The top and side views on the right are drawn without it.</div>
+<div class="label" id="label-3d" style="left:6px;top:6px">3-D: drag to turn, wheel to zoom, right-drag to pan</div>
 <div class="label" style="left:726px;top:6px">top view (x forward →, y left ↑): trunk twist, arm swing</div>
 <div class="label" style="left:726px;top:306px">side view (x forward →, z up ↑)</div></div>
 <div id="controls"><button id="play">pause</button>
