@@ -1,9 +1,11 @@
 //! gait.html in a real browser: the page `biped walk` writes for a short walk, loaded from disk
-//! (offline: three.js is inside) by headless Chromium with software WebGL, driven by
-//! playwright-core (`tests/browser/gait_page.cjs`). No page errors; the frame it draws is not
-//! blank (both legs' colours show in the 3-D view, the top view and the side view); the
-//! animation advances (the time readout moves on and two screenshots differ); the time slider
-//! moves to the last frame. The screenshots are kept in `target/test-output/gait-page/`.
+//! (offline: three.js is inside) by headless Chromium, driven by playwright-core
+//! (`tests/browser/gait_page.cjs`), once with software WebGL and once with WebGL disabled. No
+//! page errors; the frame it draws is not blank (both legs' colours show in the top view and
+//! the side view, and with WebGL in the 3-D view; without it the page says in place of the 3-D
+//! view that it needs WebGL); the animation advances (the time readout moves on and two
+//! screenshots differ); the time slider moves to the last frame. The screenshots are kept in
+//! `target/test-output/gait-page/` and `target/test-output/gait-page-no-webgl/`.
 //!
 //! Chromium comes from Debian (`apt-get install chromium`) and playwright-core from npm into
 //! `target/node`; `scripts/test.sh` installs both. `BIPED_CHROMIUM` names another browser.
@@ -80,8 +82,19 @@ fn leg_pixels(
     (red, blue)
 }
 
-#[test]
-fn gait_html_draws_the_walk_in_3d_and_its_animation_advances_in_chromium() {
+/// What the driver reported (its JSON line) and its two screenshots.
+struct Seen {
+    json: serde_json::Value,
+    first: (usize, usize, Vec<[u8; 3]>),
+    second: (usize, usize, Vec<[u8; 3]>),
+}
+
+/// gait.html of a short walk, written into `target/test-output/<dir>`, opened by the driver in
+/// Chromium run in `mode` (`webgl` or `no-webgl`), after the checks both modes share: the
+/// browser offers WebGL in `webgl` mode only, no page errors, the animation advances, the
+/// slider reaches the last frame, both legs show in the top and side views and the two
+/// screenshots differ.
+fn open_gait_page(mode: &str, dir: &str) -> Seen {
     let root = workspace_root();
     let modules = root.join("target/node/node_modules");
     assert!(
@@ -90,7 +103,7 @@ fn gait_html_draws_the_walk_in_3d_and_its_animation_advances_in_chromium() {
          (scripts/test.sh does)",
         modules.display()
     );
-    let out = root.join("target/test-output/gait-page");
+    let out = root.join("target/test-output").join(dir);
     let _ = std::fs::remove_dir_all(&out);
     std::fs::create_dir_all(&out).expect("output dir");
     let mut cfg = biped::RunConfig::load("walk").expect("preset");
@@ -104,6 +117,7 @@ fn gait_html_draws_the_walk_in_3d_and_its_animation_advances_in_chromium() {
         .arg(&page)
         .arg(&out)
         .arg(chromium())
+        .arg(mode)
         .env("NODE_PATH", &modules)
         .output()
         .expect("run node");
@@ -114,7 +128,16 @@ fn gait_html_draws_the_walk_in_3d_and_its_animation_advances_in_chromium() {
     );
     let seen: serde_json::Value =
         serde_json::from_slice(&run.stdout).expect("the driver's JSON line");
+    assert_eq!(
+        seen["webgl"],
+        mode == "webgl",
+        "WebGL in the browser: {seen}"
+    );
     assert_eq!(seen["errors"], serde_json::json!([]), "page errors: {seen}");
+    assert!(
+        seen["never_shown"].is_null(),
+        "the page showed no frame in 10 s: {seen}"
+    );
     let text = |k: &str| seen[k].as_str().unwrap_or_default().to_owned();
     let ((k1, n), (k2, n2)) = (frame_of(&text("first")), frame_of(&text("second")));
     assert_eq!(n as usize, outcome.frames.len(), "{seen}");
@@ -134,13 +157,8 @@ fn gait_html_draws_the_walk_in_3d_and_its_animation_advances_in_chromium() {
     // The stage is at (13, 60)..(1213, 660): the 3-D view on its left 720 px, the top view
     // at its upper right, the side view below.
     for (name, img) in [("first", &a), ("second", &b)] {
-        let (r3, b3) = leg_pixels(img, (13, 733), (60, 660));
         let (rt, bt) = leg_pixels(img, (733, 1213), (60, 360));
         let (rs, bs) = leg_pixels(img, (733, 1213), (360, 660));
-        assert!(
-            r3 > 300 && b3 > 300,
-            "{name}: 3-D view, legs' pixels red {r3}, blue {b3}"
-        );
         assert!(rt > 20 && bt > 20, "{name}: top view, red {rt}, blue {bt}");
         assert!(
             rs > 100 && bs > 20,
@@ -153,9 +171,51 @@ fn gait_html_draws_the_walk_in_3d_and_its_animation_advances_in_chromium() {
         "two screenshots 0.7 s apart differ in {differ} pixels only"
     );
     eprintln!(
-        "gait page: {} → {} ({played} frames in 1 s); {differ} pixels differ; screenshots in {}",
+        "gait page ({mode}): {} → {} ({played} frames in 1 s); {differ} pixels differ; \
+         screenshots in {}",
         text("first"),
         text("second"),
         out.display()
     );
+    Seen {
+        json: seen,
+        first: a,
+        second: b,
+    }
+}
+
+#[test]
+fn gait_html_draws_the_walk_in_3d_and_its_animation_advances_in_chromium() {
+    let seen = open_gait_page("webgl", "gait-page");
+    assert!(
+        seen.json["no_webgl"].is_null(),
+        "a notice about WebGL shows: {}",
+        seen.json
+    );
+    for (name, img) in [("first", &seen.first), ("second", &seen.second)] {
+        let (r3, b3) = leg_pixels(img, (13, 733), (60, 660));
+        assert!(
+            r3 > 300 && b3 > 300,
+            "{name}: 3-D view, legs' pixels red {r3}, blue {b3}"
+        );
+    }
+}
+
+#[test]
+fn without_webgl_gait_html_draws_the_top_and_side_views_and_says_the_3d_view_needs_it() {
+    let seen = open_gait_page("no-webgl", "gait-page-no-webgl");
+    let notice = seen.json["no_webgl"].as_str().unwrap_or_default();
+    assert!(
+        notice.contains("WebGL") && notice.contains("3-D"),
+        "no visible notice that the 3-D view needs WebGL: {}",
+        seen.json
+    );
+    // The notice stands in place of the 3-D view: nothing of the walk is drawn there.
+    for (name, img) in [("first", &seen.first), ("second", &seen.second)] {
+        let (r3, b3) = leg_pixels(img, (13, 733), (60, 660));
+        assert!(
+            r3 < 50 && b3 < 50,
+            "{name}: 3-D view without WebGL, legs' pixels red {r3}, blue {b3}"
+        );
+    }
 }
