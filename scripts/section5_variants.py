@@ -5,13 +5,13 @@
     python3 scripts/section5_variants.py d-sweep    # step period and length against D
 
 `variants`: each row is `biped section5 --runs 1` (release build) with the row's `--set`
-overrides on top of configs/section5.toml (the `section5` preset, which it runs), so every row reruns at HEAD; the first row is the gait
+overrides on top of configs/walk.toml (the `walk` preset, which it runs), so every row reruns at HEAD; the first row is the gait
 before the shoulder damping (the walk of the previous docs/section5.md). Columns: the step
 period, the per-cycle δq and δq̇ of the right shoulder and of the twist at D = 25 / 50, the
 worst relative error of the twelve values against the paper's (peak-to-peak and per cycle),
 the mean step length at D = 25 minus that at D = 50, and the fewest steps.
 
-`d-sweep`: `biped walk --config section5 --d …` for the walk and for the walk with its shoulders held by a
+`d-sweep`: `biped walk --config walk --d …` for the walk and for the walk with its shoulders held by a
 large damping, the step period, mean step length and per-cycle shoulder range at each D.
 
 Nothing here is on a run's path: it only runs the commands and prints Markdown.
@@ -122,7 +122,7 @@ def d_sweep():
     rows = {d: [] for d in ds}
     for sets in [[], kd(5.0)]:
         out = tempfile.mkdtemp()
-        cmd = [BIPED, "walk", "--config", "section5", "--out", out]
+        cmd = [BIPED, "walk", "--config", "walk", "--out", out]
         for d in ds:
             cmd += ["--d", "%g" % d]
         for s in sets:

@@ -10,6 +10,7 @@ use common::csvlog::write_csv;
 use common::Side;
 use logbook::Recording;
 use model::{forward_kinematics, Data, Humanoid};
+use nalgebra::Isometry3;
 use plant::record::topic;
 use plant::wire::LogRecord;
 
@@ -23,9 +24,42 @@ pub fn log_records(path: &Path) -> Result<Vec<LogRecord>> {
 /// An [`Outcome`] from the plant's records of `run.mcap` (steps, switches, step lengths, the
 /// waist and shoulder series, stick-figure frames at `frame_rate` per second). Wall time, fall
 /// and error are not in the records: the caller fills them from the plant's `summary.json`.
-pub fn outcome_from_log(path: &Path, humanoid: &Humanoid, frame_rate: f64) -> Result<Outcome> {
-    let records = log_records(path).with_context(|| format!("cannot read {}", path.display()))?;
-    outcome_from_records(&records, humanoid, frame_rate)
+/// With `psi_target` (Σ_R in the world, [`common::Scene::target_pose`]), ψ from the camera is
+/// also compared with the truth ([`psi_errors`]) into `Outcome::psi_errors`.
+pub fn outcome_from_log(
+    path: &Path,
+    humanoid: &Humanoid,
+    frame_rate: f64,
+    psi_target: Option<&Isometry3<f64>>,
+) -> Result<Outcome> {
+    let rec = Recording::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let records = plant::record::log_records(&rec);
+    let mut o = outcome_from_records(&records, humanoid, frame_rate)?;
+    if let Some(target) = psi_target {
+        o.psi_errors = Some(psi_errors(&rec, target));
+    }
+    Ok(o)
+}
+
+/// ψ's errors against the truth, from the evaluation side of a plant's recording: every ψ the
+/// plant logged (as the estimator published it) against the true head pose logged at the state
+/// it was captured at, in Σ_R (`target` is Σ_R's pose in the world). Neither the estimator nor
+/// the controller sees this: it is computed after the run from the log. `frames_lost` stays 0
+/// (the caller knows how many frames were captured).
+pub fn psi_errors(rec: &Recording, target: &Isometry3<f64>) -> vision::PsiErrorStats {
+    let target_inv = target.inverse();
+    let truth: std::collections::HashMap<(u64, u64), Isometry3<f64>> = rec
+        .messages::<plant::eval::Truth>(topic::NAMES[topic::TRUTH])
+        .map(|t| ((t.run_id, t.seq), target_inv * t.head()))
+        .collect();
+    let mut stats = vision::PsiErrorStats::default();
+    for psi in rec.messages::<common::msg::HeadPose>(topic::NAMES[topic::PSI]) {
+        if let Some(t) = truth.get(&(psi.run_id, psi.state_seq)) {
+            stats.add(&psi, t);
+        }
+    }
+    stats.finish();
+    stats
 }
 
 /// An [`Outcome`] from the plant's per-period records.

@@ -253,8 +253,8 @@ fn print_out(text: &str) -> Result<()> {
 /// `biped identify`.
 #[derive(Debug, clap::Args)]
 pub struct IdentifyArgs {
-    /// A preset name or a TOML config (`section5`: the walk at the paper's cadence).
-    #[arg(long, default_value = "section5")]
+    /// A preset name (`walk`, `paper`) or a TOML config.
+    #[arg(long, default_value = "walk")]
     pub config: String,
     /// Set a config key, `section.key=value`; repeatable.
     #[arg(long = "set")]
@@ -342,8 +342,8 @@ fn identify(a: &IdentifyArgs) -> Result<()> {
 /// `biped section5`.
 #[derive(Debug, clap::Args)]
 pub struct Section5Args {
-    /// A preset name or a TOML config (`section5`: the walk at the paper's cadence).
-    #[arg(long, default_value = "section5")]
+    /// A preset name (`walk`, `paper`) or a TOML config.
+    #[arg(long, default_value = "walk")]
     pub config: String,
     /// Set a config key, `section.key=value` (TOML value syntax); repeatable.
     #[arg(long = "set")]
@@ -389,10 +389,7 @@ pub fn parse_body(items: &[String]) -> Result<crate::body::Body> {
 fn section5(a: &Section5Args) -> Result<()> {
     use crate::section5::{run_d, write_figures, Comparison, PAPER_D};
     let base = RunConfig::load_set(&a.config, &a.set)?;
-    let limit = model::Humanoid::default_model()?
-        .fixed(common::Side::Right)
-        .joints[common::joints::WAIST_TWIST]
-        .upper;
+    let limit = crate::section5::twist_limit()?;
     let body = parse_body(&a.body)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;

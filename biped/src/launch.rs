@@ -126,22 +126,29 @@ fn spawn(name: &'static str, args: &[String], dir: &Path) -> Result<Child2> {
     Ok(Child2 { name, child })
 }
 
-/// The outcome of a finished three-process run in `dir`: the plant's `run.mcap` for the series
-/// and frames, its `summary.json` for the counts, the fall and the wall time. With `logged`
-/// false (the run wrote no log) the series and frames are empty.
-pub fn outcome_of(
-    dir: &Path,
-    frame_rate: f64,
-    wall: f64,
-    logged: bool,
-) -> Result<crate::runner::Outcome> {
+/// The outcome of a finished three-process run of `cfg` in `dir`: the plant's `run.mcap` for
+/// the series, the frames and (ψ from the camera) ψ's errors against the truth, its
+/// `summary.json` for the counts, the fall and the wall time. With `run.log` false (the run
+/// wrote no log) the series, frames and errors are empty.
+pub fn outcome_of(dir: &Path, cfg: &RunConfig, wall: f64) -> Result<crate::runner::Outcome> {
     let path = dir.join("summary.json");
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("cannot read {}", path.display()))?;
     let summary: serde_json::Value = serde_json::from_str(&text)?;
-    let mut o = if logged {
+    let mut o = if cfg.run.log {
         let humanoid = Humanoid::default_model()?;
-        outcome_from_log(&dir.join("run.mcap"), &humanoid, frame_rate)?
+        let camera = cfg.vision.source == vision::Source::Vision;
+        let target = cfg.scene.target_pose();
+        let mut o = outcome_from_log(
+            &dir.join("run.mcap"),
+            &humanoid,
+            cfg.run.frame_rate,
+            camera.then_some(&target),
+        )?;
+        if let (Some(e), Some(frames)) = (&mut o.psi_errors, summary["camera_frames"].as_u64()) {
+            e.frames_lost = frames.saturating_sub(e.frames);
+        }
+        o
     } else {
         let mut o = crate::runner::Outcome::empty();
         o.sim_time = summary["sim_time_s"].as_f64().unwrap_or(0.0);
@@ -178,9 +185,14 @@ pub struct CompareArgs {
     pub out: PathBuf,
 }
 
-/// Overlay the phase portraits and step lengths of several runs (e.g. D = 25 and D = 50).
+/// Overlay the phase portraits and step lengths of several runs (e.g. D = 25 and D = 50);
+/// when the runs are the paper's D = 25 and 50, also set them beside the paper's Section 5
+/// (the twelve values, their growth, the step period and the step lengths, each target held
+/// or not): printed, and written as `section5.md`, `section5.json` and `section5.svg` in
+/// `--out`, with the paper's boxes drawn on Figs. 4–7 in `--out/section5/`.
 pub fn compare(a: &CompareArgs) -> Result<()> {
-    let mut runs = vec![];
+    use crate::section5::{self, DSet, Walk};
+    let (mut cfgs, mut outcomes) = (vec![], vec![]);
     for dir in &a.runs {
         let cfg = RunConfig::load(&dir.join("config.toml").to_string_lossy())?;
         if !dir.join("run.mcap").is_file() {
@@ -189,15 +201,58 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
                 dir.display()
             );
         }
-        runs.push((
-            cfg.controller.d,
-            outcome_of(dir, cfg.run.frame_rate, 0.0, true)?,
-        ));
+        outcomes.push(outcome_of(dir, &cfg, 0.0)?);
+        cfgs.push(cfg);
     }
-    let refs: Vec<(f64, &crate::runner::Outcome)> = runs.iter().map(|(d, o)| (*d, o)).collect();
-    std::fs::create_dir_all(&a.out)?;
+    let refs: Vec<(f64, &crate::runner::Outcome)> = cfgs
+        .iter()
+        .zip(&outcomes)
+        .map(|(c, o)| (c.controller.d, o))
+        .collect();
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
     write_pictures(&a.out, &refs, 30.0, 0.0)?;
     println!("overlaid pictures: {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths}}.svg", a.out.display());
+    let ds: Vec<f64> = cfgs.iter().map(|c| c.controller.d).collect();
+    if ds != section5::PAPER_D {
+        return Ok(());
+    }
+    let sets: Vec<DSet> = cfgs
+        .iter()
+        .zip(&outcomes)
+        .map(|(c, o)| {
+            let r = Report::new(&c.name, c.controller.d, o, c.run.steady_after_switches);
+            DSet::new(c.controller.d, vec![Walk::new(c, r, o)])
+        })
+        .collect();
+    let cfg = &cfgs[0];
+    let source = match cfg.vision.source {
+        vision::Source::Vision => "vision",
+        vision::Source::Truth => "truth",
+    };
+    section5::write_figures(&a.out.join("section5"), &sets, &outcomes, source)?;
+    let c = section5::Comparison::new(
+        source,
+        &cfg.name,
+        sets,
+        section5::twist_limit()?,
+        cfg.run.steps,
+    );
+    let md = c.markdown();
+    println!("\nThe paper's Section 5 beside this run's:\n\n{md}");
+    std::fs::write(a.out.join("section5.md"), &md)?;
+    std::fs::write(a.out.join("section5.svg"), c.ratio_plot())?;
+    std::fs::write(
+        a.out.join("section5.json"),
+        serde_json::to_string_pretty(&c)? + "\n",
+    )?;
+    println!(
+        "{} of {} Section 5 targets held; the table: {}, its pictures: {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths}}.svg",
+        c.checks.iter().filter(|k| k.ok).count(),
+        c.checks.len(),
+        a.out.join("section5.md").display(),
+        a.out.join("section5").display()
+    );
     Ok(())
 }
 
@@ -394,7 +449,7 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     )?;
     // Report and pictures from the plant's log.
     let logged = cfg.run.log;
-    let o = outcome_of(&a.out, cfg.run.frame_rate, wall, logged)?;
+    let o = outcome_of(&a.out, &cfg, wall)?;
     let mut report = Report::new(
         &cfg.name,
         cfg.controller.d,
@@ -453,6 +508,13 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         summary["deadline_misses"],
         summary["fallback_periods"]
     );
+    if let Some(e) = &report.psi_errors {
+        println!(
+            "  ψ against the truth (evaluation only): {}, {} frames lost",
+            e.line(),
+            e.frames_lost
+        );
+    }
     println!("  report   {}", a.out.join("report.json").display());
     println!("  timing   {}", a.out.join("timing.json").display());
     if logged {

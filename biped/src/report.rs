@@ -154,14 +154,19 @@ pub fn mean_period(switch_times: &[f64], from: f64) -> Option<f64> {
     (steady.len() >= 2).then(|| (steady[steady.len() - 1] - steady[0]) / (steady.len() - 1) as f64)
 }
 
-/// Mean step length of the switches at or after `from`, m.
-pub fn mean_step_length(switch_times: &[f64], step_lengths: &[f64], from: f64) -> Option<f64> {
-    let l: Vec<f64> = switch_times
+/// The step lengths of the switches at or after `from`, in order, m.
+pub fn steady_step_lengths(switch_times: &[f64], step_lengths: &[f64], from: f64) -> Vec<f64> {
+    switch_times
         .iter()
         .zip(step_lengths)
         .filter(|(t, _)| **t >= from)
         .map(|(_, l)| *l)
-        .collect();
+        .collect()
+}
+
+/// Mean step length of the switches at or after `from`, m.
+pub fn mean_step_length(switch_times: &[f64], step_lengths: &[f64], from: f64) -> Option<f64> {
+    let l = steady_step_lengths(switch_times, step_lengths, from);
     (!l.is_empty()).then(|| l.iter().sum::<f64>() / l.len() as f64)
 }
 

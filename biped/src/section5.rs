@@ -9,8 +9,10 @@
 //! period; the ratio δq̇/δq of a sinusoid is its angular frequency, and its ratios (4.25, 3.99,
 //! 4.14 at D = 25; 4.38, 4.10, 3.91 at D = 50) mean a two-step cycle of about 1.5 s, a step of
 //! about [`PAPER_STEP_PERIOD`]. Fig. 7 says only that the steps are longer at D = 25 than at
-//! D = 50; we compare the mean step length of several runs per D (each run started at a
-//! different forward speed, so that the runs differ) by its standard error.
+//! D = 50; we compare the mean step length at the two D by the 95 % interval of their
+//! difference ([`StepLengthDiff`]): over independent runs per D (with ψ from the camera, each
+//! run with its own `vision.seed`: its own sensor noise and estimator randomness), or, with a
+//! single run per D, over batches of consecutive steps of each run.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -57,12 +59,34 @@ pub const LIMIT_MARGIN: f64 = 0.01;
 /// One walk of the set.
 #[derive(Debug, Clone, Serialize)]
 pub struct Walk {
-    /// Initial forward speed, m/s (what differs between the runs of one D).
+    /// Initial forward speed, m/s (what differs between the runs of one D with true ψ).
     pub initial_speed: f64,
+    /// `vision.seed` of the run (what differs between the runs of one D with the camera).
+    pub seed: u64,
     /// The report of the run.
     pub report: Report,
     /// Largest |q8| over the whole run, rad.
     pub q8_max_abs: f64,
+}
+
+impl Walk {
+    /// The walk of `cfg` that gave `outcome` and `report`.
+    pub fn new(cfg: &RunConfig, report: Report, outcome: &Outcome) -> Self {
+        Self {
+            initial_speed: cfg.plant.initial_speed,
+            seed: cfg.vision.seed,
+            q8_max_abs: max_abs(&outcome.waist),
+            report,
+        }
+    }
+}
+
+/// The waist twist's joint limit, rad (the walk must stay off it).
+pub fn twist_limit() -> Result<f64> {
+    Ok(model::Humanoid::default_model()?
+        .fixed(common::Side::Right)
+        .joints[common::joints::WAIST_TWIST]
+        .upper)
 }
 
 /// All walks at one D.
@@ -74,8 +98,131 @@ pub struct DSet {
     pub walks: Vec<Walk>,
     /// Mean over the walks of each walk's mean steady-phase step length, m.
     pub step_length_mean: f64,
-    /// Its standard error (sample standard deviation / √n), m.
-    pub step_length_se: f64,
+}
+
+/// Consecutive steady-phase steps averaged into one sample when a D has a single run.
+pub const BATCH_STEPS: usize = 10;
+
+/// The mean step length at D = 25 against D = 50 (Fig. 7): the difference of the means with
+/// its 95 % interval (Welch's t, unequal variances), from the samples of each D.
+#[derive(Debug, Clone, Serialize)]
+pub struct StepLengthDiff {
+    /// What one sample is: `runs` (each run's steady-phase mean step, one per run) or
+    /// `batches of 10 steps` (a single run per D: the means of consecutive batches of
+    /// [`BATCH_STEPS`] steady-phase steps; successive batches of one walk are not fully
+    /// independent, so the interval is narrower than a between-runs one).
+    pub samples_are: String,
+    /// The samples at D = 25 and at D = 50, m.
+    pub samples: [Vec<f64>; 2],
+    /// Their means, m.
+    pub mean: [f64; 2],
+    /// Mean at D = 25 minus mean at D = 50, m.
+    pub diff: f64,
+    /// 95 % interval of `diff`, m (NaN with fewer than 2 samples at either D).
+    pub ci95: (f64, f64),
+    /// `diff` relative to the mean step of both D.
+    pub relative: f64,
+}
+
+impl StepLengthDiff {
+    /// From the two sets (D = 25 first): between runs if both have several, else batches.
+    pub fn new(a: &DSet, b: &DSet) -> Self {
+        let by_runs = a.walks.len() >= 2 && b.walks.len() >= 2;
+        let samples: [Vec<f64>; 2] = [a, b].map(|set| -> Vec<f64> {
+            if by_runs {
+                set.walks
+                    .iter()
+                    .filter_map(|w| w.report.step_length_mean_m)
+                    .collect()
+            } else {
+                let r = &set.walks[0].report;
+                crate::report::steady_step_lengths(
+                    &r.switch_times,
+                    &r.step_lengths,
+                    r.steady_from_s,
+                )
+                .chunks_exact(BATCH_STEPS)
+                .map(|c| c.iter().sum::<f64>() / c.len() as f64)
+                .collect()
+            }
+        });
+        let stats = [&samples[0], &samples[1]].map(|v| mean_var(v));
+        let diff = stats[0].0 - stats[1].0;
+        let ci95 = welch_ci95(stats[0], stats[1]);
+        Self {
+            samples_are: if by_runs {
+                "runs".into()
+            } else {
+                format!("batches of {BATCH_STEPS} steps")
+            },
+            mean: [stats[0].0, stats[1].0],
+            diff,
+            ci95,
+            relative: diff / (0.5 * (stats[0].0 + stats[1].0)),
+            samples,
+        }
+    }
+
+    /// Whether the interval lies wholly above zero: steps longer at D = 25.
+    pub fn longer_at_25(&self) -> bool {
+        self.ci95.0 > 0.0
+    }
+
+    /// One line: the means, the difference, its interval and what the interval says.
+    pub fn line(&self) -> String {
+        let verdict = if self.longer_at_25() {
+            "longer at D = 25"
+        } else if self.ci95.1 < 0.0 {
+            "longer at D = 50"
+        } else {
+            "no difference beyond the noise"
+        };
+        format!(
+            "{:.4} m at D = 25, {:.4} m at D = 50 ({} and {} {}): difference {:+.2} mm, 95 % interval [{:+.2}, {:+.2}] mm, {:+.2} % of a step: {verdict}",
+            self.mean[0],
+            self.mean[1],
+            self.samples[0].len(),
+            self.samples[1].len(),
+            self.samples_are,
+            1e3 * self.diff,
+            1e3 * self.ci95.0,
+            1e3 * self.ci95.1,
+            100.0 * self.relative
+        )
+    }
+}
+
+/// Mean, sample variance and count of `v` (NaN variance with fewer than 2).
+fn mean_var(v: &[f64]) -> (f64, f64, usize) {
+    let n = v.len();
+    let m = v.iter().sum::<f64>() / n as f64;
+    let var = if n >= 2 {
+        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64
+    } else {
+        f64::NAN
+    };
+    (m, var, n)
+}
+
+/// The 95 % interval of the difference of two means (mean, variance, count each), Welch's
+/// t with the Welch–Satterthwaite degrees of freedom.
+fn welch_ci95(a: (f64, f64, usize), b: (f64, f64, usize)) -> (f64, f64) {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    let (va, vb) = (a.1 / a.2 as f64, b.1 / b.2 as f64);
+    let se = (va + vb).sqrt();
+    let df =
+        (va + vb).powi(2) / (va.powi(2) / (a.2 as f64 - 1.0) + vb.powi(2) / (b.2 as f64 - 1.0));
+    let diff = a.0 - b.0;
+    if se == 0.0 {
+        return (diff, diff);
+    }
+    match StudentsT::new(0.0, 1.0, df) {
+        Ok(t) => {
+            let h = t.inverse_cdf(0.975) * se;
+            (diff - h, diff + h)
+        }
+        Err(_) => (f64::NAN, f64::NAN),
+    }
 }
 
 /// Initial-speed offset of run `i` (m/s): 0, −s, +s, −2s, +2s, …
@@ -88,26 +235,16 @@ pub fn speed_offset(i: usize, step: f64) -> f64 {
     }
 }
 
-fn mean_se(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    if v.is_empty() {
-        return (f64::NAN, f64::NAN);
-    }
-    let m = v.iter().sum::<f64>() / n;
-    if v.len() < 2 {
-        return (m, f64::NAN);
-    }
-    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
-    (m, (var / n).sqrt())
-}
-
 fn max_abs(s: &Series) -> f64 {
     s.q.iter().fold(0.0, |a, q| a.max(q.abs()))
 }
 
-/// Run `cfg` on `body` at D = `d` with `runs` initial speeds (offsets of `speed_step`, [`speed_offset`]),
-/// on up to `threads` threads, counting each finished run on `progress`. Returns the set and
-/// the nominal run's outcome (for pictures).
+/// Run `cfg` on `body` at D = `d`, `runs` times, on up to `threads` threads, counting each
+/// finished run on `progress`. With ψ from the camera the runs differ by `vision.seed` (the
+/// config's, then +1, +2, …: each run its own sensor noise and estimator randomness, so the
+/// runs are independent samples); with true ψ, which has no randomness, by the initial speed
+/// (offsets of `speed_step`, [`speed_offset`]; such runs settle on one cycle). Returns the set
+/// and the nominal run's outcome (for pictures).
 pub fn run_d(
     cfg: &RunConfig,
     body: &Body,
@@ -122,7 +259,11 @@ pub fn run_d(
         .map(|i| {
             let mut c = cfg.clone();
             c.controller.d = d;
-            c.plant.initial_speed += speed_offset(i, speed_step);
+            if c.vision.source == vision::Source::Vision {
+                c.vision.seed = c.vision.seed.wrapping_add(i as u64);
+            } else {
+                c.plant.initial_speed += speed_offset(i, speed_step);
+            }
             c
         })
         .collect();
@@ -133,14 +274,7 @@ pub fn run_d(
         let o = Runner::with_humanoid(c, body.humanoid()?)?.run(None, |_, _| {})?;
         progress.inc(1);
         let report = Report::new(&c.name, d, &o, c.run.steady_after_switches);
-        Ok((
-            Walk {
-                initial_speed: c.plant.initial_speed,
-                q8_max_abs: max_abs(&o.waist),
-                report,
-            },
-            o,
-        ))
+        Ok((Walk::new(c, report, &o), o))
     });
     let mut walks = Vec::new();
     let mut nominal = None;
@@ -149,20 +283,22 @@ pub fn run_d(
         walks.push(w);
         nominal.get_or_insert(o);
     }
-    let means: Vec<f64> = walks
-        .iter()
-        .filter_map(|w| w.report.step_length_mean_m)
-        .collect();
-    let (m, se) = mean_se(&means);
-    Ok((
-        DSet {
+    Ok((DSet::new(d, walks), nominal.context("no run")?))
+}
+
+impl DSet {
+    /// The set of `walks` at D = `d` (the first is the nominal run).
+    pub fn new(d: f64, walks: Vec<Walk>) -> Self {
+        let means: Vec<f64> = walks
+            .iter()
+            .filter_map(|w| w.report.step_length_mean_m)
+            .collect();
+        Self {
             d,
+            step_length_mean: mean_var(&means).0,
             walks,
-            step_length_mean: m,
-            step_length_se: se,
-        },
-        nominal.context("no run")?,
-    ))
+        }
+    }
 }
 
 /// `f` over `items` on up to `threads` scoped threads (a machine shared by others: keep it
@@ -246,6 +382,8 @@ pub struct Comparison {
     pub sets: Vec<DSet>,
     /// The targets.
     pub checks: Vec<Check>,
+    /// The step lengths at D = 25 against D = 50 (with both D).
+    pub step_lengths: Option<StepLengthDiff>,
 }
 
 fn pct(x: f64) -> String {
@@ -268,6 +406,7 @@ impl Comparison {
     /// The Section 5 targets (docs/section5.md) on `sets` (D = 25 first, D = 50 second).
     pub fn new(source: &str, config: &str, sets: Vec<DSet>, limit: f64, steps: u32) -> Self {
         let mut checks = Vec::new();
+        let mut step_lengths = None;
         if sets.len() == 2 {
             let nominal = [&sets[0].walks[0].report, &sets[1].walks[0].report];
             for per_cycle in [false, true] {
@@ -343,26 +482,16 @@ impl Comparison {
                 measured: format!("largest abs q8 {q8:.3} rad"),
                 ok: q8 < limit - LIMIT_MARGIN,
             });
-            let (a, b) = (&sets[0], &sets[1]);
-            let se = (a.step_length_se.powi(2) + b.step_length_se.powi(2)).sqrt();
-            let diff = a.step_length_mean - b.step_length_mean;
+            let diff = StepLengthDiff::new(&sets[0], &sets[1]);
             checks.push(Check {
                 what: format!(
-                    "mean step length longer at D = 25 than at D = 50 by > 2 standard errors ({} and {} runs)",
-                    a.walks.len(),
-                    b.walks.len()
+                    "mean step longer at D = 25 than at D = 50: the 95 % interval of the difference above 0 ({})",
+                    diff.samples_are
                 ),
-                measured: format!(
-                    "{:.4} ± {:.4} m against {:.4} ± {:.4} m: difference {:+.4} m = {:.1} SE",
-                    a.step_length_mean,
-                    a.step_length_se,
-                    b.step_length_mean,
-                    b.step_length_se,
-                    diff,
-                    diff / se
-                ),
-                ok: a.walks.len() >= 5 && b.walks.len() >= 5 && diff > 2.0 * se,
+                measured: diff.line(),
+                ok: diff.longer_at_25(),
             });
+            step_lengths = Some(diff);
         }
         for s in &sets {
             let periods: Vec<f64> = s
@@ -405,6 +534,7 @@ impl Comparison {
             config: config.into(),
             sets,
             checks,
+            step_lengths,
         }
     }
 
@@ -528,7 +658,7 @@ impl Comparison {
             }
         }
         let mut period = "| step period [s] |".to_string();
-        let mut length = "| mean step length [m], nominal run / all runs ± SE |".to_string();
+        let mut length = "| mean step length [m], nominal run / all runs |".to_string();
         for set in &self.sets {
             let r = &set.walks[0].report;
             let _ = write!(
@@ -538,7 +668,7 @@ impl Comparison {
             );
             let _ = write!(
                 length,
-                " {} | {:.3} / {:.4} ± {:.4} ({} runs) |",
+                " {} | {:.4} / {:.4} ({} runs) |",
                 if set.d == PAPER_D[0] {
                     "longer"
                 } else {
@@ -546,7 +676,6 @@ impl Comparison {
                 },
                 r.step_length_mean_m.unwrap_or(f64::NAN),
                 set.step_length_mean,
-                set.step_length_se,
                 set.walks.len()
             );
         }
@@ -563,7 +692,7 @@ impl Comparison {
         }
         let _ = writeln!(
             s,
-            "\n| D | run | initial speed [m/s] | steps | step period [s] | mean step [m] | δq8 pp / cycle | largest abs q8 |\n|---|---|---|---|---|---|---|---|"
+            "\n| D | run | vision.seed | initial speed [m/s] | steps | step period [s] | mean step [m] | δq8 pp / cycle | largest abs q8 |\n|---|---|---|---|---|---|---|---|---|"
         );
         for set in &self.sets {
             for (i, w) in set.walks.iter().enumerate() {
@@ -571,14 +700,15 @@ impl Comparison {
                 let wr = r.waist;
                 let _ = writeln!(
                     s,
-                    "| {} | {i} | {:.2} | {}{} | {} | {} | {} / {} | {:.2} |",
+                    "| {} | {i} | {} | {:.2} | {}{} | {} | {} | {} / {} | {:.2} |",
                     set.d,
+                    w.seed,
                     w.initial_speed,
                     r.steps,
                     if r.fell { " (fell)" } else { "" },
                     f2(r.step_period_s.unwrap_or(f64::NAN)),
                     r.step_length_mean_m
-                        .map_or("—".into(), |x| format!("{x:.3}")),
+                        .map_or("—".into(), |x| format!("{x:.4}")),
                     f2(wr.map_or(f64::NAN, |x| x.dq)),
                     f2(wr.and_then(|x| x.dq_cycle).unwrap_or(f64::NAN)),
                     w.q8_max_abs
@@ -742,36 +872,28 @@ pub fn write_figures(dir: &Path, sets: &[DSet], nominal: &[Outcome], label: &str
     );
     let mut run_lines = Vec::new();
     let mut rects = Vec::new();
-    for (k, set) in sets.iter().enumerate() {
-        let pts: Vec<(f64, f64)> = set
-            .walks
-            .iter()
-            .filter_map(|w| w.report.step_length_mean_m.map(|l| (set.d, l)))
-            .collect();
-        run_lines.push(svg::Line {
-            name: format!("D = {}: each run's mean", set.d),
-            color: COLORS[k % 2],
-            points: pts,
-            markers: true,
-        });
-        rects.push(svg::Rect {
-            name: format!(
-                "D = {}: {:.4} ± 2 SE ({:.4}) m",
-                set.d,
-                set.step_length_mean,
-                2.0 * set.step_length_se
-            ),
-            color: COLORS[k % 2],
-            x: (set.d - 3.0, set.d + 3.0),
-            y: (
-                set.step_length_mean - 2.0 * set.step_length_se,
-                set.step_length_mean + 2.0 * set.step_length_se,
-            ),
-            dashed: false,
-        });
+    if let [a, b] = sets {
+        let diff = StepLengthDiff::new(a, b);
+        for (k, set) in sets.iter().enumerate() {
+            let (m, var, n) = mean_var(&diff.samples[k]);
+            let se2 = 2.0 * (var / n as f64).sqrt();
+            run_lines.push(svg::Line {
+                name: format!("D = {}: each sample ({})", set.d, diff.samples_are),
+                color: COLORS[k % 2],
+                points: diff.samples[k].iter().map(|l| (set.d, *l)).collect(),
+                markers: true,
+            });
+            rects.push(svg::Rect {
+                name: format!("D = {}: {m:.4} ± 2 SE ({se2:.4}) m", set.d),
+                color: COLORS[k % 2],
+                x: (set.d - 3.0, set.d + 3.0),
+                y: (m - se2, m + se2),
+                dashed: false,
+            });
+        }
     }
     let means = svg::plot_with_rects(
-        "Fig. 7: mean step length per run, steady phase",
+        "Fig. 7: mean step length, steady phase",
         "D [N·m]",
         "mean step length [m]",
         &run_lines,

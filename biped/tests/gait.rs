@@ -74,9 +74,9 @@ fn the_paper_preset_is_the_printed_law() {
 
 #[test]
 fn each_gait_term_can_be_switched_off_in_the_config() {
-    // The Section 5 walk has every gait section, the arms' included.
-    let text = include_str!("../../configs/section5.toml");
-    let base = RunConfig::from_toml(text, "section5.toml").expect("config");
+    // The walk has every gait section, the arms' included.
+    let text = include_str!("../../configs/walk.toml");
+    let base = RunConfig::from_toml(text, "walk.toml").expect("config");
     let g = &base.controller.gait;
     assert!(g.posture.on && g.swing.on && g.stance.on && g.arms.on);
     assert!(g.head_force_limit > 0.0 && g.support_ankle_limit > 0.0);
@@ -90,8 +90,8 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
             &format!("{section}\non = true"),
             &format!("{section}\non = false"),
         );
-        assert_ne!(edited, text, "{section} not found in section5.toml");
-        let cfg = RunConfig::from_toml(&edited, "edited section5.toml").expect("config");
+        assert_ne!(edited, text, "{section} not found in walk.toml");
+        let cfg = RunConfig::from_toml(&edited, "edited walk.toml").expect("config");
         let mut law = Runner::new(&cfg).expect("runner");
         // 0.5 s with the term off: its joints get no gait torque from it.
         let joints: &[usize] = match section {
@@ -115,8 +115,8 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
     let edited = text
         .replace("head_force_limit = 1500.0", "head_force_limit = 0.0")
         .replace("support_ankle_limit = 82.96", "support_ankle_limit = 0.0");
-    assert_ne!(edited, text, "the caps' lines not found in section5.toml");
-    let uncapped = RunConfig::from_toml(&edited, "edited section5.toml").expect("config");
+    assert_ne!(edited, text, "the caps' lines not found in walk.toml");
+    let uncapped = RunConfig::from_toml(&edited, "edited walk.toml").expect("config");
     let answer = |cfg: &RunConfig| {
         let mut r = Runner::new(cfg).expect("runner");
         // The first ψ sets ψd (the initial head position); the next one is displaced.

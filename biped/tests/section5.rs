@@ -140,3 +140,80 @@ fn initial_speed_offsets_alternate_about_the_nominal() {
         .collect();
     assert_eq!(o, vec![0.0, -0.02, 0.02, -0.04, 0.04]);
 }
+
+/// A set of one run per step-length list (switches every 0.75 s, steady after the 11th).
+fn set_of(d: f64, runs: &[Vec<f64>]) -> biped::section5::DSet {
+    let cfg = RunConfig::load("walk").expect("walk");
+    let walks = runs
+        .iter()
+        .map(|lengths| {
+            let mut o = biped::runner::Outcome::empty();
+            o.switch_times = (0..lengths.len()).map(|k| 0.75 * (k + 1) as f64).collect();
+            o.step_lengths = lengths.clone();
+            o.sim_time = 0.75 * (lengths.len() + 1) as f64;
+            let r = biped::report::Report::new("walk", d, &o, 11);
+            biped::section5::Walk::new(&cfg, r, &o)
+        })
+        .collect();
+    biped::section5::DSet::new(d, walks)
+}
+
+#[test]
+fn the_step_length_difference_has_welchs_95_percent_interval() {
+    use biped::section5::StepLengthDiff;
+    // Ten runs per D, each run's steps all the same length: the samples are the runs' means.
+    let a: Vec<Vec<f64>> = (0..10).map(|i| vec![0.210 + 1e-4 * i as f64; 40]).collect();
+    let b: Vec<Vec<f64>> = (0..10).map(|i| vec![0.209 + 1e-4 * i as f64; 40]).collect();
+    let diff = StepLengthDiff::new(&set_of(25.0, &a), &set_of(50.0, &b));
+    assert_eq!(diff.samples_are, "runs");
+    assert_eq!(diff.samples[0].len(), 10);
+    assert!((diff.diff - 1e-3).abs() < 1e-12, "{}", diff.diff);
+    // Equal variances and counts: Welch's df is 18, t(0.975, 18) = 2.100922.
+    let var: f64 = (0..10)
+        .map(|i| (1e-4 * (i as f64 - 4.5)).powi(2))
+        .sum::<f64>()
+        / 9.0;
+    let half = 2.100922 * (2.0 * var / 10.0).sqrt();
+    assert!(
+        (diff.ci95.0 - (1e-3 - half)).abs() < 1e-8,
+        "{:?}",
+        diff.ci95
+    );
+    assert!(
+        (diff.ci95.1 - (1e-3 + half)).abs() < 1e-8,
+        "{:?}",
+        diff.ci95
+    );
+    assert!(diff.longer_at_25(), "{}", diff.line());
+    // The same runs at both D: the interval holds 0, and the line says so.
+    let same = StepLengthDiff::new(&set_of(25.0, &a), &set_of(50.0, &a));
+    assert!(!same.longer_at_25());
+    assert!(same.ci95.0 < 0.0 && same.ci95.1 > 0.0, "{:?}", same.ci95);
+    assert!(
+        same.line().contains("no difference beyond the noise"),
+        "{}",
+        same.line()
+    );
+}
+
+#[test]
+fn with_one_run_per_d_the_samples_are_batches_of_its_steady_steps() {
+    use biped::section5::{StepLengthDiff, BATCH_STEPS};
+    // 100 switches, the steady phase from the one after the 11th (index 11, at 9 s): 89
+    // switches, 8 whole batches of 10 (the last 9 left out), of alternating long and short steps.
+    let steps = |base: f64| -> Vec<f64> {
+        (0..100)
+            .map(|k| base + if k % 2 == 0 { 1e-3 } else { -1e-3 })
+            .collect()
+    };
+    let diff = StepLengthDiff::new(&set_of(25.0, &[steps(0.21)]), &set_of(50.0, &[steps(0.2)]));
+    assert_eq!(diff.samples_are, format!("batches of {BATCH_STEPS} steps"));
+    assert_eq!(diff.samples[0].len(), 8);
+    for s in &diff.samples[0] {
+        assert!((s - 0.21).abs() < 1e-12, "{s}");
+    }
+    assert!((diff.diff - 0.01).abs() < 1e-12);
+    // No spread between batches (but rounding): the interval is the difference itself.
+    assert!((diff.ci95.0 - 0.01).abs() < 1e-12 && (diff.ci95.1 - 0.01).abs() < 1e-12);
+    assert!(diff.longer_at_25());
+}

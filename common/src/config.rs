@@ -15,7 +15,6 @@ use crate::Scene;
 pub const PRESETS: &[(&str, &str)] = &[
     ("paper", include_str!("../../configs/paper.toml")),
     ("walk", include_str!("../../configs/walk.toml")),
-    ("section5", include_str!("../../configs/section5.toml")),
 ];
 
 /// The default control period `plant.dt` = the integration step, s.

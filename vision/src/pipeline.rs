@@ -517,8 +517,13 @@ pub struct PsiErrorStats {
     pub position_max_mm: f64,
     /// Mean rotation error of the valid estimates, degrees.
     pub rotation_mean_deg: f64,
+    /// 95th percentile rotation error, degrees.
+    pub rotation_p95_deg: f64,
     /// Largest rotation error, degrees.
     pub rotation_max_deg: f64,
+    /// Frames captured for which no ψ arrived (a three-process run: frames the camera
+    /// published that the estimator dropped or answered too late for the log); 0 in process.
+    pub frames_lost: u64,
     #[serde(skip)]
     pos: Vec<f64>,
     #[serde(skip)]
@@ -563,12 +568,15 @@ impl PsiErrorStats {
         self.position_max_mm = max(&self.pos);
         self.rotation_mean_deg = mean(&self.rot);
         self.rotation_max_deg = max(&self.rot);
-        let mut s = self.pos.clone();
-        s.sort_by(f64::total_cmp);
-        self.position_p95_mm = s
-            .get(((s.len() as f64 - 1.0) * 0.95).round().max(0.0) as usize)
-            .copied()
-            .unwrap_or(0.0);
+        let p95 = |v: &[f64]| {
+            let mut s = v.to_vec();
+            s.sort_by(f64::total_cmp);
+            s.get(((s.len() as f64 - 1.0) * 0.95).round().max(0.0) as usize)
+                .copied()
+                .unwrap_or(0.0)
+        };
+        self.position_p95_mm = p95(&self.pos);
+        self.rotation_p95_deg = p95(&self.rot);
     }
 
     /// One line for a summary.
@@ -588,11 +596,12 @@ impl PsiErrorStats {
     /// The errors alone, for a summary.
     pub fn error_line(&self) -> String {
         format!(
-            "position error mean {:.2} / p95 {:.2} / max {:.2} mm, rotation mean {:.3} / max {:.3}°",
+            "position error mean {:.2} / p95 {:.2} / max {:.2} mm, rotation mean {:.3} / p95 {:.3} / max {:.3}°",
             self.position_mean_mm,
             self.position_p95_mm,
             self.position_max_mm,
             self.rotation_mean_deg,
+            self.rotation_p95_deg,
             self.rotation_max_deg
         )
     }
