@@ -348,11 +348,12 @@ pub struct Section5Args {
     /// Set a config key, `section.key=value` (TOML value syntax); repeatable.
     #[arg(long = "set")]
     pub set: Vec<String>,
-    /// Runs per D (initial speeds 0, −s, +s, −2s, … off the config's; the first is the
-    /// nominal run of the table and the pictures).
-    #[arg(long, default_value_t = 5)]
+    /// Runs per D; the first is the nominal run of the table and the pictures. With ψ from
+    /// the camera they differ by `vision.seed` (the config's, +1, +2, …: independent samples);
+    /// with true ψ by the initial speed (0, −s, +s, −2s, … off the config's).
+    #[arg(long, default_value_t = 10)]
     pub runs: usize,
-    /// s: the initial-speed step between runs, m/s.
+    /// s: the initial-speed step between runs with true ψ, m/s.
     #[arg(long, default_value_t = 0.02)]
     pub speed_step: f64,
     /// Where ψ comes from; give it twice (`--source truth --source vision`) for both.
