@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""A minimal Foxglove WebSocket client (protocol foxglove.sdk.v1, channel advertisements with inline schemas) for `biped view`.
+"""A minimal Foxglove WebSocket client (protocol foxglove.sdk.v1, channel advertisements with inline schemas) for `biped-view`.
 
 Connects, reads the server info and the advertised channels, subscribes to every channel,
 collects the messages for `--seconds` or until the server closes the connection, and writes

@@ -66,9 +66,6 @@ pub enum Command {
     /// states, and the camera frames (or motion-capture ψ) made again from the recorded truth;
     /// every torque and ψ sent back is compared with the recorded one, bit for bit.
     Replay(plant::node::replay::ReplayArgs),
-    /// Serve a live run over the Foxglove WebSocket protocol on 127.0.0.1: link transforms and
-    /// the URDF (Foxglove's 3-D panel), joint angles, ψ, hop timings.
-    View(crate::view::ViewArgs),
     /// The files of a domain left in /dev/shm and iceoryx2's directories, one a line; exits
     /// with status 1 if there are any (the scripts' check that nothing leaked). `--clean`
     /// first removes what the domain's killed processes left.
@@ -1009,7 +1006,6 @@ pub fn run(args: Args) -> Result<()> {
         Command::Section5(a) => section5(&a),
         Command::Identify(a) => identify(&a),
         Command::Sweep(a) => crate::sweep::sweep(&a).map(|_| ()),
-        Command::View(a) => crate::view::view(&a),
         Command::Leftovers(a) => leftovers(&a),
     }
 }

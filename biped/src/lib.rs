@@ -14,7 +14,6 @@ pub mod runner;
 pub mod section5;
 pub mod svg;
 pub mod sweep;
-pub mod view;
 
 pub use config::RunConfig;
 pub use runner::{observe, Outcome, Runner};

@@ -1,4 +1,4 @@
-//! `biped view` on a live run: a real plant and controller in real time, the view beside them,
+//! `biped-view` on a live run: a real plant and controller in real time, the view beside them,
 //! and a Foxglove WebSocket client (Python `websockets`, `scripts/foxglove_client.py`) that
 //! must see the advertised channels and messages with sane content; every process exits
 //! cleanly and the domain is left empty.
@@ -40,8 +40,8 @@ fn the_view_serves_the_live_run_over_the_foxglove_websocket_protocol() {
 
     let mut view = Proc::start(
         "view",
-        &bin("biped"),
-        &["view", "--domain", &dom, "--port", "0"],
+        &bin("biped-view"),
+        &["--domain", &dom, "--port", "0"],
         &dir,
     );
     wait_for_stderr(&mut view, "on ws://127.0.0.1:", Duration::from_secs(20));

@@ -1,4 +1,4 @@
-//! `biped view`: the live run over the Foxglove WebSocket protocol on 127.0.0.1.
+//! `biped-view`: the live run over the Foxglove WebSocket protocol on 127.0.0.1.
 //!
 //! One more subscriber process on a domain, joined through the node runtime like every peer.
 //! It only reads: its subscribers are polled at the view's own rate and open no event
@@ -39,7 +39,7 @@ use model::Humanoid;
 use plant::eval::Truth;
 use plant::record::{link_names, StatePoses};
 
-/// `biped view`.
+/// `biped-view`'s arguments.
 #[derive(Debug, clap::Args)]
 pub struct ViewArgs {
     /// The domain of the run to show (`biped run` prints it; the processes' `--domain`).
@@ -194,7 +194,7 @@ struct Live {
     ended: bool,
 }
 
-/// `biped view`: serves until SIGINT or SIGTERM.
+/// `biped-view`: serves until SIGINT or SIGTERM.
 pub fn view(a: &ViewArgs) -> Result<()> {
     anyhow::ensure!(
         a.rate.is_finite() && a.rate > 0.0 && a.rate <= 1000.0,
@@ -225,7 +225,7 @@ pub fn view(a: &ViewArgs) -> Result<()> {
     let ch = Channels::new(&ctx)?;
     let description_wanted = Arc::new(AtomicBool::new(false));
     let server = WebSocketServer::new()
-        .name(format!("biped view {}", a.domain))
+        .name(format!("biped-view {}", a.domain))
         .bind("127.0.0.1", a.port)
         .context(&ctx)
         .listener(Arc::new(Watchers {

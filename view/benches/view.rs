@@ -1,4 +1,4 @@
-//! The loop with and without `biped view` attached (and a Foxglove client subscribed to every
+//! The loop with and without `biped-view` attached (and a Foxglove client subscribed to every
 //! channel of it, `scripts/foxglove_client.py`): plant and controller as processes, ψ from
 //! the motion capture, alternating without / with in each repetition so that the machine's
 //! drift falls on both alike.
@@ -10,7 +10,7 @@
 //!
 //! Medians over `BIPED_VIEW_REPS` repetitions (default 5), and with / without.
 //!
-//! `source scripts/pyenv.sh && cargo build --release --workspace && cargo bench -p biped
+//! `source scripts/pyenv.sh && cargo build --release --workspace && cargo bench -p view
 //! --bench view` (`-- --quick`: 2 repetitions).
 
 use std::path::{Path, PathBuf};
@@ -116,8 +116,8 @@ fn run_once(
     let seen = dir.join("seen.json");
     if with_view {
         view = Some(Proc::start(
-            &bins.join("biped"),
-            &["view", "--domain", &dom, "--port", "0"],
+            &bins.join("biped-view"),
+            &["--domain", &dom, "--port", "0"],
             dir,
             "view",
         )?);
@@ -255,7 +255,7 @@ fn main() -> Result<()> {
     bar.finish_and_clear();
 
     let med = |m: usize, w: usize, g: fn(&Figures) -> f64| median(runs[m][w].iter().map(g));
-    println!("\n=== biped view attached or not: medians of {reps} runs each ===");
+    println!("\n=== biped-view attached or not: medians of {reps} runs each ===");
     println!(
         "{:<34} {:>12} {:>12} {:>8}",
         "", "without", "with view", "ratio"
