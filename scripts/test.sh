@@ -6,14 +6,16 @@
 # 3. Chromium (Debian) and playwright-core (npm, into target/node) for the browser test of
 #    gait.html.
 # 4. The whole workspace's tests, release build (the dynamics tests integrate seconds of motion).
-#    One cargo command builds everything the tests run (every member's binaries included) with
-#    one feature set, so no dependency is compiled twice; the benches are compiled by
-#    `cargo clippy --all-targets` in .ci/run and built when they are run.
+#    `cargo build --all-targets` first: `cargo test` alone builds the binaries only of the
+#    packages whose tests it runs, and the tests start every member's binaries (the bridge's,
+#    the live view's). Both commands select the same targets' dependencies (dev-dependencies
+#    included), so they resolve one feature set and the second compiles nothing again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 start=$(date +%s)
 source scripts/pyenv.sh
 source scripts/tools.sh
 source scripts/browser.sh
+cargo build --release --workspace --all-targets
 cargo test --release --workspace --no-fail-fast
 echo "tests: $(($(date +%s) - start)) s wall"
