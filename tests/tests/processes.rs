@@ -268,7 +268,10 @@ fn vision_swap(tag: &str, max_time: f64, kill_at: usize) -> VisionSwap {
 
 #[test]
 fn the_vision_process_killed_mid_walk_is_replaced_and_the_walk_goes_on() {
-    let swap = vision_swap("vswap", 6.0, 2000);
+    // The plant's log reaches the file a chunk every 2 s of wall time, so the kill lands at
+    // the first chunk holding 2000 periods: 2 s into a lockstep run, 3 to 10 s of simulated
+    // time at 1.5 to 5 times real time; 14 s leaves the new vision process the rest.
+    let swap = vision_swap("vswap", 14.0, 2000);
     // The new vision process served the rest of the walk with valid ψ.
     assert!(
         swap.second["valid"].as_u64().unwrap_or(0) >= 100,
