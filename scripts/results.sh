@@ -38,7 +38,9 @@ section paper 'The printed law on our body (config paper)' \
 section gait 'The gait: ablation and robustness' \
   'target/release/biped gait-table 2>/dev/null' text
 section section5 'The paper'\''s Section 5 beside ours' \
-  'target/release/biped section5 --out docs/figures/section5 2>/dev/null' text
+  'target/release/biped section5 --source truth --source vision --out docs/figures/section5 2>/dev/null' text
+section fallback 'Controller gaps in-process: the plant'\''s fallback holds the robot, a new walk takes over' \
+  'target/release/biped fallback-table --gaps 0,0.3,1,2,10,60 --over-steps 1 --hold 0,0.05 --figure docs/figures/fallback/gaps.svg 2>/dev/null' markdown figures/fallback/gaps.svg
 section main_job 'The main job: three processes, ψ from the camera, 100 steps at D = 25 and 50' \
   'BIPED_OUT=target/results/run bash scripts/run.sh 2>/dev/null | grep -vE '\''^ *(report|timing|logs|pictures) '\''' text
 section processes 'Three processes: lockstep speed and determinism, real time with the camera' \
