@@ -188,7 +188,7 @@ pub struct VisionConfig {
     /// much ψ noise a controller takes.
     pub truth_noise_mm: f64,
     /// Threads the estimator works on one frame with, the calling one included: each fitness
-    /// evaluation scores the pose's spheres in parts on this many ([`common::par::Team`],
+    /// evaluation scores the pose's spheres in parts on this many (`vision::par::Team`,
     /// helpers that spin 100 µs after a job, then sleep). 1: the calling thread alone. ψ is
     /// the same, bit for bit, for any value. 0 (the default): automatic, see
     /// [`VisionConfig::resolved_threads`]. 0..=8.

@@ -17,7 +17,6 @@ pub mod ipc;
 pub mod joints;
 pub mod msg;
 pub mod node;
-pub mod par;
 pub mod progress;
 pub mod rng;
 pub mod scene;

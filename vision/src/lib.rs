@@ -8,6 +8,8 @@
 //! - [`pipeline`]: the [`Tracker`]: ψ from frame after frame (tracking, re-acquisition,
 //!   plausibility), and the evaluation helpers ([`PsiErrorStats`]).
 //! - [`trajectory`]: synthetic head motions (walking, still) for tests and the benchmark.
+//! - [`par`]: the small persistent team of threads the estimator splits one frame's work
+//!   over (bit-identical results for any team size).
 //! - [`node`]: the vision process: frames in over shared memory, ψ out.
 //! - [`resume`]: the last valid ψ, saved so that a vision process started mid-run resumes.
 //!
@@ -20,6 +22,7 @@
 
 pub mod estimate;
 pub mod node;
+pub mod par;
 pub mod pipeline;
 pub mod resume;
 pub mod trajectory;

@@ -12,7 +12,7 @@
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Arc;
 
-use common::par::Team;
+use crate::par::Team;
 use nalgebra::{Matrix3, Vector3};
 
 use super::geometry::Pose;

@@ -127,7 +127,7 @@ pub struct EstimatorConfig {
     /// the world (knocked over, or hidden whole) and left out of the quality. 0: one group.
     pub group_size: usize,
     /// Threads a fitness evaluation's spheres are scored on, this one included
-    /// ([`common::par::Team`]; 1: this thread only). The estimates are the same, bit for
+    /// ([`crate::par::Team`]; 1: this thread only). The estimates are the same, bit for
     /// bit, for any value.
     pub threads: usize,
 }
@@ -315,7 +315,7 @@ impl Estimator {
             config.chroma_ramp,
         );
         if config.threads > 1 {
-            match common::par::Team::new(config.threads, "vision-fit") {
+            match crate::par::Team::new(config.threads, "vision-fit") {
                 Ok(team) => fitness.split_over(std::sync::Arc::new(team)),
                 Err(e) => eprintln!(
                     "vision: cannot start the estimator's helper threads ({e}); estimating on one thread"
