@@ -26,7 +26,7 @@ use std::time::Instant;
 
 use biped::launch::{run, RunArgs};
 use biped::{svg, RunConfig, Runner};
-use common::bench::{arg_after, env_or, median};
+use measure::bench::{arg_after, env_or, median};
 
 fn size(dir: &Path, names: &[&str]) -> u64 {
     names
@@ -105,7 +105,7 @@ fn main() -> anyhow::Result<()> {
     ];
     let mut inproc = Case::default();
     let mut lock: Vec<Case> = sources.iter().map(|_| Case::default()).collect();
-    let bar = common::progress::runs(2 * rounds as u64 * (1 + sources.len() as u64), "logging");
+    let bar = measure::progress::runs(2 * rounds as u64 * (1 + sources.len() as u64), "logging");
     // Each round runs both, in turn first (ABBA), each after a sync: a run's written logs
     // are then on disk before the next starts, not flushed by the kernel during it.
     let order = |k: usize| {
@@ -127,7 +127,7 @@ fn main() -> anyhow::Result<()> {
             let t0 = Instant::now();
             let o = Runner::new(&cfg)?.run(logged.then_some(dir.as_path()), |_, _| {})?;
             let speed = o.sim_time / t0.elapsed().as_secs_f64();
-            common::progress::note(
+            measure::progress::note(
                 &bar,
                 format!("in process, round {k}, log {logged}: {speed:.2}x real time"),
             );
@@ -168,7 +168,7 @@ fn main() -> anyhow::Result<()> {
                 let rtt = timing["plant"]["round_trip"]["p50_us"]
                     .as_f64()
                     .unwrap_or(f64::NAN);
-                common::progress::note(
+                measure::progress::note(
                     &bar,
                     format!(
                         "{name}, lockstep, round {k}, log {logged}: {:.2}x real time",

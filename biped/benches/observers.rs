@@ -16,7 +16,7 @@ use std::time::Duration;
 
 use biped::launch::{run, RunArgs};
 use biped::svg;
-use common::bench::{arg_after, env_or, median};
+use measure::bench::{arg_after, env_or, median};
 
 fn tools() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/tools/bin")
@@ -114,12 +114,12 @@ fn main() -> anyhow::Result<()> {
     let rounds = env_or("BIPED_ROUNDS", if quick { 1.0 } else { 2.0 }) as usize;
     let out = std::env::temp_dir().join(format!("biped-observers-{}", std::process::id()));
     let mut rows: [Vec<Row>; 2] = [vec![], vec![]];
-    let bar = common::progress::runs(2 * rounds as u64 + 2, "observers");
+    let bar = measure::progress::runs(2 * rounds as u64 + 2, "observers");
     for k in 0..rounds {
         for (i, observe) in [false, true].into_iter().enumerate() {
             let tag = format!("rt-{k}-{}", if observe { "hz" } else { "none" });
             let r = one(&out, &tag, plant::node::Mode::Realtime, seconds, observe)?;
-            common::progress::note(&bar, format!("{tag}: {r:?}"));
+            measure::progress::note(&bar, format!("{tag}: {r:?}"));
             rows[i].push(r);
             bar.inc(1);
         }
@@ -128,7 +128,7 @@ fn main() -> anyhow::Result<()> {
     for (i, observe) in [false, true].into_iter().enumerate() {
         let tag = format!("lockstep-{}", if observe { "hz" } else { "none" });
         let r = one(&out, &tag, plant::node::Mode::Lockstep, seconds, observe)?;
-        common::progress::note(&bar, format!("{tag}: {r:?}"));
+        measure::progress::note(&bar, format!("{tag}: {r:?}"));
         speed[i] = r.speed;
         bar.inc(1);
     }

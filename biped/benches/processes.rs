@@ -21,7 +21,7 @@
 
 use biped::launch::{run, RunArgs};
 use biped::{RunConfig, Runner};
-use common::bench::env_or;
+use measure::bench::env_or;
 
 fn main() -> anyhow::Result<()> {
     let quick = std::env::args().any(|a| a == "--quick");
@@ -52,7 +52,7 @@ fn main() -> anyhow::Result<()> {
     let ip = Runner::new(&cfg)?.run(Some(&ip_dir), |_, _| {})?;
     let reference = biped::analysis::log_records(&ip_dir.join("run.mcap"))?;
 
-    let bar = common::progress::runs(3, "processes");
+    let bar = measure::progress::runs(3, "processes");
     let mut lock = Vec::new();
     for k in 0..2 {
         let dir = format!("lockstep-{k}");

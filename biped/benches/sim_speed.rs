@@ -9,8 +9,8 @@ use std::time::Instant;
 
 use biped::cli::stand_config;
 use biped::{RunConfig, Runner};
-use common::bench::median;
 use common::Side;
+use measure::bench::median;
 
 fn main() -> anyhow::Result<()> {
     let paper = RunConfig::load("paper")?;
@@ -34,7 +34,7 @@ fn main() -> anyhow::Result<()> {
         "case", "sim [s]", "wall [s]", "x real time", "µs per period"
     );
     let mut fd_us = vec![];
-    let bar = common::progress::runs(15, "sim_speed");
+    let bar = measure::progress::runs(15, "sim_speed");
     for (name, cfg) in [
         ("walk, D = 25 (10 s walking)", &walk),
         ("paper law (falls at ~5 s)", &printed),

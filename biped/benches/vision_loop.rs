@@ -9,7 +9,7 @@
 //! `-- --runs N --steps S`).
 
 use biped::{RunConfig, Runner};
-use common::bench::{arg_after, median, thread_cpu_s};
+use measure::bench::{arg_after, median, thread_cpu_s};
 
 fn arg(args: &[String], name: &str) -> Option<u32> {
     arg_after(args, name)?.parse().ok()
@@ -53,7 +53,7 @@ fn main() -> anyhow::Result<()> {
         cfgs.push(cfg);
     }
     let mut out: [Runs; 3] = Default::default();
-    let bar = common::progress::runs(u64::from(runs) * cfgs.len() as u64, "vision_loop");
+    let bar = measure::progress::runs(u64::from(runs) * cfgs.len() as u64, "vision_loop");
     for _ in 0..runs {
         for (cfg, o) in cfgs.iter().zip(out.iter_mut()) {
             let mut r = Runner::new(cfg)?;

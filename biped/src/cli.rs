@@ -296,7 +296,7 @@ fn identify(a: &IdentifyArgs) -> Result<()> {
     let per_sweep = a.points as u64 * per_reading;
     let (md, json) = if a.passes == 0 {
         let base = crate::body::Body::default();
-        let bar = common::progress::runs(params.len() as u64 * per_sweep, "identify");
+        let bar = measure::progress::runs(params.len() as u64 * per_sweep, "identify");
         let sweeps: Vec<_> = params
             .iter()
             .map(|p| sweep(&cfg, &base, *p, a.points, a.runs, a.threads, &bar))
@@ -313,7 +313,7 @@ fn identify(a: &IdentifyArgs) -> Result<()> {
         )
     } else {
         let total = per_reading + a.passes as u64 * params.len() as u64 * per_sweep;
-        let bar = common::progress::runs(total, "identify");
+        let bar = measure::progress::runs(total, "identify");
         let (body, err, sweeps) = fit(&cfg, &params, a.points, a.runs, a.passes, a.threads, &bar)?;
         bar.finish_and_clear();
         (
@@ -402,7 +402,7 @@ fn section5(a: &Section5Args) -> Result<()> {
         };
         let mut sets = Vec::new();
         let mut nominal = Vec::new();
-        let bar = common::progress::runs(
+        let bar = measure::progress::runs(
             (PAPER_D.len() * a.runs.max(1)) as u64,
             format!("section5, ψ from {name}"),
         );
@@ -472,7 +472,7 @@ fn fallback_sensitivity(a: &FallbackSensitivityArgs) -> Result<()> {
             .collect::<Result<_>>()?;
     let variants = balance_variants();
     let runs = variants.len() * instants.iter().map(Vec::len).sum::<usize>();
-    let bar = common::progress::runs(runs as u64, "fallback-sensitivity");
+    let bar = measure::progress::runs(runs as u64, "fallback-sensitivity");
     for v in variants {
         let mut line = format!("| {} |", v.name);
         for (&d, named) in a.d.iter().zip(&instants) {
@@ -623,7 +623,7 @@ fn fallback_table(a: &FallbackTableArgs) -> Result<()> {
         named.push(if a.every.is_some() { periodic } else { named_d });
     }
     let runs: usize = named.iter().map(Vec::len).sum::<usize>() * a.gaps.len() * a.hold.len();
-    let bar = common::progress::runs(runs as u64, "fallback-table");
+    let bar = measure::progress::runs(runs as u64, "fallback-table");
     let mut series = vec![];
     for &hold in &a.hold {
         let base = Gap {
@@ -783,7 +783,7 @@ fn stand(a: &StandArgs) -> Result<()> {
         "{:>10} {:>8} {:>10} {:>12}  outcome",
         "Kp [N/m]", "stood", "time [s]", "sag [mm]"
     );
-    let bar = common::progress::runs(a.kp.len() as u64, "stand");
+    let bar = measure::progress::runs(a.kp.len() as u64, "stand");
     for &kp in &a.kp {
         let cfg = stand_config(&base, kp, a.seconds);
         cfg.validate()?;

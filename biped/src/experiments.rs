@@ -168,7 +168,7 @@ pub fn table(base: &RunConfig, variants: &[Variant], ds: &[f64], steps: u32) -> 
         rule += "---|---|";
     }
     println!("{head}\n{rule}");
-    let bar = common::progress::runs((variants.len() * ds.len()) as u64, "gait-table");
+    let bar = measure::progress::runs((variants.len() * ds.len()) as u64, "gait-table");
     for var in variants {
         let mut line = format!("| {} |", var.name);
         for &d in ds {

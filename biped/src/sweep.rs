@@ -432,7 +432,7 @@ pub fn sweep_condition(a: &SweepArgs, condition: Condition) -> Result<SweepTable
         a.d.iter()
             .flat_map(|&d| seeds.iter().map(move |&s| (d, s)))
             .collect();
-    let bar = common::progress::runs(jobs.len() as u64, condition.name());
+    let bar = measure::progress::runs(jobs.len() as u64, condition.name());
     // Each finished run goes to `<out>/<condition>.runs.jsonl` as it ends (and a line to
     // stderr), so a sweep cut short keeps the runs it finished.
     std::fs::create_dir_all(&a.out)

@@ -6,8 +6,6 @@
 //! [`service`] names the iceoryx2 services of a run (`--domain`), [`ipc`] is the typed
 //! transport over iceoryx2, and [`node`] the small runtime every process loop is built on.
 
-pub mod alloc_count;
-pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod contact;
@@ -17,7 +15,6 @@ pub mod ipc;
 pub mod joints;
 pub mod msg;
 pub mod node;
-pub mod progress;
 pub mod rng;
 pub mod scene;
 pub mod service;

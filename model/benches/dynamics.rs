@@ -21,8 +21,8 @@ use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 use anyhow::{bail, ensure, Context, Result};
-use common::bench::median;
 use common::{Side, SplitMix64};
+use measure::bench::median;
 use model::{crba, forward_dynamics, inverse_dynamics_with_friction, rnea, Data, Humanoid, Model};
 use serde_json::Value;
 
@@ -342,7 +342,7 @@ fn run() -> Result<()> {
     ];
 
     let mut ours = Times::default();
-    let bar = common::progress::runs(ROUNDS as u64, "dynamics bench");
+    let bar = measure::progress::runs(ROUNDS as u64, "dynamics bench");
     for round in 0..ROUNDS {
         if round % 2 == 0 {
             time_ours(model, &mut data, &states, &mut ours);

@@ -1,6 +1,6 @@
 //! A dynamics step allocates nothing: a counting global allocator around the calls.
 
-use common::alloc_count::{allocations, Counting};
+use measure::alloc_count::{allocations, Counting};
 
 use common::{Side, SplitMix64};
 use model::{

@@ -3,7 +3,7 @@
 //! the ψ gate), counted by a global allocator over two seconds of walking that cross support
 //! switches.
 
-use common::alloc_count::{allocations, Counting};
+use measure::alloc_count::{allocations, Counting};
 
 use common::config::ConfigFile;
 use laws::{ControlLaw, Vla, VlaConfig};

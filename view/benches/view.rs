@@ -18,7 +18,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use common::bench::{env_or, median};
+use measure::bench::{env_or, median};
 
 /// A child stopped by its PID (SIGTERM, then SIGKILL) when dropped.
 struct Proc(Child);
@@ -231,7 +231,7 @@ fn main() -> Result<()> {
         .context("no binary directory")?;
     let out = std::env::temp_dir().join(format!("biped-bench-view-{}", std::process::id()));
 
-    let bar = common::progress::runs((reps * 4) as u64, "view bench");
+    let bar = measure::progress::runs((reps * 4) as u64, "view bench");
     // [lockstep, realtime][without, with]
     let mut runs: [[Vec<Figures>; 2]; 2] = Default::default();
     for rep in 0..reps {

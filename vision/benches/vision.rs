@@ -28,7 +28,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use common::bench::thread_cpu_s;
+use measure::bench::thread_cpu_s;
 use nalgebra::{Isometry3, Translation3};
 use vision::estimate::{position_error, rotation_error};
 use vision::pipeline::psi_error;
@@ -127,7 +127,7 @@ fn main() {
 
     // Progress on stderr: one step per table row.
     let rows = (if course_only { 0 } else { 4 }) + 2 * (1 + u64::from(baseline));
-    let bar = common::progress::runs(rows, "vision bench");
+    let bar = measure::progress::runs(rows, "vision bench");
     println!(
         "vision benchmark: recorded walk, {} frames at 100 Hz, {repeats} timing repeats, noise σ = 3",
         spot.len()

@@ -78,12 +78,12 @@ fn run_parent(args: &Args) -> Result<()> {
         .into_iter()
         .filter(|c| args.only.is_empty() || args.only.contains(c))
         .collect();
-    let bar = common::progress::runs(cases.len() as u64, "ipc-latency");
+    let bar = measure::progress::runs(cases.len() as u64, "ipc-latency");
     for case in cases {
         bar.set_message(case.label());
         let hist = run_case(case, args).with_context(|| format!("case {}", case.label()))?;
         let row = Row { case, hist };
-        common::progress::note(&bar, table::done(&row));
+        measure::progress::note(&bar, table::done(&row));
         rows.push(row);
         bar.inc(1);
     }

@@ -1,6 +1,6 @@
 //! A global allocator that counts heap allocations, for the tests that check a hot path
 //! allocates nothing. A test binary installs it with
-//! `#[global_allocator] static GLOBAL: common::alloc_count::Counting = common::alloc_count::Counting;`
+//! `#[global_allocator] static GLOBAL: measure::alloc_count::Counting = measure::alloc_count::Counting;`
 //! and compares [`allocations`] before and after the code under test.
 
 use std::alloc::{GlobalAlloc, Layout, System};
