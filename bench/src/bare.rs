@@ -2,14 +2,14 @@
 //! wrapper, with the settings of iceoryx2's own benchmark (history 0, buffer 1, safe
 //! overflow); busy-poll, and event-woken (Notifier/Listener). The sender writes the whole
 //! payload and the receiver copies the whole payload out, exactly the data work
-//! `common::ipc` does, so the ratio isolates the wrapper (Qos, stamps, notifier, wait loop).
+//! the `ipc` crate does, so the ratio isolates the wrapper (Qos, stamps, notifier, wait loop).
 
 use std::process::Child;
 use std::time::{Duration, Instant};
 
+use ::ipc::service::Domain;
+use ::ipc::{self, Ipc};
 use anyhow::{bail, Result};
-use common::ipc::{self, Ipc};
-use common::service::Domain;
 use hdrhistogram::Histogram;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -233,7 +233,7 @@ impl Bare {
         let sample = sub
             .receive()
             .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?;
-        // Copy the payload out, as `common::ipc` does, so both read the same bytes.
+        // Copy the payload out, as `ipc` does, so both read the same bytes.
         Ok(sample.map(|s| {
             let data: PingPayload = *s.payload();
             seq_of(&data[..8])

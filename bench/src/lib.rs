@@ -8,7 +8,7 @@
 //!   `/dev/shm` file, both sides spinning: the physical floor (cache-line transfers).
 //! - [`bare`]: iceoryx2 0.10 publish-subscribe on raw byte arrays, no wrapper; busy-poll,
 //!   and event-woken.
-//! - [`ours`]: `common::ipc` with the real `PlantState` → `TorqueCmd`; busy-poll, blocking
+//! - [`ours`]: the `ipc` crate with the real `PlantState` → `TorqueCmd`; busy-poll, blocking
 //!   (event-woken) and hybrid (spin, then block).
 //! - [`unix`]: a `std::os::unix::net::UnixStream` ping-pong (blocking reads).
 //!
@@ -53,11 +53,11 @@ pub enum Case {
     BareBusy,
     /// [`bare`] iceoryx2, the receiver woken by an event.
     BareEvent,
-    /// [`ours`] (`common::ipc`), `WaitStrategy::BusyPoll`.
+    /// [`ours`] (`ipc`), `WaitStrategy::BusyPoll`.
     OursBusy,
-    /// [`ours`] (`common::ipc`), `WaitStrategy::Blocking`.
+    /// [`ours`] (`ipc`), `WaitStrategy::Blocking`.
     OursEvent,
-    /// [`ours`] (`common::ipc`), `WaitStrategy::Hybrid` (spin, then block).
+    /// [`ours`] (`ipc`), `WaitStrategy::Hybrid` (spin, then block).
     OursHybrid,
     /// [`unix`]: a Unix socket, blocking reads.
     Unix,

@@ -1,14 +1,14 @@
-//! The `ours` cases: `common::ipc` with the real `PlantState` → `TorqueCmd`; busy-poll,
+//! The `ours` cases: the `ipc` crate with the real `PlantState` → `TorqueCmd`; busy-poll,
 //! blocking (event-woken) and hybrid (spin, then block).
 
 use std::process::Child;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Result};
-use common::ipc::{self, Participant, WaitStrategy};
 use common::msg::{state_flags, PlantState, TorqueCmd};
-use common::service::Domain;
 use hdrhistogram::Histogram;
+use ipc::service::Domain;
+use ipc::{Participant, WaitStrategy};
 
 use crate::process::finish_child;
 use crate::{record, Case, CHILD_IDLE, STOP};

@@ -85,10 +85,10 @@ pub struct LeftoversArgs {
 }
 
 fn leftovers(a: &LeftoversArgs) -> Result<()> {
-    let domain = common::service::Domain::new(&a.domain)
-        .with_context(|| format!("--domain {}", a.domain))?;
+    let domain =
+        ipc::service::Domain::new(&a.domain).with_context(|| format!("--domain {}", a.domain))?;
     if a.clean {
-        let joined = common::ipc::Participant::new(&domain, "leftovers")
+        let joined = ipc::Participant::new(&domain, "leftovers")
             .with_context(|| format!("cannot join domain `{}` to clean it", a.domain))?;
         eprintln!(
             "cleaned {} dead node(s) of domain `{}`",
@@ -96,7 +96,7 @@ fn leftovers(a: &LeftoversArgs) -> Result<()> {
             a.domain
         );
     }
-    let left = common::ipc::domain_files(&domain);
+    let left = ipc::domain_files(&domain);
     for f in &left {
         println!("{}", f.display());
     }
@@ -207,7 +207,7 @@ pub struct ContractArgs {
 
 /// The whole wire contract, with the plant's evaluation message.
 pub fn contract() -> common::contract::Contract {
-    common::msg::contract(common::contract::spec::<plant::eval::Truth>())
+    ipc::service::contract(common::contract::spec::<plant::eval::Truth>())
 }
 
 /// The contract as the JSON the Python mirror loads (pretty, one trailing newline).

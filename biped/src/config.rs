@@ -3,8 +3,8 @@
 //! presets are [`common::config`]'s.
 
 use anyhow::{Context, Result};
-use common::config::{ConfigFile, RunSection};
 use common::Scene;
+use ipc::config::{ConfigFile, RunSection};
 use laws::VlaConfig;
 use plant::PlantConfig;
 use serde::{Deserialize, Serialize};

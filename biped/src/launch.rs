@@ -8,7 +8,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use common::timing::{table, Summary as Hist};
+use ipc::timing::{table, Summary as Hist};
 use model::Humanoid;
 
 use crate::analysis::outcome_from_log;
@@ -285,7 +285,7 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         .domain
         .clone()
         .unwrap_or_else(|| format!("run-{}", std::process::id()));
-    common::service::Domain::new(&domain).with_context(|| format!("--domain {domain}"))?;
+    ipc::service::Domain::new(&domain).with_context(|| format!("--domain {domain}"))?;
     let mode = a.mode.name();
     let law = match a.law {
         controller::node::Law::Vla => "vla",

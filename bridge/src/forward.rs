@@ -38,11 +38,11 @@ use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, Context, Result};
 use common::contract::{as_bytes, Described};
-use common::ipc::{monotonic_ns, FramePublisher, IpcError, Message, NodeId, Publisher};
 use common::msg::{FrameHeader, HeadPose, PlantState, TorqueCmd};
-use common::node::Node;
-use common::service::{Domain, Topic};
-use common::timing::Timings;
+use ipc::node::Node;
+use ipc::service::{Domain, Topic};
+use ipc::timing::Timings;
+use ipc::{monotonic_ns, FramePublisher, IpcError, Message, NodeId, Publisher};
 use zenoh::bytes::ZBytes;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::Locality;
@@ -190,7 +190,7 @@ impl PeerWatch {
 }
 
 /// The history of a topic across the link: iceoryx2 gives a late subscriber the last sample
-/// of a topic with history ([`common::ipc::Qos`]); so does the link. The last sample sent is
+/// of a topic with history ([`ipc::Qos`]); so does the link. The last sample sent is
 /// kept and sent again when the peer (re)appears, so that e.g. the plant's first state and
 /// first camera frame, published before the peer bridge connected, still reach it.
 struct History {
@@ -201,7 +201,7 @@ struct History {
 impl History {
     fn new(topic: Topic) -> Self {
         Self {
-            keep: common::ipc::Qos::of(topic).history > 0,
+            keep: ipc::Qos::of(topic).history > 0,
             last: None,
         }
     }

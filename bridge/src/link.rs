@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use common::service::Topic;
+use ipc::service::Topic;
 
 /// Where this bridge meets its peer.
 #[derive(Debug, Clone, PartialEq, Eq)]

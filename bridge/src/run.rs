@@ -6,9 +6,9 @@ use std::sync::{mpsc, Arc};
 
 use anyhow::{anyhow, Context, Result};
 use common::msg::{HeadPose, PlantState, TorqueCmd};
-use common::node::Node;
-use common::service::{Domain, Topic};
-use common::timing::Timings;
+use ipc::node::Node;
+use ipc::service::{Domain, Topic};
+use ipc::timing::Timings;
 
 use crate::forward::{self, Shared};
 use crate::link::{self, Endpoint};
@@ -17,7 +17,7 @@ use crate::link::{self, Endpoint};
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
     /// The iceoryx2 domain (run prefix) of this side.
-    #[arg(long, default_value = common::service::DEFAULT_DOMAIN)]
+    #[arg(long, default_value = ipc::service::DEFAULT_DOMAIN)]
     pub domain: String,
     /// Accept the peer bridge's connection on this Zenoh endpoint (`tcp/127.0.0.1:7447`).
     #[arg(long, conflicts_with = "connect", required_unless_present = "connect")]
@@ -123,7 +123,7 @@ pub fn run(args: &RunArgs) -> Result<Outcome> {
         std::fs::write(&path, serde_json::to_string_pretty(&summaries)? + "\n")
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
-    eprint!("{}", common::timing::table(&summaries));
+    eprint!("{}", ipc::timing::table(&summaries));
     match first_error {
         Some(e) => Err(e),
         None => Ok(outcome),

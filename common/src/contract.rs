@@ -4,8 +4,9 @@
 //!
 //! The messages are declared once, with [`wire_message!`](crate::wire_message), which
 //! emits the `#[repr(C)]` struct *and* its [`Described`] field table from the same tokens,
-//! so the description cannot drift from the code. `biped contract` prints [`contract`] as
-//! JSON (the Python mirror `examples/python/wire.json` is that output, loaded by
+//! so the description cannot drift from the code. `biped contract` prints the whole
+//! [`Contract`] (assembled with the topics' settings by `ipc::service::contract`) as JSON
+//! (the Python mirror `examples/python/wire.json` is that output, loaded by
 //! `biped_ipc.py` at import) and as a C header ([`c_header`]); a test checks both files
 //! against the code.
 
@@ -14,7 +15,7 @@ use serde::Serialize;
 /// The version of the wire contract. It is part of every message's type name
 /// (`biped::v2::PlantState`, …), which iceoryx2 compares when a process opens a service:
 /// a peer built against another version fails to connect with `IncompatibleTypes`, and
-/// [`crate::ipc`] names both types in the error. Bump it with any change of a message's
+/// the `ipc` crate names both types in the error. Bump it with any change of a message's
 /// fields or of their meaning.
 pub const WIRE_VERSION: u32 = 2;
 

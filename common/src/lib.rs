@@ -1,24 +1,20 @@
-//! What the plant, the vision process and the controller agree on: the paper's joint
-//! numbering, which foot supports, and a small seedable random generator so that every
-//! process is reproducible from a seed.
+//! What the plant, the vision process and the controller agree on, with no transport: the
+//! paper's joint numbering, which foot supports, the scene, and a small seedable random
+//! generator so that every process is reproducible from a seed.
 //!
 //! The wire contract between the processes is [`msg`] (described as data in [`contract`]);
-//! [`service`] names the iceoryx2 services of a run (`--domain`), [`ipc`] is the typed
-//! transport over iceoryx2, and [`node`] the small runtime every process loop is built on.
+//! [`config`] holds the configuration values and the error type the processes share, and
+//! [`csvlog`] the CSV rows of the logs' records. The iceoryx2 transport, the service names,
+//! the node runtime and the reading of the configuration file are the `ipc` crate's.
 
-pub mod cli;
 pub mod config;
 pub mod contact;
 pub mod contract;
 pub mod csvlog;
-pub mod ipc;
 pub mod joints;
 pub mod msg;
-pub mod node;
 pub mod rng;
 pub mod scene;
-pub mod service;
-pub mod timing;
 
 pub use contact::ContactPhase;
 pub use joints::{Side, N_JOINTS};

@@ -27,15 +27,14 @@
 //!   positive counter-clockwise seen with the robot walking to the right (about −y).
 //! - World frame: x forward, y left, z up, origin on the floor at the start position.
 //! - Quaternions are unit, ordered `[w, x, y, z]`.
-//! - `stamp_*_ns` fields are `CLOCK_MONOTONIC` in ns ([`crate::ipc::monotonic_ns`]): one
+//! - `stamp_*_ns` fields are `CLOCK_MONOTONIC` in ns (`ipc::monotonic_ns`): one
 //!   clock for the whole machine, so stamps from different processes are comparable. The
-//!   publish stamp is the sender's to fill, just before sending ([`crate::ipc::Publisher`]
+//!   publish stamp is the sender's to fill, just before sending (`ipc::Publisher`
 //!   does it).
 //! - `seq` fields count from 0 per publisher run; `u64::MAX` ([`NO_SEQ`]) means "none".
 //! - Simulation time `t_sim` is seconds since the plant started (simulated, not wall).
 
 pub use crate::contract::WIRE_VERSION;
-use crate::contract::{Constant, Contract, MessageSpec, TopicSpec};
 use crate::joints::{joint_name, Side, N_JOINTS, SUPPORT_PIVOT};
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -498,88 +497,6 @@ impl HeadPose {
             return Ok(None);
         }
         PsiInvalid::try_from(self.invalid_reason).map(Some)
-    }
-}
-
-/// The whole wire contract ([`crate::contract`]), with `truth`, the layout of the plant's
-/// evaluation message (a type of the plant crate, on `{domain}/eval/truth`).
-pub fn contract(truth: MessageSpec) -> Contract {
-    use crate::contract::spec;
-    use crate::ipc::Qos;
-    use crate::service::Topic;
-    let mut messages = std::collections::BTreeMap::new();
-    messages.insert("PlantState", spec::<PlantState>());
-    messages.insert("TorqueCmd", spec::<TorqueCmd>());
-    messages.insert("HeadPose", spec::<HeadPose>());
-    messages.insert("FrameHeader", spec::<FrameHeader>());
-    messages.insert("Truth", truth);
-    let topics = Topic::ALL
-        .iter()
-        .map(|&t| {
-            let q = Qos::of(t);
-            (
-                t.short_name(),
-                TopicSpec {
-                    path: t.path(),
-                    notify_path: format!("{}/notify", t.path()),
-                    message: t.message_name(),
-                    payload: if t == Topic::CameraImage {
-                        "u8_slice"
-                    } else {
-                        "fixed"
-                    },
-                    publisher: t.publisher_role(),
-                    history: q.history,
-                    buffer: q.buffer,
-                    max_publishers: q.max_publishers,
-                    max_subscribers: q.max_subscribers,
-                    max_nodes: q.max_nodes,
-                    max_borrowed_samples: q.max_borrowed,
-                },
-            )
-        })
-        .collect();
-    let consts = |all: &[(&'static str, u64)]| {
-        all.iter()
-            .map(|&(name, value)| Constant { name, value })
-            .collect::<Vec<_>>()
-    };
-    let mut constants = std::collections::BTreeMap::new();
-    let widen = |a: &[(&'static str, u32)]| {
-        a.iter()
-            .map(|&(n, v)| (n, u64::from(v)))
-            .collect::<Vec<_>>()
-    };
-    constants.insert("state_flags", consts(&widen(&state_flags::ALL)));
-    constants.insert("torque_flags", consts(&widen(&torque_flags::ALL)));
-    constants.insert("encoding", consts(&widen(&encoding::ALL)));
-    constants.insert("frame_flags", consts(&widen(&frame_flags::ALL)));
-    constants.insert(
-        "psi_invalid",
-        consts(
-            &PsiInvalid::ALL
-                .iter()
-                .map(|&(n, r)| (n, r as u64))
-                .collect::<Vec<_>>(),
-        ),
-    );
-    constants.insert(
-        "contact_phase",
-        consts(
-            &ContactPhase::ALL
-                .iter()
-                .map(|&p| (p.name(), p as u64))
-                .collect::<Vec<_>>(),
-        ),
-    );
-    constants.insert("pose_source", consts(&[("truth", 0), ("vision", 1)]));
-    constants.insert("support", consts(&[("right", 0), ("left", 1)]));
-    Contract {
-        version: WIRE_VERSION,
-        node_name_pattern: "{domain}.{role}-{pid}",
-        messages,
-        topics,
-        constants,
     }
 }
 

@@ -23,11 +23,11 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use common::config::ConfigFile;
-use common::ipc::monotonic_ns;
 use common::msg::{state_flags, torque_flags, HeadPose, PlantState, TorqueCmd};
-use common::node::{Next, Node};
-use common::service::{Domain, Topic};
+use ipc::config::ConfigFile;
+use ipc::monotonic_ns;
+use ipc::node::{Next, Node};
+use ipc::service::{Domain, Topic};
 use laws::posture::PostureHold;
 use laws::wire::{observation, TermsRecord};
 use laws::{ControlLaw, Vla, VlaConfig};
@@ -50,7 +50,7 @@ pub enum Law {
 pub struct RunArgs {
     /// The config and the domain.
     #[command(flatten)]
-    pub peer: common::cli::PeerArgs,
+    pub peer: ipc::cli::PeerArgs,
     /// The control law.
     #[arg(long, value_enum, default_value = "vla")]
     pub law: Law,
@@ -166,7 +166,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     };
     let id = std::process::id();
     if args.rt_priority > 0 {
-        let got = common::node::realtime_scheduling(args.rt_priority);
+        let got = ipc::node::realtime_scheduling(args.rt_priority);
         let writer = log.as_ref().map_or("no log".into(), |l| l.realtime());
         eprintln!("controller: real-time scheduling: {got}; log {writer}");
     }

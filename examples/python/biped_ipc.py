@@ -20,7 +20,7 @@ with the Rust processes on all of these, or it fails at import:
   sleep on it (the lockstep plant spins 50 us, then sleeps), so a writer that does not
   notify is seen only when the reader's wait times out.
 
-`Node` is the same small runtime the Rust processes use (`common::node`): join a domain, open
+`Node` is the same small runtime the Rust processes use (`ipc::node`): join a domain, open
 inputs and outputs, wait for the newest input, stop on SIGINT/SIGTERM, time each hop, say
 what the process waits for.
 """
@@ -113,7 +113,7 @@ _DOMAIN_RE = re.compile(r"^[A-Za-z0-9-]+$")
 
 
 def check_domain(domain: str) -> str:
-    """Validates a run prefix with the rules of `common::service::Domain`."""
+    """Validates a run prefix with the rules of `ipc::service::Domain`."""
     if not domain:
         raise ValueError("the domain (run prefix) must not be empty")
     if len(domain) > DOMAIN_MAX_LEN:
@@ -147,7 +147,7 @@ def event_service_name(domain: str, topic: str) -> str:
 
 def iceoryx2_config() -> Any:
     """iceoryx2's global config with dead-node cleanup on node creation off (`Participant`
-    runs it itself), as `common::ipc::iceoryx2_config`: the default prefix, shared by every
+    runs it itself), as `ipc::iceoryx2_config`: the default prefix, shared by every
     domain."""
     # Like the Rust side: keep iceoryx2's errors, drop its notice that no config file was
     # found. IOX2_LOG_LEVEL still overrides.
@@ -189,7 +189,7 @@ def _retry_in_flux(what: str, service: str, build: Any) -> Any:
 
 
 class Participant:
-    """One process's membership in a domain, like `common::ipc::Participant`: owns the node and
+    """One process's membership in a domain, like `ipc::Participant`: owns the node and
     every port it hands out, and releases them in `close()`."""
 
     def __init__(self, domain: str, role: str) -> None:
@@ -394,7 +394,7 @@ class Frame:
 
 
 class Timings:
-    """Latency samples by hop name, summarised like `common::timing` (µs percentiles)."""
+    """Latency samples by hop name, summarised like `ipc::timing` (µs percentiles)."""
 
     def __init__(self) -> None:
         self.samples: dict[str, list[int]] = {}
@@ -428,7 +428,7 @@ class Timings:
 
 
 class Node:
-    """The node runtime of `common::node` for Python: join a domain, open inputs and outputs,
+    """The node runtime of `ipc::node` for Python: join a domain, open inputs and outputs,
     `next(input)` for the newest input (None on SIGINT/SIGTERM), `hop` to time each hop, and a
     note every 2 s while waiting that names the service and the process that publishes it."""
 

@@ -12,8 +12,8 @@ use iceoryx2::port::update_connections::UpdateConnections;
 
 use iceoryx2::service::header::payload_header::PayloadHeader;
 
-use super::{monotonic_ns, wait_with, Ipc, IpcError, NodeId, Refresh, WaitStrategy};
-use crate::msg::FrameHeader;
+use crate::{monotonic_ns, wait_with, Ipc, IpcError, NodeId, Refresh, WaitStrategy};
+use common::msg::FrameHeader;
 use std::rc::{Rc, Weak};
 
 /// The ports of a [`FramePublisher`].
@@ -166,7 +166,7 @@ impl FramePublisher {
 }
 
 /// A received frame, held in shared memory until dropped (a subscriber may hold
-/// [`super::Qos::max_borrowed`] at once).
+/// [`crate::Qos::max_borrowed`] at once).
 pub struct Frame {
     sample: iceoryx2::sample::Sample<Ipc, [u8], FrameHeader>,
 }

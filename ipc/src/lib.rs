@@ -1,4 +1,14 @@
-//! The thin typed layer over iceoryx2 0.10 that the plant, vision and controller share.
+//! How the processes of a run talk and run: the iceoryx2 transport of the wire messages of
+//! [`common::msg`], and what every process builds its loop from.
+//!
+//! - the crate root: the thin typed layer over iceoryx2 0.10 that the plant, vision and
+//!   controller share (described below);
+//! - [`service`]: every service name of a run (`--domain`), and the whole wire contract
+//!   ([`service::contract`]) with the topics' service names and settings;
+//! - [`node`]: the small runtime every process loop is built on;
+//! - [`timing`]: per-hop latency histograms and their summaries;
+//! - [`config`]: the run configuration file (TOML) all processes read;
+//! - [`cli`]: the command-line arguments every process shares.
 //!
 //! One [`Participant`] per process owns the iceoryx2 node; it hands out a
 //! [`Publisher`] / [`Subscriber`] per [`Message`] type. Every choice that both ends of a
@@ -43,7 +53,7 @@
 //!
 //! # Resources and cleanup
 //!
-//! All files live under the domain's iceoryx2 prefix (see [`crate::service`]). Dropping
+//! All files live under the domain's iceoryx2 prefix (see [`service`]). Dropping
 //! every port and the [`Participant`] removes them. A process killed with SIGKILL leaves
 //! them behind; the next [`Participant::new`] in the same domain detects the dead node
 //! (its monitoring lock is gone) and removes its resources, reporting how many in
@@ -68,10 +78,15 @@ use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
 
-use crate::msg::{FrameHeader, HeadPose, PlantState, TorqueCmd};
 use crate::service::{Domain, Topic};
+use common::msg::{FrameHeader, HeadPose, PlantState, TorqueCmd};
 
+pub mod cli;
+pub mod config;
 mod frames;
+pub mod node;
+pub mod service;
+pub mod timing;
 mod topic;
 
 pub use frames::{Frame, FramePublisher, FrameSubscriber};
@@ -283,7 +298,7 @@ pub enum IpcError {
         "service {service:?} carries {theirs}, but this process speaks {ours}: the peer \
          was built with another wire version or message layout; both sides must use the same \
          common::msg (wire version {version})",
-        version = crate::contract::WIRE_VERSION
+        version = common::contract::WIRE_VERSION
     )]
     IncompatibleTypes {
         /// The service.

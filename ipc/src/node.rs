@@ -6,32 +6,33 @@
 //! A node loop is then a handful of lines:
 //!
 //! ```no_run
-//! # use common::{node::{Node, Next}, msg::{PlantState, TorqueCmd}, service::Domain};
-//! # fn main() -> Result<(), common::ipc::IpcError> {
+//! # use common::msg::{PlantState, TorqueCmd};
+//! # use ipc::{node::{Node, Next}, service::Domain};
+//! # fn main() -> Result<(), ipc::IpcError> {
 //! let mut node = Node::join(&Domain::unique("doc"), "controller")?;
 //! let states = node.input::<PlantState>()?;
 //! let torques = node.output::<TorqueCmd>()?;
 //! while let Next::Input(state) = node.next(&states)? {
-//!     node.hop("state_to_controller", state.stamp_publish_ns, common::ipc::monotonic_ns());
+//!     node.hop("state_to_controller", state.stamp_publish_ns, ipc::monotonic_ns());
 //!     torques.publish(&TorqueCmd { state_seq: state.seq, ..Default::default() })?;
 //! }
 //! # Ok(()) }
 //! ```
 //!
-//! Waiting is in slices of [`Node::SLICE`], so SIGINT/SIGTERM (caught by iceoryx2, see
-//! [`crate::ipc`]) ends any wait within that time, and a wait longer than [`Node::NOTE_EVERY`]
+//! Waiting is in slices of [`Node::SLICE`], so SIGINT/SIGTERM (caught by iceoryx2, see the
+//! [crate docs](crate)) ends any wait within that time, and a wait longer than [`Node::NOTE_EVERY`]
 //! prints, once per that interval, which service it waits on and which process publishes it.
 
 use std::cell::RefCell;
 use std::rc::Weak;
 use std::time::{Duration, Instant};
 
-use crate::ipc::{
+use crate::service::{Domain, Topic};
+use crate::timing::Timings;
+use crate::{
     monotonic_ns, Frame, FramePublisher, FrameSubscriber, IpcError, Message, Participant,
     Publisher, Refresh, Subscriber, WaitStrategy,
 };
-use crate::service::{Domain, Topic};
-use crate::timing::Timings;
 
 /// What [`Node::next`] returns.
 #[derive(Debug)]

@@ -15,6 +15,10 @@
 
 use std::fmt;
 
+use common::contract::{Contract, MessageSpec};
+
+use crate::Qos;
+
 /// Default run prefix when no `--domain` is given.
 pub const DEFAULT_DOMAIN: &str = "biped";
 
@@ -159,13 +163,13 @@ impl std::str::FromStr for Domain {
 /// The publish-subscribe topics of the system, named by who publishes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Topic {
-    /// [`crate::msg::PlantState`], plant → controller: what the robot senses.
+    /// [`common::msg::PlantState`], plant → controller: what the robot senses.
     PlantState,
-    /// [`crate::msg::TorqueCmd`], controller → plant.
+    /// [`common::msg::TorqueCmd`], controller → plant.
     Torque,
-    /// [`crate::msg::HeadPose`] (ψ), vision (or the plant's motion capture) → controller.
+    /// [`common::msg::HeadPose`] (ψ), vision (or the plant's motion capture) → controller.
     HeadPose,
-    /// Camera frames ([`crate::msg::FrameHeader`] + RGB8 pixels), plant → vision.
+    /// Camera frames ([`common::msg::FrameHeader`] + RGB8 pixels), plant → vision.
     CameraImage,
     /// The simulator's ground truth (`plant::eval::Truth`), plant → statistics and reports
     /// only; never read by the controller or the estimator.
@@ -223,6 +227,91 @@ impl Topic {
             Topic::Torque => "controller",
             Topic::HeadPose => "vision",
         }
+    }
+}
+
+/// The whole wire contract ([`common::contract`]): the messages of [`common::msg`], every
+/// [`Topic`]'s service name and settings ([`Qos`]) and the constants, with `truth`, the layout of the plant's
+/// evaluation message (a type of the plant crate, on `{domain}/eval/truth`).
+pub fn contract(truth: MessageSpec) -> Contract {
+    use common::contract::{spec, Constant, TopicSpec, WIRE_VERSION};
+    use common::msg::{
+        encoding, frame_flags, state_flags, torque_flags, ContactPhase, FrameHeader, HeadPose,
+        PlantState, PsiInvalid, TorqueCmd,
+    };
+    let mut messages = std::collections::BTreeMap::new();
+    messages.insert("PlantState", spec::<PlantState>());
+    messages.insert("TorqueCmd", spec::<TorqueCmd>());
+    messages.insert("HeadPose", spec::<HeadPose>());
+    messages.insert("FrameHeader", spec::<FrameHeader>());
+    messages.insert("Truth", truth);
+    let topics = Topic::ALL
+        .iter()
+        .map(|&t| {
+            let q = Qos::of(t);
+            (
+                t.short_name(),
+                TopicSpec {
+                    path: t.path(),
+                    notify_path: format!("{}/notify", t.path()),
+                    message: t.message_name(),
+                    payload: if t == Topic::CameraImage {
+                        "u8_slice"
+                    } else {
+                        "fixed"
+                    },
+                    publisher: t.publisher_role(),
+                    history: q.history,
+                    buffer: q.buffer,
+                    max_publishers: q.max_publishers,
+                    max_subscribers: q.max_subscribers,
+                    max_nodes: q.max_nodes,
+                    max_borrowed_samples: q.max_borrowed,
+                },
+            )
+        })
+        .collect();
+    let consts = |all: &[(&'static str, u64)]| {
+        all.iter()
+            .map(|&(name, value)| Constant { name, value })
+            .collect::<Vec<_>>()
+    };
+    let mut constants = std::collections::BTreeMap::new();
+    let widen = |a: &[(&'static str, u32)]| {
+        a.iter()
+            .map(|&(n, v)| (n, u64::from(v)))
+            .collect::<Vec<_>>()
+    };
+    constants.insert("state_flags", consts(&widen(&state_flags::ALL)));
+    constants.insert("torque_flags", consts(&widen(&torque_flags::ALL)));
+    constants.insert("encoding", consts(&widen(&encoding::ALL)));
+    constants.insert("frame_flags", consts(&widen(&frame_flags::ALL)));
+    constants.insert(
+        "psi_invalid",
+        consts(
+            &PsiInvalid::ALL
+                .iter()
+                .map(|&(n, r)| (n, r as u64))
+                .collect::<Vec<_>>(),
+        ),
+    );
+    constants.insert(
+        "contact_phase",
+        consts(
+            &ContactPhase::ALL
+                .iter()
+                .map(|&p| (p.name(), p as u64))
+                .collect::<Vec<_>>(),
+        ),
+    );
+    constants.insert("pose_source", consts(&[("truth", 0), ("vision", 1)]));
+    constants.insert("support", consts(&[("right", 0), ("left", 1)]));
+    Contract {
+        version: WIRE_VERSION,
+        node_name_pattern: "{domain}.{role}-{pid}",
+        messages,
+        topics,
+        constants,
     }
 }
 

@@ -13,8 +13,8 @@ use iceoryx2::port::update_connections::UpdateConnections;
 
 use iceoryx2::service::header::payload_header::PayloadHeader;
 
-use super::{monotonic_ns, wait_with, Ipc, IpcError, Message, NodeId, Refresh, WaitStrategy};
-use crate::contract::Described;
+use crate::{monotonic_ns, wait_with, Ipc, IpcError, Message, NodeId, Refresh, WaitStrategy};
+use common::contract::Described;
 
 /// The ports of a [`Publisher`], shared with its node's refresh list.
 #[derive(Debug)]

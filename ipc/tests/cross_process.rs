@@ -5,9 +5,9 @@
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-use common::ipc::{domain_files, Participant, WaitStrategy};
 use common::msg::{state_flags, PlantState, TorqueCmd};
-use common::service::Domain;
+use ipc::service::Domain;
+use ipc::{domain_files, Participant, WaitStrategy};
 
 const CHILD_ENV: &str = "BIPED_TEST_CONTROLLER_DOMAIN";
 
@@ -37,7 +37,7 @@ fn child_controller() {
         let mut cmd = TorqueCmd {
             seq,
             state_seq: state.seq,
-            stamp_state_received_ns: common::ipc::monotonic_ns(),
+            stamp_state_received_ns: ipc::monotonic_ns(),
             controller_id: std::process::id(),
             ..Default::default()
         };
@@ -79,8 +79,8 @@ fn reap(child: &mut Child, timeout: Duration) -> bool {
 /// Publishes state `seq` until a torque answering it arrives (the child may still be
 /// starting, and a late subscriber gets the history only on the next send).
 fn exchange(
-    tx: &common::ipc::Publisher<PlantState>,
-    rx: &common::ipc::Subscriber<TorqueCmd>,
+    tx: &ipc::Publisher<PlantState>,
+    rx: &ipc::Subscriber<TorqueCmd>,
     state: &PlantState,
     timeout: Duration,
 ) -> Option<TorqueCmd> {

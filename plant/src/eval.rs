@@ -10,10 +10,10 @@
 //! the plant itself publishes the exact ψ on `{domain}/vision/psi`, like a motion-capture
 //! system in a lab, instead of rendering camera frames.
 
-use common::ipc::Message;
 use common::msg::{HeadPose, PoseSource, NO_SEQ};
-use common::service::Topic;
 use iceoryx2::prelude::ZeroCopySend;
+use ipc::service::Topic;
+use ipc::Message;
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion};
 
 use crate::Plant;

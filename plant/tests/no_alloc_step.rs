@@ -5,7 +5,7 @@
 
 use measure::alloc_count::{allocations, Counting};
 
-use common::config::ConfigFile;
+use ipc::config::ConfigFile;
 use laws::{ControlLaw, Vla, VlaConfig};
 use model::Humanoid;
 use plant::eval::{head_in_world, Mocap};

@@ -181,7 +181,7 @@ pub fn domain(tag: &str) -> String {
 
 /// Files of `domain` left in shared memory or iceoryx2's directories.
 pub fn leftovers(domain: &str) -> Vec<PathBuf> {
-    common::ipc::domain_files(&common::service::Domain::new(domain).expect("domain"))
+    ipc::domain_files(&ipc::service::Domain::new(domain).expect("domain"))
 }
 
 /// Waits until `proc`'s stderr contains `needle`; panics with the stderr after `timeout`.

@@ -4,7 +4,7 @@
 //! The flags are read from the plant's own record of every state it published (run.mcap),
 //! not from the states this test received: while the fallback holds the robot the plant
 //! does not wait for its controller, and a reader descheduled for a few periods loses the
-//! oldest states (a subscriber keeps the newest 4, `common::ipc::Qos`). Under load this
+//! oldest states (a subscriber keeps the newest 4, `ipc::Qos`). Under load this
 //! test once missed the 12 states after its SHUTDOWN command that way and read the
 //! fallback's start as 12 states late.
 
@@ -12,8 +12,8 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use biped_tests::{assert_no_leftovers, bin, config_with, domain, read_json, test_dir, Proc};
-use common::ipc::{Participant, WaitStrategy};
 use common::msg::{state_flags as f, torque_flags, PlantState, TorqueCmd};
+use ipc::{Participant, WaitStrategy};
 
 fn plant(cfg: &str, dom: &str, dir: &Path, mode: &str) -> Proc {
     let out = dir.to_string_lossy().into_owned();
@@ -35,7 +35,7 @@ fn drive(
     plant: &mut Proc,
     mut answer: impl FnMut(&PlantState) -> Option<TorqueCmd>,
 ) -> Vec<(PlantState, Instant)> {
-    let d = common::service::Domain::new(dom).expect("domain");
+    let d = ipc::service::Domain::new(dom).expect("domain");
     let part = Participant::new(&d, "flags-controller").expect("participant");
     let states = part
         .subscriber::<PlantState>(WaitStrategy::Hybrid {

@@ -318,7 +318,7 @@ fn a_vision_process_started_far_along_the_course_resumes_at_the_saved_psi() {
         .messages::<plant::eval::Truth>(names[plant::record::topic::TRUTH])
         .map(|t| (t.seq, t))
         .collect();
-    let w_t_r = common::config::ConfigFile::load(&swap.cfg)
+    let w_t_r = ipc::config::ConfigFile::load(&swap.cfg)
         .expect("config")
         .scene
         .target_pose();
@@ -471,14 +471,14 @@ fn a_bad_config_or_domain_is_refused_by_every_process() {
 
 #[test]
 fn torques_with_nan_or_inf_are_rejected_counted_and_never_integrated() {
-    use common::ipc::{Participant, WaitStrategy};
     use common::msg::{state_flags, PlantState, TorqueCmd};
+    use ipc::{Participant, WaitStrategy};
     let dir = test_dir("nan");
     let cfg = config(&dir, 0.3);
     let dom = domain("nan");
     let mut plant = start("plant", &cfg, &dom, &dir, &[]);
     // This test is the controller: hold still, but poison every 10th answer.
-    let d = common::service::Domain::new(&dom).expect("domain");
+    let d = ipc::service::Domain::new(&dom).expect("domain");
     let part = Participant::new(&d, "nan-controller").expect("participant");
     let states = part
         .subscriber::<PlantState>(WaitStrategy::Hybrid {

@@ -22,10 +22,10 @@ use biped_tests::{
     assert_no_leftovers, bin, domain, expect_clean_exit, leftovers, plant_log, python, read_json,
     test_dir, u64_of, wait_for_stderr, workspace_root, Proc,
 };
-use common::ipc::Qos;
 use common::msg::{HeadPose, PlantState, TorqueCmd};
-use common::service::{Domain, Topic};
 use core::mem::{align_of, offset_of, size_of};
+use ipc::service::{Domain, Topic};
+use ipc::Qos;
 use serde_json::Value;
 
 /// The tests that start processes run one at a time: three of them on this 2-core machine

@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use biped_tests::{bin, camera, config_with, domain, leftovers, read_json, test_dir, u64_of, Proc};
 use common::msg::{frame_flags, FrameHeader};
-use common::node::Node;
-use common::service::Domain;
+use ipc::node::Node;
+use ipc::service::Domain;
 
 #[test]
 fn stale_and_malformed_frames_are_dropped_counted_and_named() {

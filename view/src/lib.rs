@@ -26,15 +26,15 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result};
-use common::ipc::{monotonic_ns, Subscriber, WaitStrategy};
 use common::msg::{state_flags, HeadPose, PlantState, TorqueCmd};
-use common::node::Node;
-use common::service::Domain;
 use common::Side;
 use foxglove::messages::log::Level;
 use foxglove::messages::{FrameTransforms, Log};
 use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{Context, PartialMetadata, Schema, WebSocketServer};
+use ipc::node::Node;
+use ipc::service::Domain;
+use ipc::{monotonic_ns, Subscriber, WaitStrategy};
 use model::Humanoid;
 use plant::eval::Truth;
 use plant::record::{link_names, StatePoses};
@@ -175,7 +175,7 @@ fn log_json(ch: &foxglove::RawChannel, v: &serde_json::Value, now: u64) {
 }
 
 /// Drains `sub` (oldest first).
-fn drain<M: common::ipc::Message>(sub: &Subscriber<M>, mut each: impl FnMut(M)) -> Result<()> {
+fn drain<M: ipc::Message>(sub: &Subscriber<M>, mut each: impl FnMut(M)) -> Result<()> {
     while let Some(m) = sub.try_receive()? {
         each(m);
     }
@@ -270,7 +270,7 @@ pub fn view(a: &ViewArgs) -> Result<()> {
             let arrived = monotonic_ns();
             if live.run_id != Some(s.run_id) {
                 if live.run_id.is_some() {
-                    *node.timings_mut() = common::timing::Timings::new();
+                    *node.timings_mut() = ipc::timing::Timings::new();
                 }
                 live.run_id = Some(s.run_id);
                 live.states.clear();

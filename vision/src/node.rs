@@ -19,11 +19,11 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use camera::image::ImageView;
 use camera::{Source, VisionConfig};
-use common::config::ConfigFile;
-use common::ipc::monotonic_ns;
 use common::msg::{frame_flags, FrameHeader, HeadPose};
-use common::node::{Next, Node};
-use common::service::{Domain, Topic};
+use ipc::config::ConfigFile;
+use ipc::monotonic_ns;
+use ipc::node::{Next, Node};
+use ipc::service::{Domain, Topic};
 use serde::Serialize;
 
 use crate::pipeline::{pose_of, Tracker};
@@ -34,7 +34,7 @@ use crate::resume::{PoseFile, PoseSaver};
 pub struct RunArgs {
     /// The config and the domain.
     #[command(flatten)]
-    pub peer: common::cli::PeerArgs,
+    pub peer: ipc::cli::PeerArgs,
     /// Where to write vision.mcap (each ψ published; unless `--no-log` or `run.log = false`),
     /// timing_vision.json and summary_vision.json (nothing if absent).
     #[arg(long)]
@@ -114,7 +114,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     cfg.validate().map_err(anyhow::Error::msg)?;
     if args.rt_priority > 0 {
         // Before the tracker: the estimator's helper threads inherit the policy.
-        let got = common::node::realtime_scheduling(args.rt_priority);
+        let got = ipc::node::realtime_scheduling(args.rt_priority);
         eprintln!("vision: real-time scheduling: {got}");
     }
     let new_tracker = || Tracker::new(&cfg, &file.scene).map_err(anyhow::Error::msg);

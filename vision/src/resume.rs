@@ -22,7 +22,7 @@
 use std::path::{Path, PathBuf};
 
 use common::msg::HeadPose;
-use common::service::Domain;
+use ipc::service::Domain;
 use serde::{Deserialize, Serialize};
 
 /// Simulated time between two saves of the pose, s (10 Hz: the head moves about 3 cm

@@ -126,6 +126,6 @@ fn run_child(case: Case, peer: &str, args: &Args) -> Result<()> {
     }
 }
 
-fn strategy(case: Case, args: &Args) -> common::ipc::WaitStrategy {
+fn strategy(case: Case, args: &Args) -> ::ipc::WaitStrategy {
     ours::strategy_of(case, Duration::from_micros(args.hybrid_spin_us))
 }

@@ -22,11 +22,11 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, Subcommand};
 use common::contract::{as_bytes, from_bytes};
-use common::ipc::{monotonic_ns, WaitStrategy};
 use common::msg::{PlantState, TorqueCmd};
-use common::node::{Next, Node};
-use common::service::Domain;
 use hdrhistogram::Histogram;
+use ipc::node::{Next, Node};
+use ipc::service::Domain;
+use ipc::{monotonic_ns, WaitStrategy};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -173,8 +173,8 @@ trait Way {
 
 struct Shm {
     node: Node,
-    states: common::ipc::Publisher<PlantState>,
-    torques: common::ipc::Subscriber<TorqueCmd>,
+    states: ipc::Publisher<PlantState>,
+    torques: ipc::Subscriber<TorqueCmd>,
 }
 
 impl Shm {

@@ -14,9 +14,9 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use common::ipc::monotonic_ns;
 use common::msg::{torque_flags, PlantState, TorqueCmd};
-use common::service::Topic;
+use ipc::monotonic_ns;
+use ipc::service::Topic;
 
 use super::realtime::Schedule;
 use super::Session;

@@ -32,12 +32,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use camera::VisionConfig;
-use common::config::{ConfigFile, RunSection};
-use common::ipc::{monotonic_ns, Publisher, Subscriber, WaitStrategy};
 use common::msg::{state_flags, torque_flags, HeadPose, PlantState, TorqueCmd, TorqueError};
-use common::node::Node;
-use common::service::{Domain, Topic};
 use common::N_JOINTS;
+use ipc::config::{ConfigFile, RunSection};
+use ipc::node::Node;
+use ipc::service::{Domain, Topic};
+use ipc::{monotonic_ns, Publisher, Subscriber, WaitStrategy};
 use serde::Serialize;
 
 use crate::eval::Truth;
@@ -74,7 +74,7 @@ impl Mode {
 pub struct RunArgs {
     /// The config and the domain.
     #[command(flatten)]
-    pub peer: common::cli::PeerArgs,
+    pub peer: ipc::cli::PeerArgs,
     /// Lockstep or real time.
     #[arg(long, value_enum, default_value = "lockstep")]
     pub mode: Mode,
@@ -330,7 +330,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         domain.service_name(Topic::Torque)
     );
     if args.mode == Mode::Realtime {
-        session.summary.scheduling = common::node::realtime_scheduling(args.rt_priority);
+        session.summary.scheduling = ipc::node::realtime_scheduling(args.rt_priority);
         eprintln!(
             "plant: real-time scheduling: {}; log {}",
             session.summary.scheduling,

@@ -16,8 +16,8 @@
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use common::ipc::monotonic_ns;
 use common::msg::{PlantState, TorqueCmd};
+use ipc::monotonic_ns;
 
 use super::{RunArgs, Session};
 

@@ -23,11 +23,11 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use camera::VisionConfig;
-use common::config::ConfigFile;
-use common::ipc::{monotonic_ns, Publisher, Subscriber, WaitStrategy};
 use common::msg::{state_flags, torque_flags, HeadPose, PlantState, TorqueCmd};
-use common::node::Node;
-use common::service::{Domain, Topic};
+use ipc::config::ConfigFile;
+use ipc::node::Node;
+use ipc::service::{Domain, Topic};
+use ipc::{monotonic_ns, Publisher, Subscriber, WaitStrategy};
 use logbook::Recording;
 use serde::Serialize;
 
@@ -52,7 +52,7 @@ pub struct ReplayArgs {
     /// The recorded run (`run.mcap` of `plant run`, `biped run` or the in-process runner).
     pub file: PathBuf,
     /// Run prefix of the iceoryx2 services (letters, digits, `-`).
-    #[arg(long, default_value = common::service::DEFAULT_DOMAIN)]
+    #[arg(long, default_value = ipc::service::DEFAULT_DOMAIN)]
     pub domain: String,
     /// A preset or TOML config for the sensors (default: the config recorded in the file).
     #[arg(long)]

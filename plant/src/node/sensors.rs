@@ -14,12 +14,12 @@ use std::thread::JoinHandle;
 use anyhow::{Context, Result};
 use camera::image::ImageViewMut;
 use camera::{HeadCamera, VisionConfig};
-use common::ipc::{monotonic_ns, Publisher};
 use common::msg::{frame_flags, FrameHeader, HeadPose};
-use common::node::Node;
-use common::service::Domain;
-use common::timing::Timings;
 use crossbeam_channel::{bounded, Sender, TrySendError};
+use ipc::node::Node;
+use ipc::service::Domain;
+use ipc::timing::Timings;
+use ipc::{monotonic_ns, Publisher};
 use nalgebra::Isometry3;
 
 use crate::eval::Mocap;
@@ -98,7 +98,7 @@ impl Sensors {
                     .name("camera".into())
                     .spawn(move || {
                         if rt_priority > 0 {
-                            let got = common::node::realtime_scheduling(rt_priority);
+                            let got = ipc::node::realtime_scheduling(rt_priority);
                             eprintln!("plant: camera thread scheduling: {got}");
                         }
                         camera_thread(head, &domain, rx)
