@@ -151,7 +151,7 @@ pub fn export_csv(mcap: &Path, dir: &Path) -> Result<Vec<std::path::PathBuf>> {
     if !psi.is_empty() {
         out("psi.csv", psi.len(), write_csv(&dir.join("psi.csv"), &psi))?;
     }
-    let terms: Vec<laws::wire::TermsRecord> = rec.messages(controller::log::TERMS).collect();
+    let terms: Vec<common::terms::TermsRecord> = rec.messages(controller::log::TERMS).collect();
     if !terms.is_empty() {
         out(
             "controller.csv",

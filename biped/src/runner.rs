@@ -15,7 +15,7 @@ use model::Humanoid;
 use plant::{Plant, SimState, StepInfo};
 
 use crate::config::RunConfig;
-use laws::wire::TermsRecord;
+use laws::wire::terms_record;
 use plant::eval::{Mocap, Truth};
 use plant::record::Recorder;
 use plant::wire::SimRecord;
@@ -331,7 +331,7 @@ impl Runner {
                 }
                 if let Some(l) = &terms_log {
                     let stale = valid.is_none_or(|p| p.state_seq != k);
-                    let r = TermsRecord::new(obs.t, &self.law.terms().unwrap_or_default(), stale);
+                    let r = terms_record(obs.t, &self.law.terms().unwrap_or_default(), stale);
                     controller::log::record(l, &r)?;
                 }
             }

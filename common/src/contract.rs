@@ -178,11 +178,17 @@ pub fn clean_doc(doc: &str) -> String {
     out.trim().to_owned()
 }
 
-/// Declares a wire message: a `#[repr(C)]`, `Copy`, `Default` struct deriving iceoryx2's
-/// `ZeroCopySend` under `type_name`, and its [`Described`] field table, from one
-/// declaration. Every field must be public, documented (meaning, unit, frame) and of a
-/// [`WireType`]. The calling module must have `iceoryx2::prelude::ZeroCopySend` in scope
-/// (the derive names the trait unqualified).
+/// Declares a wire message: a `#[repr(C)]`, `Copy`, `Default` struct and its [`Described`]
+/// field table, from one declaration. Every field must be public, documented (meaning,
+/// unit, frame) and of a [`WireType`].
+///
+/// With this crate's feature `iceoryx2` (which the crates that send messages over shared
+/// memory enable), the struct also derives iceoryx2's `ZeroCopySend` under `type_name`, the
+/// name iceoryx2 compares when a port opens a service. The feature is this crate's, not the
+/// calling crate's: a crate that declares messages with it while the feature is on must
+/// depend on iceoryx2 and have `iceoryx2::prelude::ZeroCopySend` in scope (the derive names
+/// the trait unqualified). Without the feature, `type_name` is only the [`Described`] type
+/// name.
 #[macro_export]
 macro_rules! wire_message {
     (
@@ -192,12 +198,14 @@ macro_rules! wire_message {
             $( $(#[doc = $fdoc:literal])* pub $field:ident : $ty:ty ),* $(,)?
         }
     ) => {
-        $(#[doc = $doc])*
-        #[repr(C)]
-        #[derive(Debug, Clone, Copy, PartialEq, Default, iceoryx2::prelude::ZeroCopySend)]
-        #[type_name($tn)]
-        pub struct $name {
-            $( $(#[doc = $fdoc])* pub $field: $ty ),*
+        $crate::__zero_copy_send! {
+            #[type_name($tn)]
+            $(#[doc = $doc])*
+            #[repr(C)]
+            #[derive(Debug, Clone, Copy, PartialEq, Default)]
+            pub struct $name {
+                $( $(#[doc = $fdoc])* pub $field: $ty ),*
+            }
         }
 
         impl $crate::contract::Described for $name {
@@ -215,6 +223,30 @@ macro_rules! wire_message {
                 ),*]
             }
         }
+    };
+}
+
+/// The struct of [`wire_message!`](crate::wire_message) with iceoryx2's `ZeroCopySend`
+/// derived under its type name (feature `iceoryx2` on).
+#[cfg(feature = "iceoryx2")]
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __zero_copy_send {
+    (#[type_name($tn:literal)] $($item:tt)*) => {
+        #[derive(iceoryx2::prelude::ZeroCopySend)]
+        #[type_name($tn)]
+        $($item)*
+    };
+}
+
+/// The struct of [`wire_message!`](crate::wire_message) as declared (feature `iceoryx2`
+/// off).
+#[cfg(not(feature = "iceoryx2"))]
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __zero_copy_send {
+    (#[type_name($tn:literal)] $($item:tt)*) => {
+        $($item)*
     };
 }
 

@@ -3,8 +3,8 @@
 //! generator so that every process is reproducible from a seed.
 //!
 //! The wire contract between the processes is [`msg`] (described as data in [`contract`]);
-//! [`config`] holds the configuration values and the error type the processes share, and
-//! [`csvlog`] the CSV rows of the logs' records. The iceoryx2 transport, the service names,
+//! [`config`] holds the configuration values and the error type the processes share,
+//! [`terms`] the controller's log record, and [`csvlog`] the CSV rows of the logs' records. The iceoryx2 transport, the service names,
 //! the node runtime and the reading of the configuration file are the `ipc` crate's.
 
 pub mod config;
@@ -15,6 +15,7 @@ pub mod joints;
 pub mod msg;
 pub mod rng;
 pub mod scene;
+pub mod terms;
 
 pub use contact::ContactPhase;
 pub use joints::{Side, N_JOINTS};

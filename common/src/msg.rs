@@ -2,10 +2,12 @@
 //!
 //! Every type here is `#[repr(C)]`, holds only fixed arrays, integers and floats (no
 //! pointers, no `bool`, no Rust enums: a byte read from shared memory written by another
-//! program must never be undefined behaviour), and derives iceoryx2's `ZeroCopySend`
-//! with a versioned `#[type_name]` (`biped::v2::…`, [`WIRE_VERSION`]). iceoryx2 refuses to
-//! connect two ports whose type name, size or alignment differ (`IncompatibleTypes`), so
-//! the type name **and** the field order below are the contract. Each type is declared
+//! program must never be undefined behaviour), and, with this crate's feature `iceoryx2`,
+//! derives iceoryx2's `ZeroCopySend` with a versioned `#[type_name]` (`biped::v2::…`,
+//! [`WIRE_VERSION`]). The same name is [`crate::contract::Described::TYPE_NAME`], with or
+//! without the feature, the name the logs record. iceoryx2 refuses to connect two ports
+//! whose type name, size or alignment differ (`IncompatibleTypes`), so the type name
+//! **and** the field order below are the contract. Each type is declared
 //! with [`wire_message!`](crate::wire_message), which also records its layout for
 //! [`crate::contract`]: the machine-readable description other languages' mirrors are
 //! made from. Padding is explicit (`_reserved` fields, always zero).
@@ -36,6 +38,7 @@
 
 pub use crate::contract::WIRE_VERSION;
 use crate::joints::{joint_name, Side, N_JOINTS, SUPPORT_PIVOT};
+#[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
 
 /// `seq` value meaning "no message" (e.g. no torque was applied: fallback).
@@ -519,19 +522,15 @@ mod tests {
 
     #[test]
     fn type_names_carry_the_wire_version() {
-        // SAFETY: `type_name` is unsafe only because implementors promise uniqueness.
-        let names = unsafe {
-            [
-                PlantState::type_name(),
-                TorqueCmd::type_name(),
-                HeadPose::type_name(),
-                FrameHeader::type_name(),
-            ]
-        };
+        let names = [
+            PlantState::TYPE_NAME,
+            TorqueCmd::TYPE_NAME,
+            HeadPose::TYPE_NAME,
+            FrameHeader::TYPE_NAME,
+        ];
         for n in names {
             assert!(n.starts_with(&format!("biped::v{WIRE_VERSION}::")), "{n}");
         }
-        assert_eq!(names[0], PlantState::TYPE_NAME);
     }
 
     #[test]

@@ -1,10 +1,10 @@
 //! The controller's log, `controller.mcap`: the law's terms for every state it answered
-//! (`/controller/terms`, [`laws::wire::TermsRecord`]; `biped export` turns it into
+//! (`/controller/terms`, [`common::terms::TermsRecord`]; `biped export` turns it into
 //! `controller.csv`). The controller process and the in-process runner write it alike.
 
 use std::path::Path;
 
-use laws::wire::TermsRecord;
+use common::terms::TermsRecord;
 use logbook::{LogError, Logbook, LogbookSpec, RawTopic};
 
 /// The topic of the terms.

@@ -29,7 +29,7 @@ use ipc::monotonic_ns;
 use ipc::node::{Next, Node};
 use ipc::service::{Domain, Topic};
 use laws::posture::PostureHold;
-use laws::wire::{observation, TermsRecord};
+use laws::wire::{observation, terms_record};
 use laws::{ControlLaw, Vla, VlaConfig};
 use serde::Serialize;
 
@@ -304,7 +304,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         last_state = Some(state);
         if let Some(l) = &log {
             let stale = psi_ok.is_none_or(|p| p.state_seq != state.seq);
-            let r = TermsRecord::new(obs.t, &law.terms().unwrap_or_default(), stale);
+            let r = terms_record(obs.t, &law.terms().unwrap_or_default(), stale);
             crate::log::record(l, &r)?;
         }
     }

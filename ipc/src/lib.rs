@@ -867,6 +867,29 @@ pub fn domain_files(domain: &Domain) -> Vec<std::path::PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use common::contract::Described;
+
+    #[test]
+    fn iceoryx2_type_names_are_the_described_ones() {
+        // SAFETY: `type_name` is unsafe only because implementors promise uniqueness.
+        let names = unsafe {
+            [
+                PlantState::type_name(),
+                TorqueCmd::type_name(),
+                HeadPose::type_name(),
+                FrameHeader::type_name(),
+            ]
+        };
+        assert_eq!(
+            names,
+            [
+                PlantState::TYPE_NAME,
+                TorqueCmd::TYPE_NAME,
+                HeadPose::TYPE_NAME,
+                FrameHeader::TYPE_NAME,
+            ]
+        );
+    }
 
     #[test]
     fn qos_history_fits_the_buffer() {

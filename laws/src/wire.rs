@@ -1,12 +1,11 @@
 //! The controller's side of the wire contract: an [`Observation`] from a
-//! [`common::msg::PlantState`] and the newest ψ, and the per-period log of the law's terms.
-//! The controller process and the in-process runner share these.
+//! [`common::msg::PlantState`] and the newest ψ, and the per-period log record of the law's
+//! terms ([`terms_record`], a [`TermsRecord`]). The controller process and the in-process
+//! runner share these.
 
 use common::msg::{HeadPose, PlantState, StateError};
-use common::N_JOINTS;
+use common::terms::TermsRecord;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
-
-use iceoryx2::prelude::ZeroCopySend;
 
 use crate::{Observation, Psi, Terms};
 
@@ -62,75 +61,16 @@ pub fn observation(state: &PlantState, psi: Option<&HeadPose>) -> Result<Observa
     })
 }
 
-common::wire_message! {
-    /// The law's terms for one state: the `/controller/terms` channel of `controller.mcap`
-    /// (exported as `controller.csv`).
-    #[type_name("biped::v2::ControllerTerms")]
-    pub struct TermsRecord {
-        /// Simulation time of the state answered, s.
-        pub t: f64,
-        /// τh, N·m.
-        pub head: [f64; 17],
-        /// τt, N·m.
-        pub feedforward: [f64; 17],
-        /// τw, N·m.
-        pub waist: [f64; 17],
-        /// τg, the gait terms, N·m.
-        pub gait: [f64; 17],
-        /// δψ, position part in the head frame, m.
-        pub delta_psi: [f64; 3],
-        /// 1 if ψ was missing or invalid and the last valid one was used.
-        pub psi_stale: u8,
-        /// Always zero; keeps the layout free of implicit padding.
-        pub _reserved: [u8; 7],
-    }
-}
-
-impl TermsRecord {
-    /// The record of the law's `terms` for the state at `t`.
-    pub fn new(t: f64, terms: &Terms, psi_stale: bool) -> Self {
-        Self {
-            t,
-            head: terms.head,
-            feedforward: terms.feedforward,
-            waist: terms.waist,
-            gait: terms.gait,
-            delta_psi: terms.delta_psi,
-            psi_stale: u8::from(psi_stale),
-            _reserved: [0; 7],
-        }
-    }
-}
-
-impl common::csvlog::CsvRecord for TermsRecord {
-    fn header() -> String {
-        let mut h = vec!["t".to_string()];
-        for p in ["tau_h", "tau_t", "tau_w", "tau_g"] {
-            for i in 1..=N_JOINTS {
-                h.push(format!("{p}{i}"));
-            }
-        }
-        h.extend([
-            "dpsi_x".into(),
-            "dpsi_y".into(),
-            "dpsi_z".into(),
-            "psi_stale".into(),
-        ]);
-        h.join(",")
-    }
-
-    fn write_row(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
-        write!(w, "{}", self.t)?;
-        for v in self
-            .head
-            .iter()
-            .chain(&self.feedforward)
-            .chain(&self.waist)
-            .chain(&self.gait)
-            .chain(&self.delta_psi)
-        {
-            write!(w, ",{v}")?;
-        }
-        write!(w, ",{}", self.psi_stale)
+/// The record of the law's `terms` for the state at `t`.
+pub fn terms_record(t: f64, terms: &Terms, psi_stale: bool) -> TermsRecord {
+    TermsRecord {
+        t,
+        head: terms.head,
+        feedforward: terms.feedforward,
+        waist: terms.waist,
+        gait: terms.gait,
+        delta_psi: terms.delta_psi,
+        psi_stale: u8::from(psi_stale),
+        _reserved: [0; 7],
     }
 }
