@@ -1,7 +1,7 @@
 //! What the benchmarks, the allocation tests and the long commands share, none of it part of
 //! a process's loop:
 //!
-//! - [`bench`]: the median of repeated measurements, settings from the environment, the
+//! - [`bench`](mod@bench): the median of repeated measurements, settings from the environment, the
 //!   calling thread's CPU time;
 //! - [`alloc_count`]: a global allocator that counts heap allocations, for the tests that
 //!   check a hot path allocates nothing;
