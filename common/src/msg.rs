@@ -2,10 +2,12 @@
 //!
 //! Every type here is `#[repr(C)]`, holds only fixed arrays, integers and floats (no
 //! pointers, no `bool`, no Rust enums: a byte read from shared memory written by another
-//! program must never be undefined behaviour), and derives iceoryx2's `ZeroCopySend`
-//! with a versioned `#[type_name]` (`biped::v2::…`, [`WIRE_VERSION`]). iceoryx2 refuses to
-//! connect two ports whose type name, size or alignment differ (`IncompatibleTypes`), so
-//! the type name **and** the field order below are the contract. Each type is declared
+//! program must never be undefined behaviour), and, with this crate's feature `iceoryx2`,
+//! derives iceoryx2's `ZeroCopySend` with a versioned `#[type_name]` (`biped::v2::…`,
+//! [`WIRE_VERSION`]). The same name is [`crate::contract::Described::TYPE_NAME`], with or
+//! without the feature, the name the logs record. iceoryx2 refuses to connect two ports
+//! whose type name, size or alignment differ (`IncompatibleTypes`), so the type name
+//! **and** the field order below are the contract. Each type is declared
 //! with [`wire_message!`](crate::wire_message), which also records its layout for
 //! [`crate::contract`]: the machine-readable description other languages' mirrors are
 //! made from. Padding is explicit (`_reserved` fields, always zero).
@@ -27,16 +29,16 @@
 //!   positive counter-clockwise seen with the robot walking to the right (about −y).
 //! - World frame: x forward, y left, z up, origin on the floor at the start position.
 //! - Quaternions are unit, ordered `[w, x, y, z]`.
-//! - `stamp_*_ns` fields are `CLOCK_MONOTONIC` in ns ([`crate::ipc::monotonic_ns`]): one
+//! - `stamp_*_ns` fields are `CLOCK_MONOTONIC` in ns (`ipc::monotonic_ns`): one
 //!   clock for the whole machine, so stamps from different processes are comparable. The
-//!   publish stamp is the sender's to fill, just before sending ([`crate::ipc::Publisher`]
+//!   publish stamp is the sender's to fill, just before sending (`ipc::Publisher`
 //!   does it).
 //! - `seq` fields count from 0 per publisher run; `u64::MAX` ([`NO_SEQ`]) means "none".
 //! - Simulation time `t_sim` is seconds since the plant started (simulated, not wall).
 
 pub use crate::contract::WIRE_VERSION;
-use crate::contract::{Constant, Contract, MessageSpec, TopicSpec};
 use crate::joints::{joint_name, Side, N_JOINTS, SUPPORT_PIVOT};
+#[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
 
 /// `seq` value meaning "no message" (e.g. no torque was applied: fallback).
@@ -501,88 +503,6 @@ impl HeadPose {
     }
 }
 
-/// The whole wire contract ([`crate::contract`]), with `truth`, the layout of the plant's
-/// evaluation message (a type of the plant crate, on `{domain}/eval/truth`).
-pub fn contract(truth: MessageSpec) -> Contract {
-    use crate::contract::spec;
-    use crate::ipc::Qos;
-    use crate::service::Topic;
-    let mut messages = std::collections::BTreeMap::new();
-    messages.insert("PlantState", spec::<PlantState>());
-    messages.insert("TorqueCmd", spec::<TorqueCmd>());
-    messages.insert("HeadPose", spec::<HeadPose>());
-    messages.insert("FrameHeader", spec::<FrameHeader>());
-    messages.insert("Truth", truth);
-    let topics = Topic::ALL
-        .iter()
-        .map(|&t| {
-            let q = Qos::of(t);
-            (
-                t.short_name(),
-                TopicSpec {
-                    path: t.path(),
-                    notify_path: format!("{}/notify", t.path()),
-                    message: t.message_name(),
-                    payload: if t == Topic::CameraImage {
-                        "u8_slice"
-                    } else {
-                        "fixed"
-                    },
-                    publisher: t.publisher_role(),
-                    history: q.history,
-                    buffer: q.buffer,
-                    max_publishers: q.max_publishers,
-                    max_subscribers: q.max_subscribers,
-                    max_nodes: q.max_nodes,
-                    max_borrowed_samples: q.max_borrowed,
-                },
-            )
-        })
-        .collect();
-    let consts = |all: &[(&'static str, u64)]| {
-        all.iter()
-            .map(|&(name, value)| Constant { name, value })
-            .collect::<Vec<_>>()
-    };
-    let mut constants = std::collections::BTreeMap::new();
-    let widen = |a: &[(&'static str, u32)]| {
-        a.iter()
-            .map(|&(n, v)| (n, u64::from(v)))
-            .collect::<Vec<_>>()
-    };
-    constants.insert("state_flags", consts(&widen(&state_flags::ALL)));
-    constants.insert("torque_flags", consts(&widen(&torque_flags::ALL)));
-    constants.insert("encoding", consts(&widen(&encoding::ALL)));
-    constants.insert("frame_flags", consts(&widen(&frame_flags::ALL)));
-    constants.insert(
-        "psi_invalid",
-        consts(
-            &PsiInvalid::ALL
-                .iter()
-                .map(|&(n, r)| (n, r as u64))
-                .collect::<Vec<_>>(),
-        ),
-    );
-    constants.insert(
-        "contact_phase",
-        consts(
-            &ContactPhase::ALL
-                .iter()
-                .map(|&p| (p.name(), p as u64))
-                .collect::<Vec<_>>(),
-        ),
-    );
-    constants.insert("pose_source", consts(&[("truth", 0), ("vision", 1)]));
-    constants.insert("support", consts(&[("right", 0), ("left", 1)]));
-    Contract {
-        version: WIRE_VERSION,
-        node_name_pattern: "{domain}.{role}-{pid}",
-        messages,
-        topics,
-        constants,
-    }
-}
-
 // The layout is the contract: a change here must be deliberate (the wire version bumped,
 // the generated mirrors regenerated).
 const _: () = assert!(core::mem::size_of::<PlantState>() == 352);
@@ -602,19 +522,15 @@ mod tests {
 
     #[test]
     fn type_names_carry_the_wire_version() {
-        // SAFETY: `type_name` is unsafe only because implementors promise uniqueness.
-        let names = unsafe {
-            [
-                PlantState::type_name(),
-                TorqueCmd::type_name(),
-                HeadPose::type_name(),
-                FrameHeader::type_name(),
-            ]
-        };
+        let names = [
+            PlantState::TYPE_NAME,
+            TorqueCmd::TYPE_NAME,
+            HeadPose::TYPE_NAME,
+            FrameHeader::TYPE_NAME,
+        ];
         for n in names {
             assert!(n.starts_with(&format!("biped::v{WIRE_VERSION}::")), "{n}");
         }
-        assert_eq!(names[0], PlantState::TYPE_NAME);
     }
 
     #[test]

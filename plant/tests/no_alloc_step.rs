@@ -3,9 +3,9 @@
 //! the ψ gate), counted by a global allocator over two seconds of walking that cross support
 //! switches.
 
-use common::alloc_count::{allocations, Counting};
+use measure::alloc_count::{allocations, Counting};
 
-use common::config::ConfigFile;
+use ipc::config::ConfigFile;
 use laws::{ControlLaw, Vla, VlaConfig};
 use model::Humanoid;
 use plant::eval::{head_in_world, Mocap};
