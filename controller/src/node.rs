@@ -45,21 +45,30 @@ pub enum Law {
     Stand,
 }
 
-/// `controller run`.
+/// `controller run`: the host's arguments, the law and its D.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
-    /// The config and the domain.
+    /// What the host needs, whatever the law.
     #[command(flatten)]
-    pub peer: ipc::cli::PeerArgs,
+    pub host: HostArgs,
     /// The control law.
     #[arg(long, value_enum, default_value = "vla")]
     pub law: Law,
-    /// Wait up to this many ms for the ψ of each state it is due for (0: use the newest ψ).
-    #[arg(long, default_value_t = 0)]
-    pub psi_wait_ms: u64,
     /// Override `controller.d`, N·m.
     #[arg(long)]
     pub d: Option<f64>,
+}
+
+/// The controller host's arguments, whatever the law ([`serve`]): the config and domain, ψ
+/// intake, logging, runs, scheduling.
+#[derive(Debug, Clone, clap::Args)]
+pub struct HostArgs {
+    /// The config and the domain.
+    #[command(flatten)]
+    pub peer: ipc::cli::PeerArgs,
+    /// Wait up to this many ms for the ψ of each state it is due for (0: use the newest ψ).
+    #[arg(long, default_value_t = 0)]
+    pub psi_wait_ms: u64,
     /// Where to write controller.mcap (unless `--no-log` or `run.log = false`),
     /// timing_controller.json and psi_controller.json (nothing written if absent).
     #[arg(long)]
@@ -67,11 +76,11 @@ pub struct RunArgs {
     /// Exit when the plant ends its run (else wait for the next run on the domain).
     #[arg(long)]
     pub once: bool,
-    /// The walk (`--law vla`) hands the joints to the balance law when the newest valid ψ is
-    /// older than this, s of simulated time (0: never; default: the walk's
-    /// `controller.psi_max_age`, where its ψ gate stops bridging, at least one control period),
-    /// and a fresh walk takes over once ψ has been fresh for `--walk-after` s (see
-    /// [`crate::standby`]).
+    /// Hand the joints to the balance law when the newest valid ψ is older than this, s of
+    /// simulated time (0: never). Default: for the walk (`--law vla`) its
+    /// `controller.psi_max_age`, where its ψ gate stops bridging (at least one control
+    /// period); for any other law never. A fresh law takes over once ψ has been fresh for
+    /// `--walk-after` s (see [`crate::standby`]).
     #[arg(long)]
     pub stand_after: Option<f64>,
     /// See `--stand-after`, s of simulated time.
@@ -114,13 +123,56 @@ pub struct Summary {
     pub interrupted: bool,
 }
 
-/// Run until SIGINT/SIGTERM (or, with `--once`, the end of the plant's run).
+/// `controller run`: the law of `--law` under [`serve`], until SIGINT/SIGTERM (or, with
+/// `--once`, the end of the plant's run).
 pub fn run(args: &RunArgs) -> Result<Summary> {
-    let file = ConfigFile::load(&args.peer.config)?;
+    let file = ConfigFile::load(&args.host.peer.config)?;
     let mut cfg: VlaConfig = file.section("controller")?;
     if let Some(d) = args.d {
         cfg.d = d;
     }
+    let dt = file.control_period()?;
+    let humanoid = model::Humanoid::default_model()?;
+    let make_law = || -> Result<Box<dyn ControlLaw>> {
+        Ok(match args.law {
+            Law::Vla => Box::new(Vla::new(humanoid.clone(), cfg.clone(), &file.scene)?),
+            Law::Posture => Box::new(PostureHold::new()),
+            Law::Stand => Box::new(laws::Balance::with_defaults(humanoid.clone())),
+        })
+    };
+    let stand_after = match args.law {
+        Law::Vla => crate::standby::default_stand_after(cfg.psi_max_age, dt),
+        _ => 0.0,
+    };
+    serve(
+        &args.host,
+        &file,
+        &format!("{:?}", args.law),
+        &make_law,
+        stand_after,
+        cfg.psi_max_age,
+    )
+}
+
+/// The controller host: runs a control law on a domain, whatever the law, and fills the wire
+/// contract for it. It answers every state with the law's torque (`run_id`, `state_seq`, an
+/// increasing `seq`, `controller_id` = the PID, the stamps, `compute_ns`, the notify); gives
+/// the law the newest ψ (waiting for the ψ of each state it is due for with
+/// `--psi-wait-ms`); makes a fresh law (`make_law`) for every plant run (a new `run_id`) and
+/// after every period the plant's fallback drove; stands on the balance law while ψ is lost
+/// for longer than `--stand-after` (default `stand_after`, s; 0: never); skips states out of
+/// contract; logs the law's terms (controller.mcap), its ψ use and the hops; leaves at the
+/// plant's SHUTDOWN with `--once`; and on SIGINT/SIGTERM sends a last command flagged
+/// SHUTDOWN so that the plant's fallback takes over at once. `name` names the law in its
+/// messages; `psi_max_age` (s) is how old a ψ the standby still counts as fresh.
+pub fn serve(
+    args: &HostArgs,
+    file: &ConfigFile,
+    name: &str,
+    make_law: &dyn Fn() -> Result<Box<dyn ControlLaw>>,
+    stand_after: f64,
+    psi_max_age: f64,
+) -> Result<Summary> {
     let dt = file.control_period()?;
     let rate: f64 = file
         .vision
@@ -131,31 +183,19 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     let domain =
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
     let humanoid = model::Humanoid::default_model()?;
-    let make_law = || -> Result<Box<dyn ControlLaw>> {
-        Ok(match args.law {
-            Law::Vla => Box::new(Vla::new(humanoid.clone(), cfg.clone(), &file.scene)?),
-            Law::Posture => Box::new(PostureHold::new()),
-            Law::Stand => Box::new(laws::Balance::with_defaults(humanoid.clone())),
-        })
-    };
     let mut law = make_law()?;
     let mut standby = crate::standby::Standby::new(
-        humanoid.clone(),
-        if args.law == Law::Vla {
-            args.stand_after
-                .unwrap_or(crate::standby::default_stand_after(cfg.psi_max_age, dt))
-        } else {
-            0.0
-        },
+        humanoid,
+        args.stand_after.unwrap_or(stand_after),
         args.walk_after,
-        cfg.psi_max_age,
+        psi_max_age,
         crate::standby::RAMP,
     )?;
     let log = match &args.out {
         Some(d) => {
             std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
             args.peer
-                .logs(&file)
+                .logs(file)
                 .then(|| {
                     crate::log::create(&d.join("controller.mcap"))
                         .context("cannot create controller.mcap")
@@ -175,8 +215,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     let psis = node.input::<HeadPose>()?;
     let torques = node.output::<TorqueCmd>()?;
     eprintln!(
-        "controller {id}: {:?} law; waiting for the plant on {}",
-        args.law,
+        "controller {id}: {name} law; waiting for the plant on {}",
         domain.service_name(Topic::PlantState)
     );
     let mut summary = Summary::default();
@@ -353,4 +392,48 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             .as_deref(),
     )?;
     Ok(summary)
+}
+
+/// The command line of a controller process built on the host ([`main`]).
+#[derive(Debug, clap::Parser)]
+#[command(
+    version,
+    about = "A controller process: a control law served on a domain by the controller host"
+)]
+struct HostCli {
+    #[command(flatten)]
+    args: HostArgs,
+}
+
+/// A whole controller process around a law of your own: parses the host's command line
+/// ([`HostArgs`]: `--domain`, `--config`, `--once`, `--out`, …), serves a law made by
+/// `make_law` (a fresh one for every plant run and after every fallback) with [`serve`] until
+/// SIGINT/SIGTERM, and maps an error to exit status 1 with its message. `name` names the law
+/// in the process's messages.
+pub fn main(
+    name: &str,
+    make_law: impl Fn(&model::Humanoid) -> Box<dyn ControlLaw>,
+) -> std::process::ExitCode {
+    use clap::Parser as _;
+    let args = HostCli::parse().args;
+    let served = (|| -> Result<Summary> {
+        let file = ConfigFile::load(&args.peer.config)?;
+        let humanoid = model::Humanoid::default_model()?;
+        let make = || -> Result<Box<dyn ControlLaw>> { Ok(make_law(&humanoid)) };
+        serve(
+            &args,
+            &file,
+            name,
+            &make,
+            0.0,
+            VlaConfig::default().psi_max_age,
+        )
+    })();
+    match served {
+        Ok(_) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("controller: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
 }
