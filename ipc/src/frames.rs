@@ -203,6 +203,7 @@ pub struct FrameSubscriber {
     listener: Option<Listener<Ipc>>,
     strategy: WaitStrategy,
     service: String,
+    unnotified: crate::Unnotified,
 }
 
 impl fmt::Debug for FrameSubscriber {
@@ -226,6 +227,7 @@ impl FrameSubscriber {
             listener,
             strategy,
             service,
+            unnotified: crate::Unnotified::default(),
         }
     }
 
@@ -248,6 +250,7 @@ impl FrameSubscriber {
             self.listener.as_ref(),
             &self.service,
             timeout,
+            &self.unnotified,
             || self.try_receive(),
         )
     }

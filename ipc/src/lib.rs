@@ -227,11 +227,55 @@ impl WaitStrategy {
 /// (blocking, hybrid) sleeping on `listener`, the topic's event. A notification that arrived
 /// between a poll and the sleep is still pending, so the sleep returns at once: no lost
 /// wake-up; a stale one only costs one more poll. `Ok(None)` on timeout.
+/// The longest single sleep on a listener. A publisher that sends without notifying (against
+/// the contract) is still seen within this, not after the whole timeout, and said once
+/// ([`Unnotified`]).
+pub const SLEEP_SLICE: Duration = Duration::from_millis(10);
+
+/// Samples that came without their notify event, on one subscriber: said once, naming the
+/// service, when [`Unnotified::STREAK`] sleeps in a row ended without an event and found a
+/// sample (one such sleep can be a sample whose notify was still on its way).
+#[derive(Debug, Default)]
+pub struct Unnotified {
+    streak: Cell<u32>,
+    said: Cell<bool>,
+    count: Cell<u64>,
+}
+
+impl Unnotified {
+    /// Consecutive unnotified samples before it is said.
+    pub const STREAK: u32 = 3;
+
+    /// A sample was received after a sleep that ended with (`notified`) or without an event.
+    fn saw(&self, notified: bool, service: &str) {
+        if notified {
+            self.streak.set(0);
+            return;
+        }
+        self.count.set(self.count.get() + 1);
+        self.streak.set(self.streak.get() + 1);
+        if self.streak.get() >= Self::STREAK && !self.said.replace(true) {
+            eprintln!(
+                "{service}: samples arrive without an event on {service}/notify: their publisher \
+                 does not notify after sending, as the contract asks; each wait for one lasts up \
+                 to {} ms instead of ending at once",
+                SLEEP_SLICE.as_millis()
+            );
+        }
+    }
+
+    /// Samples received so far after a sleep that ended without their event.
+    pub fn count(&self) -> u64 {
+        self.count.get()
+    }
+}
+
 fn wait_with<T>(
     strategy: WaitStrategy,
     listener: Option<&Listener<Ipc>>,
     service: &str,
     timeout: Duration,
+    unnotified: &Unnotified,
     mut poll: impl FnMut() -> Result<Option<T>, IpcError>,
 ) -> Result<Option<T>, IpcError> {
     let start = Instant::now();
@@ -240,8 +284,13 @@ fn wait_with<T>(
         WaitStrategy::Blocking => Duration::ZERO,
         WaitStrategy::Hybrid { spin } => spin.min(timeout),
     };
+    // Whether the last sleep ended without an event.
+    let mut slept_unwoken = false;
     loop {
         if let Some(t) = poll()? {
+            if listener.is_some() && start.elapsed() >= spin {
+                unnotified.saw(!slept_unwoken, service);
+            }
             return Ok(Some(t));
         }
         let elapsed = start.elapsed();
@@ -255,7 +304,11 @@ fn wait_with<T>(
         let Some(listener) = listener else {
             continue;
         };
-        match listener.timed_wait(|_| {}, timeout - elapsed) {
+        let mut woke = false;
+        let sleep = (timeout - elapsed).min(SLEEP_SLICE);
+        let waited = listener.timed_wait(|_| woke = true, sleep);
+        slept_unwoken = !woke;
+        match waited {
             Ok(_) => {}
             // A signal (SIGTERM, SIGINT) woke the wait: a timeout to the caller, whose loop
             // then sees `termination_requested` and stops cleanly.

@@ -170,6 +170,7 @@ pub struct Subscriber<M: Message> {
     listener: Option<Listener<Ipc>>,
     strategy: WaitStrategy,
     service: String,
+    unnotified: crate::Unnotified,
     _m: PhantomData<M>,
 }
 
@@ -185,6 +186,7 @@ impl<M: Message> Subscriber<M> {
             listener,
             strategy,
             service,
+            unnotified: crate::Unnotified::default(),
             _m: PhantomData,
         }
     }
@@ -244,6 +246,7 @@ impl<M: Message> Subscriber<M> {
             self.listener.as_ref(),
             &self.service,
             timeout,
+            &self.unnotified,
             || loop {
                 match self.try_receive_from()? {
                     Some((m, from)) if accept(&m, from) => return Ok(Some((m, from))),
@@ -252,6 +255,12 @@ impl<M: Message> Subscriber<M> {
                 }
             },
         )
+    }
+
+    /// Samples this subscriber received after a sleep that ended without their notify event
+    /// (a publisher that does not notify; said once on stderr).
+    pub fn unnotified(&self) -> u64 {
+        self.unnotified.count()
     }
 
     /// This subscriber's wait strategy.
