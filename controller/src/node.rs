@@ -147,6 +147,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     serve(
         &args.host,
         &file,
+        &humanoid,
         &format!("{:?}", args.law),
         &make_law,
         stand_after,
@@ -163,11 +164,13 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
 /// for longer than `--stand-after` (default `stand_after`, s; 0: never); skips states out of
 /// contract; logs the law's terms (controller.mcap), its ψ use and the hops; leaves at the
 /// plant's SHUTDOWN with `--once`; and on SIGINT/SIGTERM sends a last command flagged
-/// SHUTDOWN so that the plant's fallback takes over at once. `name` names the law in its
-/// messages; `psi_max_age` (s) is how old a ψ the standby still counts as fresh.
+/// SHUTDOWN so that the plant's fallback takes over at once. `humanoid` is the robot's model
+/// (the standby's balance law stands it); `name` names the law in its messages;
+/// `psi_max_age` (s) is how old a ψ the standby still counts as fresh.
 pub fn serve(
     args: &HostArgs,
     file: &ConfigFile,
+    humanoid: &model::Humanoid,
     name: &str,
     make_law: &dyn Fn() -> Result<Box<dyn ControlLaw>>,
     stand_after: f64,
@@ -182,10 +185,9 @@ pub fn serve(
     let every = common::config::frame_every(rate, dt);
     let domain =
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
-    let humanoid = model::Humanoid::default_model()?;
     let mut law = make_law()?;
     let mut standby = crate::standby::Standby::new(
-        humanoid,
+        humanoid.clone(),
         args.stand_after.unwrap_or(stand_after),
         args.walk_after,
         psi_max_age,
@@ -423,6 +425,7 @@ pub fn main(
         serve(
             &args,
             &file,
+            &humanoid,
             name,
             &make,
             0.0,
