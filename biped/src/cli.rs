@@ -477,12 +477,13 @@ fn fallback_sensitivity(a: &FallbackSensitivityArgs) -> Result<()> {
         let mut line = format!("| {} |", v.name);
         for (&d, named) in a.d.iter().zip(&instants) {
             let (mut held, mut walked) = (0, 0);
+            let mut cfg = cfg.clone();
+            (v.apply)(&mut cfg.plant.fallback);
             for i in named {
-                let mut gap = Gap {
+                let gap = Gap {
                     steps_after: a.steps_after,
                     ..Gap::new(i.t, a.gap)
                 };
-                (v.apply)(&mut gap.balance);
                 let o = run_gap(&cfg, d, &gap)?;
                 let ok = !matches!(o.fall, Some((_, Part::Fallback | Part::Before, _)));
                 held += usize::from(ok);

@@ -6,8 +6,8 @@ use anyhow::{Context, Result};
 use common::Scene;
 use ipc::config::{ConfigFile, RunSection};
 use laws::VlaConfig;
-use plant::PlantConfig;
 use serde::{Deserialize, Serialize};
+use sim::PlantConfig;
 use vision::VisionConfig;
 
 /// The whole configuration, typed.

@@ -2,7 +2,7 @@
 //! robustness variations (±10 % K_p, friction and trunk mass; trunk pushes).
 
 use anyhow::Result;
-use plant::Push;
+use sim::Push;
 
 use crate::config::RunConfig;
 use crate::runner::Runner;

@@ -1,17 +1,23 @@
-//! A controller gap in-process: the walk (`laws::Vla`) goes silent at `start`, the balance law
-//! ([`laws::Balance`], the plant's fallback) holds the robot for `length` seconds of simulated
-//! time, then a fresh `Vla` takes over and walks on. Torques are handed over by
-//! [`laws::Handover`] ramps, as the plant does; the largest torque step per period at each
-//! handover is measured. The table of `biped fallback-table` and the fallback tests run this.
+//! A controller gap in-process: the walk (`laws::Vla`) goes silent at `start`, the plant's own
+//! fallback supervisor ([`sim::Supervisor`], the balance law of `[plant.fallback]`) holds the
+//! robot for `length` seconds of simulated time, then the walk answers again — a fresh `Vla`
+//! for every state the fallback drove the period before, as the controller host makes one —
+//! and walks on once the supervisor hands it the robot. Torques are handed over by the
+//! supervisor's ramps, as in the plant process; the largest torque step per period at each
+//! handover is measured. The table of `biped fallback-table` and the fallback tests run this,
+//! through the one simulation loop ([`sim::run`]).
 //!
 //! Every law sees only its observation ([`crate::observe`]: the plant's state message, and
 //! for the walk ψ from the true head pose); the balance law gets no ψ.
 
+use std::cell::{Cell, RefCell};
+
 use anyhow::{Context, Result};
+use common::msg::{state_flags, PlantState};
 use common::{ContactPhase, Side, N_JOINTS};
-use laws::{Balance, BalanceConfig, ControlLaw, Handover, Observation, Vla};
+use laws::{BalanceConfig, ControlLaw, Handover, Observation, Vla};
 use model::Humanoid;
-use plant::Plant;
+use sim::{Answer, Drive, DriveFn, Limits, Plant, Probe, StepInfo, Supervisor};
 
 use crate::config::RunConfig;
 
@@ -34,8 +40,6 @@ pub struct Gap {
     pub steps_after: u32,
     /// ... or after this much simulated time, s.
     pub max_after: f64,
-    /// The fallback's gains.
-    pub balance: BalanceConfig,
     /// How long after each handover the largest torque step is taken, s (`None`: the ramp +
     /// 50 ms).
     pub window: Option<f64>,
@@ -53,7 +57,6 @@ impl Gap {
             ramp_out: 0.1,
             steps_after: 20,
             max_after: 30.0,
-            balance: BalanceConfig::default(),
             window: None,
         }
     }
@@ -120,36 +123,25 @@ pub fn max_of(v: &[f64; N_JOINTS]) -> f64 {
     v.iter().copied().fold(0.0, f64::max)
 }
 
-/// The walk's configuration `cfg` at `d`, a gap, and a run through it.
+/// The walk's configuration `cfg` at `d`, a gap, and a run through it; the fallback's gains
+/// are `cfg.plant.fallback`.
 pub fn run_gap(cfg: &RunConfig, d: f64, gap: &Gap) -> Result<GapOutcome> {
-    run_gap_traced(cfg, d, gap, &mut |_, _, _, _| {})
-}
-
-/// Called every period after the plant's step with the part, the plant, the torque applied and
-/// the fallback (its state is its last call's).
-pub type Trace<'a> = dyn FnMut(Part, &Plant, &[f64; N_JOINTS], &Balance) + 'a;
-
-/// [`run_gap`], calling `trace` every period.
-pub fn run_gap_traced(cfg: &RunConfig, d: f64, gap: &Gap, trace: &mut Trace) -> Result<GapOutcome> {
     let mut cfg = cfg.clone();
     cfg.controller.d = d;
     cfg.validate()?;
     let humanoid = Humanoid::default_model().context("model")?;
     let mut plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
-    let walk = |h: &Humanoid| Vla::new(h.clone(), cfg.controller.clone(), &cfg.scene);
-    let mut before = walk(&humanoid).context("controller")?;
-    let mut fallback = Balance::new(humanoid.clone(), gap.balance.clone())?;
-    let mut after = walk(&humanoid).context("controller")?;
-    let mut hand = Handover::new(gap.ramp)?;
+    let walk = || Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene);
+    let mut before = walk().context("controller")?;
+    let mut after: Option<Vla> = None;
+    let mut sup = Supervisor::new(humanoid.clone(), cfg.plant.fallback.clone(), gap.ramp)?;
     Handover::new(gap.ramp_out)?; // checked before the run
     let dt = plant.config().dt;
     let periods = |t: f64| (t / dt).round() as u64;
     let (k_silent, k_fallback) = (periods(gap.start), periods(gap.start + gap.hold));
-    // When the new walk takes over: after the gap, once the fallback is not settling (as the
-    // plant hands back, `plant::node`'s fallback).
-    let mut k_after = periods(gap.start + gap.hold + gap.length);
-    let k_end = k_after + periods(gap.max_after);
-    let mut out = GapOutcome {
+    // When the walk answers again; it takes over once the supervisor hands it the robot.
+    let k_back = periods(gap.start + gap.hold + gap.length);
+    let out = RefCell::new(GapOutcome {
         fall: None,
         error: None,
         at_start: (Side::Right, ContactPhase::Flat, 0.0),
@@ -163,74 +155,75 @@ pub fn run_gap_traced(cfg: &RunConfig, d: f64, gap: &Gap, trace: &mut Trace) -> 
         step_out: [0.0; N_JOINTS],
         switch_in_window: [false; 2],
         com_speed_at_end: 0.0,
-    };
+    });
     let windows = [
         periods(gap.window.unwrap_or(gap.ramp + 0.05)),
         periods(gap.window.unwrap_or(gap.ramp_out + 0.05)),
     ];
+    let part = Cell::new(Part::Before);
+    let mut k_after: Option<u64> = None;
     let mut prev: Option<([f64; N_JOINTS], Side)> = None;
     let mut held = [0.0; N_JOINTS];
-    for k in 0..k_end {
-        let obs = crate::observe(&plant, &cfg.scene, k);
-        if k == k_after && k > k_fallback && fallback.settling() {
-            k_after += 1;
+    let mut driver = DriveFn(|plant: &Plant, k: u64, state: &mut PlantState| {
+        let mut o = out.borrow_mut();
+        if part.get() == Part::After && o.steps_after >= gap.steps_after {
+            return Ok(None);
         }
-        let part = if k < k_silent {
-            Part::Before
-        } else if k < k_after {
-            Part::Fallback
-        } else {
-            Part::After
-        };
+        let obs = crate::observe(plant, &cfg.scene, k);
         if k == k_silent {
-            out.at_start = (obs.support, obs.free_foot, obs.t - obs.t_switch);
+            o.at_start = (obs.support, obs.free_foot, obs.t - obs.t_switch);
         }
-        let tau = match part {
-            Part::Before => {
-                let t = before.torque(&obs);
-                held = hand.torque(obs.t, obs.support, &t);
-                held
+        let answer = if k < k_silent {
+            held = before.torque(&obs);
+            Answer::Torque(held)
+        } else if k < k_fallback {
+            // The silent controller's last torque, still in force (real time only).
+            Answer::Torque(held)
+        } else if k < k_back {
+            Answer::Silent
+        } else {
+            if after.is_none() {
+                sup.set_ramp(gap.ramp_out)?;
             }
-            Part::Fallback if k < k_fallback => {
-                // The silent controller's last torque, still in force (real time only).
-                hand.torque(obs.t, obs.support, &held)
+            if after.is_none() || state.flags & state_flags::FALLBACK_ACTIVE != 0 {
+                after = Some(walk()?);
             }
-            Part::Fallback => {
-                if k == k_fallback {
-                    hand.begin(obs.t);
-                }
-                let t = fallback.torque(&blind(&obs));
-                hand.torque(obs.t, obs.support, &t)
-            }
-            Part::After => {
-                if k == k_after {
-                    hand.set_ramp(gap.ramp_out)?;
-                    hand.begin(obs.t);
-                    out.com_speed_at_end =
-                        fallback.state.com_velocity[0].hypot(fallback.state.com_velocity[1]);
-                }
-                let t = after.torque(&obs);
-                hand.torque(obs.t, obs.support, &t)
-            }
+            let law = after.as_mut().context("the new walk")?;
+            Answer::Torque(law.torque(&obs))
         };
-        let (applied, _) = plant.clamp_torque(&tau);
+        let speed = sup.law().map_or(0.0, |b| {
+            b.state.com_velocity[0].hypot(b.state.com_velocity[1])
+        });
+        let d = sup.decide(answer, state);
+        if k >= k_back && !d.fallback && k_after.is_none() {
+            k_after = Some(k);
+            o.com_speed_at_end = speed;
+        }
+        part.set(if k < k_silent {
+            Part::Before
+        } else if k_after.is_some() {
+            Part::After
+        } else {
+            Part::Fallback
+        });
+        let (applied, _) = plant.clamp_torque(&d.tau);
         let in_window = [
             k >= k_fallback && k < k_fallback + windows[0],
-            k >= k_after && k < k_after + windows[1],
+            k_after.is_some_and(|a| k >= a && k < a + windows[1]),
         ];
         if let Some((mut p, side)) = prev {
             if side != obs.support {
                 common::joints::swap_leg_roles(&mut p);
-                for (w, inside) in out.switch_in_window.iter_mut().zip(in_window) {
+                for (w, inside) in o.switch_in_window.iter_mut().zip(in_window) {
                     *w |= inside;
                 }
             }
             let slot = if k < k_silent {
-                (k > 0).then_some(&mut out.step_walk)
+                (k > 0).then_some(&mut o.step_walk)
             } else if in_window[0] {
-                Some(&mut out.step_in)
+                Some(&mut o.step_in)
             } else if in_window[1] {
-                Some(&mut out.step_out)
+                Some(&mut o.step_out)
             } else {
                 None
             };
@@ -241,35 +234,62 @@ pub fn run_gap_traced(cfg: &RunConfig, d: f64, gap: &Gap, trace: &mut Trace) -> 
             }
         }
         prev = Some((applied, obs.support));
-        let info = match plant.step(&tau) {
-            Ok(i) => i,
-            Err(e) => {
-                out.error = Some(e.to_string());
-                break;
-            }
-        };
-        trace(part, &plant, &applied, &fallback);
-        if info.switched {
-            match part {
-                Part::Before if info.step_length > 0.0 => out.steps_before += 1,
-                Part::Fallback => out.switches_during += 1,
-                Part::After if info.step_length > 0.0 => out.steps_after += 1,
-                _ => {}
-            }
-            if part == Part::After && out.first_switch_after.is_none() {
-                out.first_switch_after = Some(plant.state.t - (k_after as f64) * dt);
-            }
-        }
-        if let Some(f) = &plant.state.fall {
-            out.fall = Some((plant.state.t, part, f.to_string()));
-            break;
-        }
-        if part == Part::After && out.steps_after >= gap.steps_after {
-            break;
-        }
+        Ok(Some(Drive {
+            tau: d.tau,
+            fallback: d.fallback,
+        }))
+    });
+    let mut watch = GapWatch {
+        out: &out,
+        part: &part,
+        k_after: 0,
+        dt,
+    };
+    let limits = Limits {
+        periods: k_back + periods(gap.max_after),
+        steps: u32::MAX,
+    };
+    let ended = sim::run(&mut plant, 0, 0, limits, &mut driver, &mut [&mut watch])?;
+    let mut o = out.borrow().clone();
+    match ended.end {
+        sim::End::Fell(f) => o.fall = Some((plant.state.t, part.get(), f.to_string())),
+        sim::End::Failed(e) => o.error = Some(e.to_string()),
+        _ => {}
     }
-    out.end = plant.state.t;
-    Ok(out)
+    o.end = plant.state.t;
+    Ok(o)
+}
+
+/// The gap's counts per part.
+struct GapWatch<'a> {
+    out: &'a RefCell<GapOutcome>,
+    part: &'a Cell<Part>,
+    /// The period the new walk took over at (set at its first period).
+    k_after: u64,
+    dt: f64,
+}
+
+impl Probe for GapWatch<'_> {
+    fn period(&mut self, _: &Plant, k: u64, _: &PlantState, _: &Drive) -> Result<()> {
+        if self.part.get() != Part::After {
+            self.k_after = k + 1;
+        }
+        Ok(())
+    }
+
+    fn switched(&mut self, plant: &Plant, _: u64, info: &StepInfo) -> Result<()> {
+        let mut o = self.out.borrow_mut();
+        match self.part.get() {
+            Part::Before if info.step_length > 0.0 => o.steps_before += 1,
+            Part::Fallback => o.switches_during += 1,
+            Part::After if info.step_length > 0.0 => o.steps_after += 1,
+            _ => {}
+        }
+        if self.part.get() == Part::After && o.first_switch_after.is_none() {
+            o.first_switch_after = Some(plant.state.t - (self.k_after as f64) * self.dt);
+        }
+        Ok(())
+    }
 }
 
 /// A loss of ψ in-process: the walk runs in the controller process's standby
@@ -350,14 +370,12 @@ pub fn run_psi_loss(cfg: &RunConfig, d: f64, loss: &PsiLoss) -> Result<PsiLossOu
     let (k_lost, k_back) = (periods(loss.start), periods(loss.start + loss.length));
     let k_end = k_back + periods(loss.max_after);
     let mut last = None;
-    let mut out = PsiLossOutcome {
-        fall: None,
-        stood: 0,
-        steps_after: 0,
-        end: 0.0,
-    };
-    for k in 0..k_end {
-        let mut obs = crate::observe(&plant, &cfg.scene, k);
+    let steps_after = Cell::new(0);
+    let mut driver = DriveFn(|plant: &Plant, k: u64, _: &mut PlantState| {
+        if steps_after.get() >= loss.steps_after {
+            return Ok(None);
+        }
+        let mut obs = crate::observe(plant, &cfg.scene, k);
         if (k_lost..k_back).contains(&k) {
             if let Some((psi, captured)) = last {
                 (obs.psi, obs.psi_captured) = (psi, captured);
@@ -365,22 +383,43 @@ pub fn run_psi_loss(cfg: &RunConfig, d: f64, loss: &PsiLoss) -> Result<PsiLossOu
         } else {
             last = Some((obs.psi, obs.psi_captured));
         }
-        let tau = standby.torque(&obs, &mut walk, make)?;
-        let info = plant.step(&tau)?;
-        if k >= k_back && info.switched && info.step_length > 0.0 {
-            out.steps_after += 1;
+        Ok(Some(Drive::law(standby.torque(&obs, &mut walk, make)?)))
+    });
+    let mut count = StepsFrom {
+        from: k_back,
+        steps: &steps_after,
+    };
+    let limits = Limits {
+        periods: k_end,
+        steps: u32::MAX,
+    };
+    let ended = sim::run(&mut plant, 0, 0, limits, &mut driver, &mut [&mut count])?;
+    let fall = match ended.end {
+        sim::End::Fell(f) => Some((plant.state.t, f.to_string())),
+        sim::End::Failed(e) => return Err(e.into()),
+        _ => None,
+    };
+    Ok(PsiLossOutcome {
+        fall,
+        stood: standby.entries,
+        steps_after: steps_after.get(),
+        end: plant.state.t,
+    })
+}
+
+/// Counts the forward steps of the periods from `from` on.
+struct StepsFrom<'a> {
+    from: u64,
+    steps: &'a Cell<u32>,
+}
+
+impl Probe for StepsFrom<'_> {
+    fn switched(&mut self, _: &Plant, k: u64, info: &StepInfo) -> Result<()> {
+        if k >= self.from && info.step_length > 0.0 {
+            self.steps.set(self.steps.get() + 1);
         }
-        if let Some(f) = &plant.state.fall {
-            out.fall = Some((plant.state.t, f.to_string()));
-            break;
-        }
-        if out.steps_after >= loss.steps_after {
-            break;
-        }
+        Ok(())
     }
-    out.stood = standby.entries;
-    out.end = plant.state.t;
-    Ok(out)
 }
 
 /// What the fallback sees: the observation without ψ (it must not depend on vision).
@@ -423,23 +462,30 @@ pub fn gait_instants(
     let mut law = Vla::new(humanoid, cfg.controller.clone(), &cfg.scene)?;
     // (t, support, free phase) of every period of the steps asked for, and the switch times.
     let mut rows: Vec<(f64, Side, ContactPhase)> = Vec::new();
-    let mut switches: Vec<f64> = Vec::new();
     let last = first + steps;
-    let mut k = 0u64;
-    while plant.state.switches < last {
-        let obs = crate::observe(&plant, &cfg.scene, k);
+    let mut driver = DriveFn(|plant: &Plant, k: u64, _: &mut PlantState| {
+        if plant.state.switches >= last {
+            return Ok(None);
+        }
+        let obs = crate::observe(plant, &cfg.scene, k);
         if plant.state.switches >= first {
             rows.push((obs.t, obs.support, obs.free_foot));
         }
-        let info = plant.step(&law.torque(&obs))?;
-        if info.switched {
-            switches.push(plant.state.t);
-        }
-        if plant.state.fall.is_some() || obs.t > cfg.run.max_time {
-            anyhow::bail!("the walk did not reach switch {last} (D = {d})");
-        }
-        k += 1;
+        Ok(Some(Drive::law(law.torque(&obs))))
+    });
+    let mut tally = sim::Tally::default();
+    let limits = Limits {
+        periods: (cfg.run.max_time / plant.config().dt).ceil() as u64 + 1,
+        steps: u32::MAX,
+    };
+    let ended = sim::run(&mut plant, 0, 0, limits, &mut driver, &mut [&mut tally])?;
+    if ended.end != sim::End::Stopped {
+        anyhow::bail!(
+            "the walk did not reach switch {last} (D = {d}): {:?}",
+            ended.end
+        );
     }
+    let switches = tally.switch_times;
     let step_of = |t: f64| {
         let i = switches.partition_point(|s| *s <= t);
         (
@@ -619,9 +665,30 @@ pub fn stand_from_start(
         com_ahead_at_roll: 0.0,
         switches: 0,
     };
-    for k in 0..(seconds / cfg.plant.dt).round() as u64 {
-        let obs = blind(&crate::observe(&plant, &cfg.scene, k));
-        let info = plant.step(&law.torque(&obs))?;
+    let mut driver = DriveFn(|plant: &Plant, k: u64, _: &mut PlantState| {
+        let obs = blind(&crate::observe(plant, &cfg.scene, k));
+        Ok(Some(Drive::law(law.torque(&obs))))
+    });
+    let limits = Limits {
+        periods: (seconds / cfg.plant.dt).round() as u64,
+        steps: u32::MAX,
+    };
+    let mut watch = Rolled(&mut out);
+    let ended = sim::run(&mut plant, 0, 0, limits, &mut driver, &mut [&mut watch])?;
+    match ended.end {
+        sim::End::Fell(f) => out.fall = Some((plant.state.t, f.to_string())),
+        sim::End::Failed(e) => return Err(e.into()),
+        _ => {}
+    }
+    Ok(out)
+}
+
+/// When the support foot first rolls onto its edge, and the switches.
+struct Rolled<'a>(&'a mut StandOutcome);
+
+impl Probe for Rolled<'_> {
+    fn stepped(&mut self, plant: &Plant, _: u64, info: &StepInfo) -> Result<()> {
+        let out = &mut *self.0;
         out.switches += u32::from(info.switched);
         let phase = plant.state.support_contact().phase;
         if out.rolled.is_none()
@@ -637,12 +704,8 @@ pub fn stand_from_start(
             let com = c.map(|((_, p, _), l)| l.mass * p.x).sum::<f64>() / m;
             out.com_ahead_at_roll = com - plant.data().world_pos[3].x;
         }
-        if let Some(f) = &plant.state.fall {
-            out.fall = Some((plant.state.t, f.to_string()));
-            break;
-        }
+        Ok(())
     }
-    Ok(out)
 }
 
 /// A named change to the fallback's gains.

@@ -12,19 +12,18 @@ use anyhow::{Context, Result};
 use common::{Scene, Side};
 use laws::{ControlLaw, Observation, Vla};
 use model::Humanoid;
-use plant::{Plant, SimState, StepInfo};
+use sim::{Plant, SimState, StepInfo};
 
 use crate::config::RunConfig;
 use laws::wire::terms_record;
 use plant::eval::{Mocap, Truth};
-use plant::record::Recorder;
-use plant::wire::SimRecord;
+use plant::record::{LogProbe, Recorder};
 
 /// What the controller sees of the plant this period, through the same conversions the three
 /// processes use: the plant's state message, ψ from the motion capture (`--source truth`), and
 /// the controller's observation of both.
 pub fn observe(plant: &Plant, scene: &Scene, seq: u64) -> Observation {
-    let state = plant::wire::state_message(plant, 0, seq);
+    let state = plant.state_message(0, seq);
     let head = Truth::of(plant, 0, seq).head();
     let psi = Mocap::new(&vision::VisionConfig::default(), scene).psi(&head, seq, state.t_sim);
     // The messages come from our own plant: their codes are always valid.
@@ -241,190 +240,125 @@ impl Runner {
         })
     }
 
-    /// Run until the configured number of steps, the time limit, a fall or an error. With a
-    /// `dir` (and `run.log`), writes the plant log `run.mcap` and the controller log
-    /// `controller.mcap` there as it goes (by writer threads, finished on every exit path); `progress` is called about once
-    /// per simulated second.
+    /// Run until the configured number of steps, the time limit, a fall or an error, through
+    /// the one simulation loop ([`sim::run`]). With a `dir` (and `run.log`), writes the plant
+    /// log `run.mcap` and the controller log `controller.mcap` there as it goes (by writer
+    /// threads, finished on every exit path); `progress` is called about once per simulated
+    /// second.
     pub fn run(
         &mut self,
         dir: Option<&Path>,
         mut progress: impl FnMut(&SimState, u32),
     ) -> Result<Outcome> {
-        let (mut log, terms_log) = match dir.filter(|_| self.cfg.run.log) {
+        let (log, terms_log) = match dir.filter(|_| self.cfg.run.log) {
             Some(d) => (
-                Some(
-                    Recorder::create(
-                        &d.join("run.mcap"),
-                        &self.plant,
-                        self.cfg.run.frame_rate,
-                        self.metadata(),
-                    )
-                    .context("cannot create run.mcap")?,
-                ),
+                Recorder::create(
+                    &d.join("run.mcap"),
+                    &self.plant,
+                    self.cfg.run.frame_rate,
+                    self.metadata(),
+                )
+                .context("cannot create run.mcap")?,
                 Some(
                     controller::log::create(&d.join("controller.mcap"))
                         .context("cannot create controller.mcap")?,
                 ),
             ),
-            None => (None, None),
+            None => (Recorder::off(&self.plant), None),
         };
         let dt = self.plant.config().dt;
         let run = self.cfg.run.clone();
         let mut out = Outcome::empty();
-        let every = common::config::frame_every(self.cfg.vision.rate_hz, dt);
-        let mut newest: Option<common::msg::HeadPose> = None;
-        let mut errors = vision::PsiErrorStats::default();
-        // The ψ the controller used (carried forward, blended) against the truth, per period,
-        // when ψ can be older than the period (the camera, or true ψ at a frame rate).
-        let track_used = self.psi_source.is_camera() || every > 1;
-        let mut used_errors = vision::PsiErrorStats::default();
-        let target_inv = self.cfg.scene.target_pose().inverse();
-        let frame_every = ((1.0 / run.frame_rate) / dt).round().max(1.0) as u64;
-        let max_periods = (run.max_time / dt).ceil() as u64;
-        let start = Instant::now();
-        let mut next_progress = 1.0;
         out.head_start = self.plant.head_pose().0.z;
         out.head_min = out.head_start;
-        for k in 0..max_periods {
-            let state = plant::wire::state_message(&self.plant, 0, k);
-            let truth_msg = Truth::of(&self.plant, 0, k);
-            let truth = truth_msg.head();
-            if let Some(l) = &log {
-                l.state(&state)?;
+        let every = common::config::frame_every(self.cfg.vision.rate_hz, dt);
+        let start = Instant::now();
+        let mut driver = InProcess {
+            law: self.law.as_mut(),
+            psi_source: &mut self.psi_source,
+            log: &log,
+            terms_log: terms_log.as_ref(),
+            log_every: u64::from(run.log_every),
+            every,
+            newest: None,
+            errors: vision::PsiErrorStats::default(),
+            track_used: false,
+            used_errors: vision::PsiErrorStats::default(),
+            target_inv: self.cfg.scene.target_pose().inverse(),
+            record_head: self.record_head,
+            out: &mut out,
+        };
+        // The ψ the controller used (carried forward, blended) against the truth, per period,
+        // when ψ can be older than the period (the camera, or true ψ at a frame rate).
+        driver.track_used = driver.psi_source.is_camera() || every > 1;
+        let mut watch = Watch {
+            frames: Vec::new(),
+            frame_every: ((1.0 / run.frame_rate) / dt).round().max(1.0) as u64,
+            link_order: &self.link_order,
+            head_min: out_head(&self.plant),
+            max_penetration: 0.0,
+            steps: 0,
+            next_progress: 1.0,
+            progress: &mut progress,
+        };
+        let mut tally = sim::Tally::default();
+        let mut log_probe = LogProbe::new(&log, run.log_every);
+        let limits = sim::Limits {
+            periods: (run.max_time / dt).ceil() as u64,
+            steps: run.steps,
+        };
+        let ended = sim::run(
+            &mut self.plant,
+            0,
+            0,
+            limits,
+            &mut driver,
+            &mut [&mut log_probe, &mut tally, &mut watch],
+        );
+        let (errors, used_errors, track_used) =
+            (driver.errors, driver.used_errors, driver.track_used);
+        let is_camera = self.psi_source.is_camera();
+        let logs_done = || -> Result<()> {
+            log.finish().context("cannot write run.mcap")?;
+            if let Some(l) = terms_log {
+                l.finish().context("cannot write controller.mcap")?;
             }
-            if k % every == 0 {
-                let psi = self.psi_source.capture(&truth, k, state.t_sim);
-                errors.add(&psi, &(target_inv * truth));
-                if let Some(l) = &log {
-                    l.truth(&truth_msg)?;
-                    l.psi(&psi)?;
-                }
-                newest = Some(psi);
+            Ok(())
+        };
+        let ended = match ended {
+            Ok(e) => e,
+            Err(e) => {
+                logs_done()?;
+                return Err(e);
             }
-            if self.record_head {
-                out.head_track.push((state.t_sim, truth));
-            }
-            let valid = newest.filter(|p| p.valid != 0);
-            let obs = laws::wire::observation(&state, valid.as_ref())
-                .unwrap_or_else(|_| unreachable_observation(&state));
-            let tau = self.law.torque(&obs);
-            if let Some(used) = self.law.psi_used().filter(|_| track_used) {
-                let truth = target_inv * truth;
-                let head = used.inverse(); // R_T_H
-                used_errors.add_error(
-                    vision::estimate::position_error(&head, &truth),
-                    vision::estimate::rotation_error(&head.rotation, &truth.rotation),
-                );
-            }
-            if let Some(l) = &log {
-                let cmd = common::msg::TorqueCmd {
-                    seq: k,
-                    state_seq: k,
-                    tau,
-                    ..Default::default()
-                };
-                l.torque(obs.t, &cmd)?;
-            }
-            if k % u64::from(run.log_every) == 0 {
-                if let Some(l) = &log {
-                    l.period(&state, &SimRecord::capture(&self.plant, k, &tau, false))?;
-                }
-                if let Some(l) = &terms_log {
-                    let stale = valid.is_none_or(|p| p.state_seq != k);
-                    let r = terms_record(obs.t, &self.law.terms().unwrap_or_default(), stale);
-                    controller::log::record(l, &r)?;
-                }
-            }
-            if k % frame_every == 0 {
-                let order = &self.link_order[self.plant.state.support.index()];
-                let m = self.plant.humanoid().floating(self.plant.state.support);
-                out.frames.push(Frame {
-                    t: self.plant.state.t,
-                    segments: segments(m, self.plant.data(), order),
-                    boxes: box_poses(m, self.plant.data(), order),
-                    support: self.plant.state.support,
-                });
-            }
-            record(&mut out, &obs);
-            let info: StepInfo = match self.plant.step(&tau) {
-                Ok(i) => i,
-                Err(e) => {
-                    out.error = Some(e.to_string());
-                    break;
-                }
-            };
-            out.clamped += u64::from(info.clamped);
-            out.head_min = out.head_min.min(self.plant.head_pose().0.z);
-            for c in &self.plant.state.contact {
-                if c.phase.touching() {
-                    out.max_penetration = out.max_penetration.max(-c.lowest);
-                }
-            }
-            if let Some(l) = &mut log {
-                l.poses(&self.plant);
-                if info.switched {
-                    l.event(
-                        self.plant.state.t,
-                        logbook::Level::Info,
-                        format!(
-                            "support switch to the {} foot, step {:.3} m",
-                            self.plant.state.support.name(),
-                            info.step_length
-                        ),
-                    );
-                }
-            }
-            if info.switched {
-                out.switches += 1;
-                out.step_lengths.push(info.step_length);
-                out.switch_times.push(self.plant.state.t);
-                if info.step_length > 0.0 {
-                    out.steps += 1;
-                }
-            }
-            if self.plant.state.t >= next_progress {
-                next_progress += 1.0;
-                progress(&self.plant.state, out.steps);
-            }
-            if let Some(f) = &self.plant.state.fall {
-                if let Some(l) = &log {
-                    l.event(
-                        self.plant.state.t,
-                        logbook::Level::Error,
-                        format!("the robot fell: {f}"),
-                    );
-                }
-                out.fall = Some(f.to_string());
-                break;
-            }
-            if out.steps >= run.steps {
-                break;
-            }
+        };
+        match ended.end {
+            sim::End::Fell(f) => out.fall = Some(f.to_string()),
+            sim::End::Failed(e) => out.error = Some(e.to_string()),
+            sim::End::Steps | sim::End::Periods | sim::End::Stopped => {}
         }
+        out.frames = watch.frames;
+        out.head_min = watch.head_min;
+        out.max_penetration = watch.max_penetration;
+        out.steps = tally.steps;
+        out.switches = tally.switches;
+        out.step_lengths = tally.step_lengths;
+        out.switch_times = tally.switch_times;
+        out.clamped = tally.clamped;
         out.sim_time = self.plant.state.t;
-        if self.psi_source.is_camera() {
+        if is_camera {
+            let mut errors = errors;
             errors.finish();
             out.psi_errors = Some(errors);
         }
         if track_used {
-            used_errors.finish();
-            out.psi_used_errors = Some(used_errors);
+            let mut used = used_errors;
+            used.finish();
+            out.psi_used_errors = Some(used);
         }
         out.psi_use = self.law.psi_stats();
         out.wall_time = start.elapsed().as_secs_f64();
-        if let Some(l) = log {
-            if let Some(e) = &out.error {
-                l.event(
-                    out.sim_time,
-                    logbook::Level::Error,
-                    format!("simulation stopped: {e}"),
-                );
-            }
-            l.finish().context("cannot write run.mcap")?;
-        }
-        if let Some(l) = terms_log {
-            l.finish().context("cannot write controller.mcap")?;
-        }
+        logs_done()?;
         Ok(out)
     }
 
@@ -446,6 +380,134 @@ impl Runner {
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v))
         .collect()
+    }
+}
+
+fn out_head(plant: &Plant) -> f64 {
+    plant.head_pose().0.z
+}
+
+/// The in-process runner as the simulation loop's driver: ψ from its feed at the frame rate,
+/// the law's torque for the state, and the messages logged as the plant process and the
+/// controller log them.
+struct InProcess<'a> {
+    law: &'a mut dyn ControlLaw,
+    psi_source: &'a mut PsiFeed,
+    log: &'a Recorder,
+    terms_log: Option<&'a logbook::Logbook>,
+    log_every: u64,
+    every: u64,
+    newest: Option<common::msg::HeadPose>,
+    errors: vision::PsiErrorStats,
+    track_used: bool,
+    used_errors: vision::PsiErrorStats,
+    target_inv: nalgebra::Isometry3<f64>,
+    record_head: bool,
+    out: &'a mut Outcome,
+}
+
+impl sim::Driver for InProcess<'_> {
+    fn drive(
+        &mut self,
+        plant: &Plant,
+        k: u64,
+        state: &mut common::msg::PlantState,
+    ) -> Result<Option<sim::Drive>> {
+        let truth_msg = Truth::of(plant, 0, k);
+        let truth = truth_msg.head();
+        self.log.state(state)?;
+        if k % self.every == 0 {
+            let psi = self.psi_source.capture(&truth, k, state.t_sim);
+            self.errors.add(&psi, &(self.target_inv * truth));
+            self.log.truth(&truth_msg)?;
+            self.log.psi(&psi)?;
+            self.newest = Some(psi);
+        }
+        if self.record_head {
+            self.out.head_track.push((state.t_sim, truth));
+        }
+        let valid = self.newest.filter(|p| p.valid != 0);
+        let obs = laws::wire::observation(state, valid.as_ref())
+            .unwrap_or_else(|_| unreachable_observation(state));
+        let tau = self.law.torque(&obs);
+        if let Some(used) = self.law.psi_used().filter(|_| self.track_used) {
+            let truth = self.target_inv * truth;
+            let head = used.inverse(); // R_T_H
+            self.used_errors.add_error(
+                vision::estimate::position_error(&head, &truth),
+                vision::estimate::rotation_error(&head.rotation, &truth.rotation),
+            );
+        }
+        let cmd = common::msg::TorqueCmd {
+            seq: k,
+            state_seq: k,
+            tau,
+            ..Default::default()
+        };
+        self.log.torque(obs.t, &cmd)?;
+        if k % self.log_every == 0 {
+            if let Some(l) = self.terms_log {
+                let stale = valid.is_none_or(|p| p.state_seq != k);
+                let r = terms_record(obs.t, &self.law.terms().unwrap_or_default(), stale);
+                controller::log::record(l, &r)?;
+            }
+        }
+        record(self.out, &obs);
+        Ok(Some(sim::Drive::law(tau)))
+    }
+}
+
+/// The runner's own probe: stick-figure frames, the lowest head, the deepest penetration and
+/// the progress calls.
+struct Watch<'a, P: FnMut(&SimState, u32)> {
+    frames: Vec<Frame>,
+    frame_every: u64,
+    link_order: &'a [Vec<usize>; 2],
+    head_min: f64,
+    max_penetration: f64,
+    steps: u32,
+    next_progress: f64,
+    progress: &'a mut P,
+}
+
+impl<P: FnMut(&SimState, u32)> sim::Probe for Watch<'_, P> {
+    fn period(
+        &mut self,
+        plant: &Plant,
+        k: u64,
+        _: &common::msg::PlantState,
+        _: &sim::Drive,
+    ) -> Result<()> {
+        if k % self.frame_every == 0 {
+            let order = &self.link_order[plant.state.support.index()];
+            let m = plant.humanoid().floating(plant.state.support);
+            self.frames.push(Frame {
+                t: plant.state.t,
+                segments: segments(m, plant.data(), order),
+                boxes: box_poses(m, plant.data(), order),
+                support: plant.state.support,
+            });
+        }
+        Ok(())
+    }
+
+    fn stepped(&mut self, plant: &Plant, _: u64, _: &StepInfo) -> Result<()> {
+        self.head_min = self.head_min.min(out_head(plant));
+        for c in &plant.state.contact {
+            if c.phase.touching() {
+                self.max_penetration = self.max_penetration.max(-c.lowest);
+            }
+        }
+        if plant.state.t >= self.next_progress {
+            self.next_progress += 1.0;
+            (self.progress)(&plant.state, self.steps);
+        }
+        Ok(())
+    }
+
+    fn switched(&mut self, _: &Plant, _: u64, info: &StepInfo) -> Result<()> {
+        self.steps += u32::from(info.step_length > 0.0);
+        Ok(())
     }
 }
 

@@ -243,7 +243,7 @@ fn with_psi_lost_the_balance_law_stands_the_robot_and_a_fresh_walk_walks_on() {
 /// Stand from t = 0 with `law` for `seconds`; the time of the fall, if any.
 fn stand(cfg: &RunConfig, law: &mut dyn ControlLaw, seconds: f64) -> Option<f64> {
     let humanoid = model::Humanoid::default_model().expect("model");
-    let mut plant = plant::Plant::new(humanoid, cfg.plant.clone()).expect("plant");
+    let mut plant = sim::Plant::new(humanoid, cfg.plant.clone()).expect("plant");
     for k in 0..(seconds / cfg.plant.dt).round() as u64 {
         let obs = biped::fallback::blind(&biped::observe(&plant, &cfg.scene, k));
         plant.step(&law.torque(&obs)).expect("step");

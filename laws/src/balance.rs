@@ -1033,7 +1033,7 @@ impl ControlLaw for Balance {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use plant::{Plant, PlantConfig};
+    use sim::{Plant, PlantConfig};
 
     /// The observation of `plant` (no ψ), the support foot's phase `support_foot`.
     fn observe(plant: &Plant, support_foot: ContactPhase) -> Observation {

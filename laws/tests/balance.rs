@@ -4,7 +4,7 @@
 use common::{ContactPhase, Scene, N_JOINTS};
 use laws::{Balance, BalanceConfig, ControlLaw, Observation, Psi};
 use model::Humanoid;
-use plant::{Plant, PlantConfig};
+use sim::{Plant, PlantConfig};
 
 fn observation(plant: &Plant, free_foot: ContactPhase) -> Observation {
     let mut qd = plant.state.joint_rates();

@@ -5,7 +5,7 @@ use common::{ContactPhase, Scene, Side, N_JOINTS};
 use laws::gait::GaitConfig;
 use laws::{ControlLaw, Observation, Psi, Vla, VlaConfig};
 use model::Humanoid;
-use plant::{Plant, PlantConfig};
+use sim::{Plant, PlantConfig};
 
 /// An observation of a standing robot leaning a little, with the free foot in the air and
 /// the head displaced from where ψd wants it (t > 1.5 s, so the feed-forward branch runs).

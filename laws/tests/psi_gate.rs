@@ -5,7 +5,7 @@
 use common::{ContactPhase, Scene};
 use laws::{ControlLaw, Observation, Psi, Vla, VlaConfig};
 use model::Humanoid;
-use plant::{Plant, PlantConfig};
+use sim::{Plant, PlantConfig};
 
 fn obs(plant: &Plant, scene: &Scene, t: f64, psi: bool, dz: f64) -> Observation {
     let (mut p, r) = plant.head_pose();

@@ -5,7 +5,7 @@
 use common::{Scene, N_JOINTS};
 use laws::{ControlLaw, Observation, Psi, Vla, VlaConfig};
 use model::Humanoid;
-use plant::{Plant, PlantConfig};
+use sim::{Plant, PlantConfig};
 
 /// A second of observations of the plant driven by a law started at t = 0.
 fn observations(cfg: &VlaConfig) -> Vec<Observation> {

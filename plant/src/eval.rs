@@ -16,7 +16,7 @@ use ipc::service::Topic;
 use ipc::Message;
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion};
 
-use crate::Plant;
+use sim::Plant;
 
 common::wire_message! {
     /// The simulator's ground truth after one step: plant → statistics and reports only.

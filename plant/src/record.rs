@@ -23,7 +23,7 @@ use nalgebra::{Rotation3, UnitQuaternion};
 
 use crate::eval::Truth;
 use crate::wire::{LogRecord, SimRecord};
-use crate::Plant;
+use sim::Plant;
 
 /// The metadata key of the run's whole config, as TOML (what `biped replay` rebuilds the
 /// sensors from).
@@ -154,7 +154,7 @@ pub struct Recorder {
     book: Logbook,
     orders: [Vec<usize>; 2],
     frame_every: f64,
-    next_frame: f64,
+    next_frame: std::cell::Cell<f64>,
 }
 
 impl Recorder {
@@ -184,7 +184,7 @@ impl Recorder {
             book: Logbook::create(path, spec)?,
             orders: link_orders(h),
             frame_every: 1.0 / frame_rate.max(1e-3),
-            next_frame: 0.0,
+            next_frame: std::cell::Cell::new(0.0),
         })
     }
 
@@ -194,7 +194,7 @@ impl Recorder {
             book: Logbook::off(),
             orders: link_orders(plant.humanoid()),
             frame_every: f64::INFINITY,
-            next_frame: f64::INFINITY,
+            next_frame: std::cell::Cell::new(f64::INFINITY),
         }
     }
 
@@ -245,12 +245,13 @@ impl Recorder {
     }
 
     /// The links' world poses of `plant`, if a frame is due.
-    pub fn poses(&mut self, plant: &Plant) {
+    pub fn poses(&self, plant: &Plant) {
         let t = plant.state.t;
-        if !self.book.is_on() || t + 1e-9 < self.next_frame {
+        if !self.book.is_on() || t + 1e-9 < self.next_frame.get() {
             return;
         }
-        self.next_frame += self.frame_every;
+        self.next_frame
+            .set(self.next_frame.get() + self.frame_every);
         let order = &self.orders[plant.state.support.index()];
         self.book
             .poses(logbook::time_ns(t), world_poses(plant.data(), order));
@@ -259,5 +260,76 @@ impl Recorder {
     /// Closes the file.
     pub fn finish(self) -> Result<logbook::LogStats, LogError> {
         self.book.finish()
+    }
+}
+
+/// The log as a probe of the simulation loop ([`sim::Probe`]): each `every`-th period's
+/// [`SimRecord`], the links' poses at the frame rate, and an event at every support switch, fall
+/// and failure. The messages a run sends (states, torques, ψ, truth) are logged by whoever
+/// sends them, on the same [`Recorder`].
+pub struct LogProbe<'a> {
+    log: &'a Recorder,
+    every: u64,
+}
+
+impl<'a> LogProbe<'a> {
+    /// Logs into `log`, a period record every `every` periods (`run.log_every`).
+    pub fn new(log: &'a Recorder, every: u32) -> Self {
+        Self {
+            log,
+            every: u64::from(every.max(1)),
+        }
+    }
+}
+
+impl sim::Probe for LogProbe<'_> {
+    fn period(
+        &mut self,
+        plant: &Plant,
+        k: u64,
+        state: &PlantState,
+        drive: &sim::Drive,
+    ) -> anyhow::Result<()> {
+        if self.log.is_on() && k.is_multiple_of(self.every) {
+            let r = SimRecord::capture(plant, k, &drive.tau, drive.fallback);
+            self.log.period(state, &r)?;
+        }
+        Ok(())
+    }
+
+    fn stepped(&mut self, plant: &Plant, _: u64, _: &sim::StepInfo) -> anyhow::Result<()> {
+        self.log.poses(plant);
+        Ok(())
+    }
+
+    fn switched(&mut self, plant: &Plant, _: u64, info: &sim::StepInfo) -> anyhow::Result<()> {
+        self.log.event(
+            plant.state.t,
+            Level::Info,
+            format!(
+                "support switch to the {} foot, step {:.3} m",
+                plant.state.support.name(),
+                info.step_length
+            ),
+        );
+        Ok(())
+    }
+
+    fn fell(&mut self, plant: &Plant, _: u64, fall: &sim::Fall) -> anyhow::Result<()> {
+        self.log.event(
+            plant.state.t,
+            Level::Error,
+            format!("the robot fell: {fall}"),
+        );
+        Ok(())
+    }
+
+    fn failed(&mut self, plant: &Plant, _: u64, e: &sim::SimError) -> anyhow::Result<()> {
+        self.log.event(
+            plant.state.t,
+            Level::Error,
+            format!("simulation stopped: {e}"),
+        );
+        Ok(())
     }
 }

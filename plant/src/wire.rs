@@ -2,37 +2,12 @@
 //! [`common::msg::PlantState`], and the per-period log record. The plant process and the
 //! in-process runner share these.
 
-use common::msg::{state_flags, PlantState, NO_SEQ};
+use common::msg::PlantState;
 use common::N_JOINTS;
 
-use crate::Plant;
 use common::ContactPhase;
 use iceoryx2::prelude::ZeroCopySend;
-
-/// What the robot's sensors read in `plant`'s current state, as message number `seq` of run
-/// `run_id`: encoders, the support foot's IMU pitch, foot switches (stamps left 0 for the
-/// caller).
-pub fn state_message(plant: &Plant, run_id: u64, seq: u64) -> PlantState {
-    let s = &plant.state;
-    let mut m = PlantState {
-        run_id,
-        seq,
-        t_sim: s.t,
-        dt: plant.config().dt,
-        q: s.joints(),
-        qd: s.joint_rates(),
-        t_switch: s.t_switch,
-        torque_seq_applied: NO_SEQ,
-        steps: s.switches,
-        support: s.support.index() as u8,
-        contact_phase: [s.contact[0].phase as u8, s.contact[1].phase as u8],
-        ..PlantState::default()
-    };
-    if s.fall.is_some() {
-        m.flags |= state_flags::FALLEN;
-    }
-    m
-}
+use sim::Plant;
 
 common::wire_message! {
     /// One period of the plant's log: the state after a period and the torque applied in the
@@ -242,7 +217,7 @@ impl common::csvlog::CsvRecord for LogRecord {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::PlantConfig;
+    use sim::PlantConfig;
 
     #[test]
     fn a_state_and_its_sim_record_join_into_the_log_record_bit_for_bit() {
@@ -254,7 +229,7 @@ mod tests {
             for (j, t) in tau.iter_mut().enumerate().skip(1) {
                 *t = 400.0 * ((k as f64) * 0.01 + j as f64).sin();
             }
-            let state = state_message(&plant, 7, k);
+            let state = plant.state_message(7, k);
             let sim = SimRecord::capture(&plant, k, &tau, k % 2 == 0);
             let joined = LogRecord::join(&state, &sim);
             let direct = LogRecord::capture(&plant, &tau, k % 2 == 0);

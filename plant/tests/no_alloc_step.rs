@@ -9,8 +9,7 @@ use ipc::config::ConfigFile;
 use laws::{ControlLaw, Vla, VlaConfig};
 use model::Humanoid;
 use plant::eval::{head_in_world, Mocap};
-use plant::wire::state_message;
-use plant::{Plant, PlantConfig};
+use sim::{Plant, PlantConfig};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -26,7 +25,7 @@ fn a_walking_control_period_with_contact_does_not_allocate() {
     let mut law = Vla::new(humanoid, vla, &file.scene).expect("law");
     let mocap = Mocap::new(&vision, &file.scene);
     let period = |plant: &mut Plant, law: &mut Vla, k: u64| {
-        let state = state_message(plant, 0, k);
+        let state = plant.state_message(0, k);
         let psi = mocap.psi(&head_in_world(plant), k, state.t_sim);
         let obs = laws::wire::observation(&state, Some(&psi)).expect("observation");
         let tau = law.torque(&obs);

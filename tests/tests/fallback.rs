@@ -295,7 +295,7 @@ fn lockstep_gap(d: f64) {
     let gap = 60.0;
     let cfg = config_with(&dir, 300.0, |c| {
         c.run.steps = 1000;
-        c.plant.fallback_pace = plant::FallbackPace::Free;
+        c.plant.fallback_pace = sim::FallbackPace::Free;
     });
     let ramp = biped::RunConfig::load("walk")
         .expect("preset")

@@ -20,11 +20,16 @@ use ipc::service::Topic;
 
 use super::realtime::Schedule;
 use super::Session;
-use crate::config::FallbackPace;
+use crate::record::Recorder;
+use sim::FallbackPace;
 
 /// The first torque of the run, answering `state` (re-published while waiting); `None` on
 /// SIGINT/SIGTERM.
-pub(super) fn first_answer(s: &mut Session, state: &PlantState) -> Result<Option<TorqueCmd>> {
+pub(super) fn first_answer(
+    s: &mut Session,
+    state: &PlantState,
+    log: &Recorder,
+) -> Result<Option<TorqueCmd>> {
     let run_id = s.run_id;
     loop {
         let got = s.ports.torque.wait_for(Duration::from_millis(500), |c| {
@@ -32,7 +37,7 @@ pub(super) fn first_answer(s: &mut Session, state: &PlantState) -> Result<Option
         })?;
         if let Some(c) = got {
             s.record_answer(&c, state);
-            return Ok(s.accept(c));
+            return Ok(s.accept(c, log));
         }
         if s.node.stop_requested() {
             return Ok(None);
@@ -49,9 +54,15 @@ pub(super) fn answer(
     s: &mut Session,
     state: &PlantState,
     pace: &mut Schedule,
+    log: &Recorder,
 ) -> Result<Option<TorqueCmd>> {
     let run_id = s.run_id;
-    if s.fallback.holds() {
+    if s.cut_now(state.seq) {
+        // The link is cut: whatever arrives is not taken, and nothing is waited for.
+        while s.ports.torque.try_receive()?.is_some() {}
+        return Ok(None);
+    }
+    if s.fallback.holds() && !s.rejoin {
         if s.cfg.fallback_pace == FallbackPace::Realtime {
             pace.wait(|| Ok(()))?;
         }
@@ -61,7 +72,7 @@ pub(super) fn answer(
             if c.run_id == run_id && c.state_seq >= since {
                 if c.state_seq == state.seq {
                     s.record_answer(&c, state);
-                    return Ok(s.accept(c));
+                    return Ok(s.accept(c, log));
                 }
                 answering = true;
             }
@@ -78,12 +89,13 @@ pub(super) fn answer(
     match got {
         Some(c) => {
             s.record_answer(&c, state);
-            Ok(s.accept(c))
+            Ok(s.accept(c, log))
         }
         None => {
             // Silence (or a returning controller silent again): the fallback takes this
             // period; pace it from now.
             pace.anchor(std::time::Instant::now());
+            s.rejoin = false;
             Ok(None)
         }
     }

@@ -12,7 +12,7 @@
 //!   due at t0 + k·dt; the plant applies the newest torque received and catches up after a
 //!   stall (see [`realtime`] for the policy).
 //!
-//! **Fallback** ([`fallback`]): when no valid torque arrives within `plant.fallback_after` of
+//! **Fallback** ([`sim::supervisor`]): when no valid torque arrives within `plant.fallback_after` of
 //! wall time (real time; `plant.lockstep_patience` in lockstep), or the controller's last
 //! command says SHUTDOWN, the plant applies its fallback, a balance law that lands the free
 //! foot and stands (`laws::Balance`, on the sensors only), until a controller answers again;
@@ -21,7 +21,6 @@
 //! a non-zero τ1, is rejected and counted (`TORQUE_REJECTED` on the next state), never
 //! integrated; torques beyond a joint's limit are clamped and counted (`TORQUE_CLAMPED`).
 
-mod fallback;
 mod lockstep;
 mod realtime;
 pub mod replay;
@@ -33,7 +32,6 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use camera::VisionConfig;
 use common::msg::{state_flags, torque_flags, HeadPose, PlantState, TorqueCmd, TorqueError};
-use common::N_JOINTS;
 use ipc::config::{ConfigFile, RunSection};
 use ipc::node::Node;
 use ipc::service::{Domain, Topic};
@@ -41,13 +39,11 @@ use ipc::{monotonic_ns, Publisher, Subscriber, WaitStrategy};
 use serde::Serialize;
 
 use crate::eval::Truth;
-use crate::record::Recorder;
-use crate::wire::{state_message, SimRecord};
-use crate::{Plant, PlantConfig};
-use fallback::{Cause, Fallback};
+use crate::record::{LogProbe, Recorder};
 use logbook::Level;
 use model::Humanoid;
 use sensors::{SensorCounts, Sensors};
+use sim::{Answer, Cause, Change, Drive, End, Limits, Plant, PlantConfig, Supervisor, Tally};
 
 /// How the plant paces itself.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
@@ -100,6 +96,12 @@ pub struct RunArgs {
     /// frees the core for the peers, the spin absorbs the wake-up latency of the sleep.
     #[arg(long, default_value_t = 400)]
     pub spin_us: u64,
+    /// Lockstep, for experiments: cut the controller's link from START for LENGTH s of
+    /// simulated time (`START,LENGTH`): its answers are not taken and the fallback holds the
+    /// robot at once, without waiting; from START + LENGTH on the plant waits for the answer to
+    /// each state again (a deterministic controller gap, `biped gap-twin`).
+    #[arg(long, value_delimiter = ',', num_args = 2, value_names = ["START", "LENGTH"])]
+    pub cut_link: Option<Vec<f64>>,
 }
 
 /// What the plant process did (`summary.json`).
@@ -182,12 +184,12 @@ struct Received {
     at: Instant,
 }
 
-/// Everything one run of the plant process carries from period to period.
+/// Everything one run of the plant process carries from period to period (the plant and its
+/// log are the simulation loop's, beside it).
 struct Session {
     args: RunArgs,
     cfg: PlantConfig,
     run: RunSection,
-    plant: Plant,
     // Fields drop in this order: the ports (and the camera thread's channel) before the node,
     // so that the node, dropped last, finds no port of its own and can release the domain.
     ports: Ports,
@@ -195,20 +197,25 @@ struct Session {
     node: Node,
     /// One camera frame (or mocap ψ) every this many states.
     every: u64,
-    log: Recorder,
     summary: Summary,
-    fallback: Fallback,
+    fallback: Supervisor,
     silence: Duration,
     run_id: u64,
-    /// Flags describing the step that produced the next state.
+    /// Simulated time of the state being answered, s.
+    t: f64,
+    /// Flags the driver adds to the next state (`TORQUE_REJECTED`).
     step_flags: u32,
     /// The newest valid torque and when it arrived (real time keeps it in force).
     last: Option<Received>,
     started: Option<Instant>,
-    stop_reason: Option<String>,
     last_note: Instant,
     /// This period's command was rejected.
     rejected_now: bool,
+    /// `--cut-link`: the periods [from, to) whose answers are not taken.
+    cut: Option<(u64, u64)>,
+    /// The link is back after `--cut-link`: wait for every answer until a controller has the
+    /// robot again.
+    rejoin: bool,
 }
 
 /// Run the plant process until the run's end, a fall, an error or a signal.
@@ -291,13 +298,27 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         camera::Source::Truth => "truth",
     };
     let every = common::config::frame_every(vision.rate_hz, cfg.dt);
+    let periods = |t: f64| (t / cfg.dt).round() as u64;
+    let cut = match args.cut_link.as_deref() {
+        None => None,
+        Some(&[start, length]) if args.mode == Mode::Lockstep && start >= 0.0 && length >= 0.0 => {
+            Some((periods(start), periods(start + length)))
+        }
+        Some(v) => {
+            bail!("--cut-link {v:?}: needs START,LENGTH >= 0 s of simulated time, in lockstep")
+        }
+    };
     let mut session = Session {
         args: args.clone(),
         silence: Duration::from_secs_f64(match args.mode {
             Mode::Lockstep => cfg.lockstep_patience,
             Mode::Realtime => cfg.fallback_after,
         }),
-        fallback: Fallback::new(Humanoid::default_model()?, cfg.fallback_ramp)?,
+        fallback: Supervisor::new(
+            Humanoid::default_model()?,
+            cfg.fallback.clone(),
+            cfg.fallback_ramp,
+        )?,
         summary: Summary {
             mode: Some(args.mode),
             dead_nodes_cleaned: node.participant().dead_nodes_cleaned(),
@@ -306,19 +327,19 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         },
         cfg,
         run,
-        plant,
         node,
         ports,
         sensors,
         every,
-        log,
         run_id: monotonic_ns(),
+        t: 0.0,
         step_flags: 0,
         last: None,
         started: None,
-        stop_reason: None,
         last_note: Instant::now(),
         rejected_now: false,
+        cut,
+        rejoin: false,
     };
     session.summary.run_id = session.run_id;
     eprintln!(
@@ -334,64 +355,93 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         eprintln!(
             "plant: real-time scheduling: {}; log {}",
             session.summary.scheduling,
-            session.log.realtime()
+            log.realtime()
         );
     }
-    let outcome = session.periods();
-    session.finish(outcome)
+    let mut plant = plant;
+    let mut tally = Tally::default();
+    let outcome = session.periods(&mut plant, &log, &mut tally);
+    session.finish(&plant, log, &tally, outcome)
+}
+
+/// The plant process as the simulation loop's driver: publishes each state, waits for (or
+/// collects) the controller's answer, and lets the supervisor decide.
+struct Process<'a> {
+    s: &'a mut Session,
+    log: &'a Recorder,
+    pace: realtime::Schedule,
+}
+
+impl sim::Driver for Process<'_> {
+    fn drive(&mut self, plant: &Plant, k: u64, state: &mut PlantState) -> Result<Option<Drive>> {
+        let s = &mut *self.s;
+        s.t = state.t_sim;
+        s.publish(plant, k, state, self.log)?;
+        let cmd = if s.started.is_none() {
+            match lockstep::first_answer(s, state, self.log)? {
+                Some(c) => {
+                    s.started = Some(Instant::now());
+                    self.pace.anchor(Instant::now());
+                    eprintln!("plant: controller answered, running");
+                    Some(c)
+                }
+                None => {
+                    s.summary.interrupted = true;
+                    return Ok(None);
+                }
+            }
+        } else {
+            match s.args.mode {
+                Mode::Lockstep => lockstep::answer(s, state, &mut self.pace, self.log)?,
+                Mode::Realtime => realtime::answer(s, state, &mut self.pace, self.log)?,
+            }
+        };
+        if s.node.stop_requested() {
+            s.summary.interrupted = true;
+            return Ok(None);
+        }
+        let drive = s.decide(cmd, state, self.log);
+        if k > 0 && k.is_multiple_of(1000) {
+            s.progress(plant);
+        }
+        Ok(Some(drive))
+    }
 }
 
 impl Session {
     /// The period loop; `Ok` however the run ends (steps, time, fall, signal), `Err` on an IPC
     /// or sensor failure (the logs are still written by [`Session::finish`]).
-    fn periods(&mut self) -> Result<()> {
-        let max_periods = (self.run.max_time / self.cfg.dt).ceil() as u64;
-        let mut pace = realtime::Schedule::new(self.cfg.dt, &self.args, self.cfg.max_catch_up);
-        let mut k: u64 = 0;
-        while k < max_periods {
-            let state = self.publish(k)?;
-            let cmd = if self.started.is_none() {
-                match lockstep::first_answer(self, &state)? {
-                    Some(c) => {
-                        self.started = Some(Instant::now());
-                        pace.anchor(Instant::now());
-                        eprintln!("plant: controller answered, running");
-                        Some(c)
-                    }
-                    None => {
-                        self.summary.interrupted = true;
-                        break;
-                    }
-                }
-            } else {
-                match self.args.mode {
-                    Mode::Lockstep => lockstep::answer(self, &state, &mut pace)?,
-                    Mode::Realtime => realtime::answer(self, &state, &mut pace)?,
-                }
-            };
-            if self.node.stop_requested() {
-                self.summary.interrupted = true;
-                break;
-            }
-            let (tau, fallback) = self.decide(cmd, &state);
-            if k.is_multiple_of(u64::from(self.run.log_every)) && self.log.is_on() {
-                self.log
-                    .period(&state, &SimRecord::capture(&self.plant, k, &tau, fallback))?;
-            }
-            k += 1;
-            if !self.step(&tau, fallback) {
-                break;
-            }
-            if k.is_multiple_of(1000) {
-                self.progress();
-            }
+    fn periods(&mut self, plant: &mut Plant, log: &Recorder, tally: &mut Tally) -> Result<()> {
+        let limits = Limits {
+            periods: (self.run.max_time / self.cfg.dt).ceil() as u64,
+            steps: self.run.steps,
+        };
+        let pace = realtime::Schedule::new(self.cfg.dt, &self.args, self.cfg.max_catch_up);
+        let (run_id, log_every) = (self.run_id, self.run.log_every);
+        let mut driver = Process { s: self, log, pace };
+        let mut log_probe = LogProbe::new(log, log_every);
+        let ended = sim::run(
+            plant,
+            run_id,
+            0,
+            limits,
+            &mut driver,
+            &mut [&mut log_probe, tally],
+        );
+        let pace = driver.pace;
+        let ended = ended?;
+        self.step_flags |= ended.flags;
+        self.summary.periods = ended.periods;
+        match &ended.end {
+            End::Fell(f) => self.summary.fall = Some(f.to_string()),
+            End::Failed(e) => self.summary.error = Some(e.to_string()),
+            End::Steps | End::Periods | End::Stopped => {}
         }
-        self.summary.periods = k;
         if let Some(t0) = self.started {
             self.summary.wall_time_s = t0.elapsed().as_secs_f64();
         }
         if self.args.mode == Mode::Realtime {
-            self.summary.drift_s = pace.drift(self.plant.state.t);
+            self.summary.drift_s = pace.drift(plant.state.t);
             self.summary.deadline_misses = pace.misses;
             self.summary.overruns = pace.overruns;
             self.summary.overrun_lost_s = pace.lost();
@@ -400,8 +450,13 @@ impl Session {
     }
 
     /// Publishes state `k` (what the sensors read), its truth, and the camera frame or ψ due.
-    fn publish(&mut self, k: u64) -> Result<PlantState> {
-        let mut msg = state_message(&self.plant, self.run_id, k);
+    fn publish(
+        &mut self,
+        plant: &Plant,
+        k: u64,
+        msg: &mut PlantState,
+        log: &Recorder,
+    ) -> Result<()> {
         msg.flags |= std::mem::take(&mut self.step_flags);
         if self.args.mode == Mode::Lockstep {
             msg.flags |= state_flags::LOCKSTEP;
@@ -409,12 +464,12 @@ impl Session {
         if let Some(r) = &self.last {
             msg.torque_seq_applied = r.cmd.seq;
         }
-        self.ports.state.publish_stamped(&mut msg)?;
-        self.log.state(&msg)?;
-        let truth = Truth::of(&self.plant, self.run_id, k);
+        self.ports.state.publish_stamped(msg)?;
+        log.state(msg)?;
+        let truth = Truth::of(plant, self.run_id, k);
         self.ports.truth.publish(&truth)?;
         if k.is_multiple_of(self.every) {
-            self.log.truth(&truth)?;
+            log.truth(&truth)?;
             let mocap = self.sensors.capture(
                 self.run_id,
                 k,
@@ -423,32 +478,45 @@ impl Session {
                 &truth.head(),
             )?;
             if let Some(m) = mocap {
-                self.log.psi(&m)?;
+                log.psi(&m)?;
             }
         }
         if let Some(psi) = &self.ports.psi {
             while let Some(m) = psi.try_receive()? {
                 if m.run_id == self.run_id {
-                    self.log.psi(&m)?;
+                    log.psi(&m)?;
                 }
             }
         }
-        Ok(msg)
+        Ok(())
+    }
+
+    /// Whether period `seq`'s answers are not taken (`--cut-link`); at the cut's end the plant
+    /// waits for the answers again.
+    fn cut_now(&mut self, seq: u64) -> bool {
+        match self.cut {
+            Some((from, to)) if (from..to).contains(&seq) => true,
+            Some((_, to)) if seq == to => {
+                self.rejoin = true;
+                false
+            }
+            _ => false,
+        }
     }
 
     /// Validates and accounts a received command; returns it if it may be applied.
-    fn accept(&mut self, cmd: TorqueCmd) -> Option<TorqueCmd> {
+    fn accept(&mut self, cmd: TorqueCmd, log: &Recorder) -> Option<TorqueCmd> {
         if cmd.run_id != self.run_id {
             self.summary.foreign_torques += 1;
             return None;
         }
-        let _ = self.log.torque(self.plant.state.t, &cmd);
+        let _ = log.torque(self.t, &cmd);
         if !self.summary.controllers.contains(&cmd.controller_id) {
             self.summary.controllers.push(cmd.controller_id);
             if self.summary.controllers.len() > 1 {
                 eprintln!(
                     "plant: controller {} took over at t = {:.3} s",
-                    cmd.controller_id, self.plant.state.t
+                    cmd.controller_id, self.t
                 );
             }
         }
@@ -467,8 +535,8 @@ impl Session {
                 }
                 self.step_flags |= state_flags::TORQUE_REJECTED;
                 self.rejected_now = true;
-                self.log.event(
-                    self.plant.state.t,
+                log.event(
+                    self.t,
                     Level::Warning,
                     format!(
                         "rejected torque {} from controller {}: {e}",
@@ -486,126 +554,70 @@ impl Session {
         }
     }
 
-    /// The torque of this period: the controller's, or the fallback's.
-    fn decide(&mut self, cmd: Option<TorqueCmd>, state: &PlantState) -> ([f64; N_JOINTS], bool) {
-        let held = self.fallback.holds();
-        let out = self.choose(cmd, state);
-        let t = self.plant.state.t;
-        match (held, self.fallback.holds()) {
-            (false, true) => self
-                .log
-                .event(t, Level::Warning, "the fallback holds the robot"),
-            (true, false) => {
-                self.log
-                    .event(t, Level::Info, "a controller answers again; fallback ends")
-            }
-            _ => {}
-        }
-        out
-    }
-
-    fn choose(&mut self, cmd: Option<TorqueCmd>, state: &PlantState) -> ([f64; N_JOINTS], bool) {
-        let now = Instant::now();
-        let mut tau = None;
-        match cmd {
+    /// The torque of this period, the controller's or the fallback's, as the supervisor
+    /// decides from what arrived; its changes said and logged.
+    fn decide(&mut self, cmd: Option<TorqueCmd>, state: &PlantState, log: &Recorder) -> Drive {
+        let answer = match cmd {
             Some(c) if c.flags & torque_flags::SHUTDOWN != 0 => {
                 eprintln!("plant: controller {} shut down", c.controller_id);
                 self.last = None;
-                self.fallback.enter(Cause::Shutdown, state, self.silence);
+                Answer::Shutdown
             }
             Some(c) => {
-                self.last = Some(Received { cmd: c, at: now });
-                tau = Some(c.tau);
+                self.last = Some(Received {
+                    cmd: c,
+                    at: Instant::now(),
+                });
+                Answer::Torque(c.tau)
             }
-            None => {
-                // Real time: the newest torque stays in force until it is older than
-                // `fallback_after`.
-                if let Some(r) = &self.last {
-                    if self.args.mode == Mode::Realtime && r.at.elapsed() < self.silence {
-                        tau = Some(r.cmd.tau);
-                    }
+            // Real time: the newest torque stays in force until it is older than
+            // `fallback_after`.
+            None => match &self.last {
+                Some(r) if self.args.mode == Mode::Realtime && r.at.elapsed() < self.silence => {
+                    Answer::Torque(r.cmd.tau)
                 }
-            }
-        }
-        // A controller that answers while the fallback is still catching the robot waits.
-        let t_sim = self.plant.state.t;
-        let tau = tau.filter(|_| self.fallback.may_leave(t_sim));
-        match tau {
-            Some(t) => {
-                self.rejected_now = false;
-                self.fallback.leave(self.plant.state.t);
-                (self.fallback.controller(state, &t), false)
-            }
-            None => {
-                let cause = if std::mem::take(&mut self.rejected_now) {
-                    Cause::Rejected
-                } else {
-                    Cause::Silence
+                _ if self.rejected_now => Answer::Rejected,
+                _ => Answer::Silent,
+            },
+        };
+        self.rejected_now = false;
+        let d = self.fallback.decide(answer, state);
+        let t = state.t_sim;
+        match d.change {
+            Some(Change::Entered(cause)) => {
+                let wait = match cause {
+                    Cause::Silence => format!(" for {:?}", self.silence),
+                    Cause::Shutdown | Cause::Rejected => String::new(),
                 };
-                self.fallback.enter(cause, state, self.silence);
-                self.step_flags |= state_flags::FALLBACK_ACTIVE;
-                (self.fallback.torque(state), true)
+                eprintln!(
+                    "plant: {}{wait} at t = {t:.3} s: the fallback holds the robot",
+                    cause.describe()
+                );
+                log.event(t, Level::Warning, "the fallback holds the robot");
             }
+            Some(Change::HeldBack) => eprintln!(
+                "plant: a controller answers at t = {t:.3} s; the balance law hands it the robot once it stands at rest"
+            ),
+            Some(Change::Left) => {
+                eprintln!("plant: a controller answers again at t = {t:.3} s; fallback ends");
+                log.event(t, Level::Info, "a controller answers again; fallback ends");
+                self.rejoin = false;
+            }
+            None => {}
+        }
+        Drive {
+            tau: d.tau,
+            fallback: d.fallback,
         }
     }
 
-    /// Integrates one period; false when the run is over (fall, error, steps reached).
-    fn step(&mut self, tau: &[f64; N_JOINTS], fallback: bool) -> bool {
-        if fallback {
-            self.step_flags |= state_flags::FALLBACK_ACTIVE;
-        }
-        match self.plant.step(tau) {
-            Ok(info) => {
-                self.summary.clamped_torques += u64::from(info.clamped);
-                if info.clamped > 0 {
-                    self.step_flags |= state_flags::TORQUE_CLAMPED;
-                }
-                if info.switched {
-                    self.log.event(
-                        self.plant.state.t,
-                        Level::Info,
-                        format!(
-                            "support switch to the {} foot, step {:.3} m",
-                            self.plant.state.support.name(),
-                            info.step_length
-                        ),
-                    );
-                    self.summary.switches += 1;
-                    self.summary.step_lengths.push(info.step_length);
-                    self.summary.switch_times.push(self.plant.state.t);
-                    if info.step_length > 0.0 {
-                        self.summary.steps += 1;
-                    }
-                }
-            }
-            Err(e) => {
-                self.summary.error = Some(e.to_string());
-                self.stop_reason = Some(format!("simulation stopped: {e}"));
-                self.step_flags |= state_flags::DIVERGED;
-                return false;
-            }
-        }
-        self.log.poses(&self.plant);
-        if let Some(f) = &self.plant.state.fall {
-            self.log.event(
-                self.plant.state.t,
-                Level::Error,
-                format!("the robot fell: {f}"),
-            );
-            self.summary.fall = Some(f.to_string());
-            self.stop_reason = Some(format!("the robot fell: {f}"));
-            return false;
-        }
-        self.summary.steps < self.run.steps
-    }
-
-    fn progress(&mut self) {
+    fn progress(&mut self, plant: &Plant) {
         if self.last_note.elapsed() > Duration::from_secs(2) {
             eprintln!(
-                "plant: t = {:.1} s, {} steps, support {}",
-                self.plant.state.t,
-                self.summary.steps,
-                self.plant.state.support.name()
+                "plant: t = {:.1} s, {} support switches, support {}",
+                plant.state.t,
+                plant.state.switches,
+                plant.state.support.name()
             );
             self.last_note = Instant::now();
         }
@@ -613,26 +625,35 @@ impl Session {
 
     /// Tells the peers the run is over, stops the sensors and writes every output; the
     /// period loop's error (if any) is returned after the logs are safe.
-    fn finish(mut self, outcome: Result<()>) -> Result<Summary> {
-        self.summary.sim_time_s = self.plant.state.t;
+    fn finish(
+        mut self,
+        plant: &Plant,
+        log: Recorder,
+        tally: &Tally,
+        outcome: Result<()>,
+    ) -> Result<Summary> {
+        self.summary.sim_time_s = plant.state.t;
         self.summary.fallback_periods = self.fallback.periods;
         self.summary.fallback_entries = self.fallback.entries;
-        let mut last = state_message(&self.plant, self.run_id, self.summary.periods);
+        self.summary.steps = tally.steps;
+        self.summary.switches = tally.switches;
+        self.summary.step_lengths.clone_from(&tally.step_lengths);
+        self.summary.switch_times.clone_from(&tally.switch_times);
+        self.summary.clamped_torques = tally.clamped;
+        let stop_reason = match (&self.summary.fall, &self.summary.error) {
+            (Some(f), _) => Some(format!("the robot fell: {f}")),
+            (None, Some(e)) => Some(format!("simulation stopped: {e}")),
+            (None, None) => None,
+        };
+        let mut last = plant.state_message(self.run_id, self.summary.periods);
         last.flags |= state_flags::SHUTDOWN | self.step_flags;
         if self.args.mode == Mode::Lockstep {
             last.flags |= state_flags::LOCKSTEP;
         }
         let _ = self.ports.state.publish(&last);
         let sensors = self.sensors.finish();
-        if let Some(e) = &self.summary.error {
-            self.log.event(
-                self.plant.state.t,
-                Level::Error,
-                format!("simulation stopped: {e}"),
-            );
-        }
-        let logged = self.log.is_on();
-        let rows = self.log.finish().context("cannot write run.mcap");
+        let logged = log.is_on();
+        let rows = log.finish().context("cannot write run.mcap");
         match &sensors {
             Ok((timings, counts)) => {
                 self.node.timings_mut().merge(timings);
@@ -668,13 +689,13 @@ impl Session {
                 "no log (--no-log or run.log = false)".to_owned()
             }
         );
-        if let Some(r) = &self.stop_reason {
+        if let Some(r) = &stop_reason {
             eprintln!("plant: {r}");
         }
         outcome?;
         sensors?;
         if self.summary.error.is_some() {
-            bail!("{}", self.stop_reason.unwrap_or_default());
+            bail!("{}", stop_reason.unwrap_or_default());
         }
         Ok(self.summary)
     }

@@ -20,6 +20,7 @@ use common::msg::{PlantState, TorqueCmd};
 use ipc::monotonic_ns;
 
 use super::{RunArgs, Session};
+use crate::record::Recorder;
 
 /// An absolute schedule of periods of `dt`.
 #[derive(Debug)]
@@ -117,6 +118,7 @@ pub(super) fn answer(
     s: &mut Session,
     state: &PlantState,
     pace: &mut Schedule,
+    log: &Recorder,
 ) -> Result<Option<TorqueCmd>> {
     let mut newest: Option<TorqueCmd> = None;
     let (run_id, k) = (s.run_id, state.seq);
@@ -153,7 +155,7 @@ pub(super) fn answer(
     })?;
     s.node.record("period_error", late.as_nanos() as i64);
     Ok(match newest {
-        Some(c) => s.accept(c),
+        Some(c) => s.accept(c, log),
         None => None,
     })
 }

@@ -34,7 +34,7 @@ use serde::Serialize;
 use super::sensors::Sensors;
 use crate::eval::Truth;
 use crate::record::{topic, CONFIG_KEY};
-use crate::PlantConfig;
+use sim::PlantConfig;
 
 /// How the replay paces the states.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]

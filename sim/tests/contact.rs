@@ -2,7 +2,7 @@
 
 use common::{ContactPhase, Side, N_JOINTS};
 use model::Humanoid;
-use plant::{Plant, PlantConfig};
+use sim::{Plant, PlantConfig};
 
 fn plant(cfg: PlantConfig) -> Plant {
     Plant::new(Humanoid::default_model().expect("model"), cfg).expect("plant")
@@ -86,7 +86,7 @@ fn the_supporting_foot_slips_on_low_friction_and_holds_on_high() {
     let slide = |mu: f64| {
         // A steady 45 N forward push at the waist: more than 0.05 m g, far less than 1.0 m g, and
         // too low to tip the robot over its toes.
-        let push = plant::Push {
+        let push = sim::Push {
             link: "waist".into(),
             start: 0.0,
             duration: 10.0,

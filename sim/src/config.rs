@@ -81,6 +81,9 @@ pub struct PlantConfig {
     /// torque applied is continuous, the offset fades to zero over this time; 0 switches at
     /// once).
     pub fallback_ramp: f64,
+    /// The fallback's balance law (`[plant.fallback]`, [`laws::BalanceConfig`]): the gains it
+    /// lands a free foot, settles and stands with.
+    pub fallback: laws::BalanceConfig,
 }
 
 impl Default for PlantConfig {
@@ -113,6 +116,7 @@ impl Default for PlantConfig {
             fallback_pace: FallbackPace::Realtime,
             max_catch_up: 0.05,
             fallback_ramp: 0.1,
+            fallback: laws::BalanceConfig::default(),
         }
     }
 }
@@ -178,6 +182,10 @@ impl PlantConfig {
         {
             return bad(&format!("initial_q[{i}]"), *v, "must be finite");
         }
+        self.fallback.validate().map_err(|e| BadValue {
+            key: format!("plant.fallback.{}", e.key.trim_start_matches("balance.")),
+            ..e
+        })?;
         for (i, p) in self.pushes.iter().enumerate() {
             if !(p.start.is_finite()
                 && p.duration.is_finite()

@@ -13,6 +13,7 @@
 //! The paper's joint 1 is the supporting foot's pitch; its "prismatic joint while slipping" is
 //! the base x coordinate of the floating base (joint 1's origin slides along the floor).
 
+use common::msg::{state_flags, PlantState, NO_SEQ};
 use common::{ContactPhase, Side, N_JOINTS};
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
@@ -198,6 +199,31 @@ impl Plant {
         };
         plant.place_on_floor()?;
         Ok(plant)
+    }
+
+    /// What the robot's sensors read in the current state, as message number `seq` of run
+    /// `run_id`: encoders, the support foot's IMU pitch, foot switches (the stamps, the flags
+    /// but `FALLEN`, and `torque_seq_applied` are the caller's).
+    pub fn state_message(&self, run_id: u64, seq: u64) -> PlantState {
+        let s = &self.state;
+        let mut m = PlantState {
+            run_id,
+            seq,
+            t_sim: s.t,
+            dt: self.cfg.dt,
+            q: s.joints(),
+            qd: s.joint_rates(),
+            t_switch: s.t_switch,
+            torque_seq_applied: NO_SEQ,
+            steps: s.switches,
+            support: s.support.index() as u8,
+            contact_phase: [s.contact[0].phase as u8, s.contact[1].phase as u8],
+            ..PlantState::default()
+        };
+        if s.fall.is_some() {
+            m.flags |= state_flags::FALLEN;
+        }
+        m
     }
 
     /// The model (for kinematics of observers).

@@ -6,8 +6,8 @@
 
 use common::msg::TorqueCmd;
 use model::Humanoid;
-use plant::{Plant, PlantConfig};
 use proptest::prelude::*;
+use sim::{Plant, PlantConfig};
 
 const SIZE: usize = core::mem::size_of::<TorqueCmd>();
 
