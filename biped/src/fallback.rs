@@ -126,6 +126,19 @@ pub fn max_of(v: &[f64; N_JOINTS]) -> f64 {
 /// The walk's configuration `cfg` at `d`, a gap, and a run through it; the fallback's gains
 /// are `cfg.plant.fallback`.
 pub fn run_gap(cfg: &RunConfig, d: f64, gap: &Gap) -> Result<GapOutcome> {
+    run_gap_probed(cfg, d, gap, &mut NoProbe)
+}
+
+struct NoProbe;
+impl Probe for NoProbe {}
+
+/// [`run_gap`] with one more probe on its loop (what a test or a study records of it).
+pub fn run_gap_probed(
+    cfg: &RunConfig,
+    d: f64,
+    gap: &Gap,
+    extra: &mut dyn Probe,
+) -> Result<GapOutcome> {
     let mut cfg = cfg.clone();
     cfg.controller.d = d;
     cfg.validate()?;
@@ -249,7 +262,14 @@ pub fn run_gap(cfg: &RunConfig, d: f64, gap: &Gap) -> Result<GapOutcome> {
         periods: k_back + periods(gap.max_after),
         steps: u32::MAX,
     };
-    let ended = sim::run(&mut plant, 0, 0, limits, &mut driver, &mut [&mut watch])?;
+    let ended = sim::run(
+        &mut plant,
+        0,
+        0,
+        limits,
+        &mut driver,
+        &mut [&mut watch, extra],
+    )?;
     let mut o = out.borrow().clone();
     match ended.end {
         sim::End::Fell(f) => o.fall = Some((plant.state.t, part.get(), f.to_string())),

@@ -353,3 +353,104 @@ fn a_60_s_gap_in_lockstep_at_d_25() {
 fn a_60_s_gap_in_lockstep_at_d_50() {
     lockstep_gap(50.0);
 }
+
+/// Records the torque and the fallback flag of every period of an in-process run.
+#[derive(Default)]
+struct Torques(Vec<([f64; 17], bool)>);
+
+impl sim::Probe for Torques {
+    fn period(
+        &mut self,
+        _: &sim::Plant,
+        _: u64,
+        _: &common::msg::PlantState,
+        drive: &sim::Drive,
+    ) -> anyhow::Result<()> {
+        self.0.push((drive.tau, drive.fallback));
+        Ok(())
+    }
+}
+
+#[test]
+fn a_gap_in_process_and_across_three_processes_applies_the_same_torques_bit_for_bit() {
+    // The same gap both ways: the walk's link cut at 6 s for 1 s of simulated time (lockstep,
+    // ψ from the motion capture), the plant's own supervisor holding the robot, then the walk
+    // back. In-process: `biped::fallback::run_gap`; across processes: `plant run --cut-link`.
+    let (start, length, end) = (6.0, 1.0, 10.0);
+    let dir = test_dir("gap-twin");
+    let cfg = config_with(&dir, end, |_| {});
+    let dom = domain("gap-twin");
+    let mut p = Proc::start(
+        "plant",
+        &bin("plant"),
+        &[
+            "run",
+            "--config",
+            &cfg,
+            "--domain",
+            &dom,
+            "--out",
+            &dir.to_string_lossy(),
+            "--cut-link",
+            &format!("{start},{length}"),
+        ],
+        &dir,
+    );
+    let mut c = Proc::start(
+        "controller",
+        &bin("controller"),
+        &[
+            "run",
+            "--config",
+            &cfg,
+            "--domain",
+            &dom,
+            "--psi-wait-ms",
+            "200",
+            "--once",
+        ],
+        &dir,
+    );
+    let st = p
+        .wait_timeout(Duration::from_secs(120))
+        .expect("the plant ends");
+    assert!(st.success(), "plant: {}", p.stderr());
+    let st = c
+        .wait_timeout(Duration::from_secs(10))
+        .expect("the controller ends");
+    assert!(st.success(), "controller: {}", c.stderr());
+    assert_no_leftovers(&dom);
+    let across = plant_log(&dir);
+
+    let walk = biped::RunConfig::load(&cfg).expect("config");
+    let gap = biped::fallback::Gap {
+        steps_after: u32::MAX,
+        max_after: end - start - length,
+        ..biped::fallback::Gap::new(start, length)
+    };
+    let mut inside = Torques::default();
+    let o = biped::fallback::run_gap_probed(&walk, walk.controller.d, &gap, &mut inside)
+        .expect("in-process gap");
+    assert!(o.fall.is_none() && o.error.is_none(), "{o:?}");
+    assert!(o.switches_during > 0 || o.steps_after > 0, "{o:?}");
+
+    assert_eq!(across.len(), inside.0.len(), "periods across / in-process");
+    let fallback_periods = across.iter().filter(|r| r.fallback != 0).count();
+    assert!(
+        fallback_periods as f64 >= length / 0.001,
+        "the fallback drove {fallback_periods} periods of a {length} s cut"
+    );
+    for (k, (r, (tau, fallback))) in across.iter().zip(&inside.0).enumerate() {
+        assert_eq!(r.fallback != 0, *fallback, "period {k}: who drove");
+        let same = r
+            .tau
+            .iter()
+            .zip(tau)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(
+            same,
+            "period {k} (t = {:.3} s): {:?} across, {tau:?} in-process",
+            r.t, r.tau
+        );
+    }
+}

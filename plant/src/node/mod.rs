@@ -100,7 +100,7 @@ pub struct RunArgs {
     /// simulated time (`START,LENGTH`): its answers are not taken and the fallback holds the
     /// robot at once, without waiting; from START + LENGTH on the plant waits for the answer to
     /// each state again (a deterministic controller gap, `biped gap-twin`).
-    #[arg(long, value_delimiter = ',', num_args = 2, value_names = ["START", "LENGTH"])]
+    #[arg(long, value_delimiter = ',', value_name = "START,LENGTH")]
     pub cut_link: Option<Vec<f64>>,
 }
 
@@ -208,7 +208,6 @@ struct Session {
     /// The newest valid torque and when it arrived (real time keeps it in force).
     last: Option<Received>,
     started: Option<Instant>,
-    last_note: Instant,
     /// This period's command was rejected.
     rejected_now: bool,
     /// `--cut-link`: the periods [from, to) whose answers are not taken.
@@ -336,7 +335,6 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         step_flags: 0,
         last: None,
         started: None,
-        last_note: Instant::now(),
         rejected_now: false,
         cut,
         rejoin: false,
@@ -362,6 +360,34 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     let mut tally = Tally::default();
     let outcome = session.periods(&mut plant, &log, &mut tally);
     session.finish(&plant, log, &tally, outcome)
+}
+
+/// A progress line every 1000 periods, at most one per 2 s of wall time:
+/// `plant: t = 12.3 s, 15 steps, support left`.
+struct Progress {
+    /// Forward steps so far.
+    steps: u32,
+    last_note: Instant,
+}
+
+impl sim::Probe for Progress {
+    fn stepped(&mut self, plant: &Plant, k: u64, _: &sim::StepInfo) -> Result<()> {
+        if (k + 1).is_multiple_of(1000) && self.last_note.elapsed() > Duration::from_secs(2) {
+            eprintln!(
+                "plant: t = {:.1} s, {} steps, support {}",
+                plant.state.t,
+                self.steps,
+                plant.state.support.name()
+            );
+            self.last_note = Instant::now();
+        }
+        Ok(())
+    }
+
+    fn switched(&mut self, _: &Plant, _: u64, info: &sim::StepInfo) -> Result<()> {
+        self.steps += u32::from(info.step_length > 0.0);
+        Ok(())
+    }
 }
 
 /// The plant process as the simulation loop's driver: publishes each state, waits for (or
@@ -400,11 +426,7 @@ impl sim::Driver for Process<'_> {
             s.summary.interrupted = true;
             return Ok(None);
         }
-        let drive = s.decide(cmd, state, self.log);
-        if k > 0 && k.is_multiple_of(1000) {
-            s.progress(plant);
-        }
-        Ok(Some(drive))
+        Ok(Some(s.decide(cmd, state, self.log)))
     }
 }
 
@@ -420,13 +442,17 @@ impl Session {
         let (run_id, log_every) = (self.run_id, self.run.log_every);
         let mut driver = Process { s: self, log, pace };
         let mut log_probe = LogProbe::new(log, log_every);
+        let mut progress = Progress {
+            steps: 0,
+            last_note: Instant::now(),
+        };
         let ended = sim::run(
             plant,
             run_id,
             0,
             limits,
             &mut driver,
-            &mut [&mut log_probe, tally],
+            &mut [&mut log_probe, tally, &mut progress],
         );
         let pace = driver.pace;
         let ended = ended?;
@@ -585,7 +611,9 @@ impl Session {
         let t = state.t_sim;
         match d.change {
             Some(Change::Entered(cause)) => {
+                let cut = self.cut.is_some_and(|(from, to)| (from..to).contains(&state.seq));
                 let wait = match cause {
+                    Cause::Silence if cut => " (the link is cut: --cut-link)".to_owned(),
                     Cause::Silence => format!(" for {:?}", self.silence),
                     Cause::Shutdown | Cause::Rejected => String::new(),
                 };
@@ -608,18 +636,6 @@ impl Session {
         Drive {
             tau: d.tau,
             fallback: d.fallback,
-        }
-    }
-
-    fn progress(&mut self, plant: &Plant) {
-        if self.last_note.elapsed() > Duration::from_secs(2) {
-            eprintln!(
-                "plant: t = {:.1} s, {} support switches, support {}",
-                plant.state.t,
-                plant.state.switches,
-                plant.state.support.name()
-            );
-            self.last_note = Instant::now();
         }
     }
 
