@@ -23,18 +23,18 @@ BIPED = os.path.join(ROOT, "target", "release", "biped")
 PAPER = [[(0.48, 2.04), (0.96, 4.20)], [(0.72, 2.87), (1.62, 6.65)], [(0.70, 2.90), (1.62, 6.34)]]
 JOINTS = ["waist", "shoulder_right", "shoulder_left"]
 
-OLD = ["controller.desired_head.speed=0.2356", "controller.gait.posture.twist_kp=119.4",
-       "controller.gait.posture.twist_kd=5.057", "controller.gait.arms.on=false"]
-NEW_TWIST = ["controller.gait.posture.twist_kp=85", "controller.gait.posture.twist_kd=12.5"]
-OLD_TWIST = ["controller.gait.posture.twist_kp=119.4", "controller.gait.posture.twist_kd=5.057"]
+OLD = ["controller.vla.desired_head.speed=0.2356", "controller.vla.gait.posture.twist_kp=119.4",
+       "controller.vla.gait.posture.twist_kd=5.057", "controller.vla.gait.arms.on=false"]
+NEW_TWIST = ["controller.vla.gait.posture.twist_kp=85", "controller.vla.gait.posture.twist_kd=12.5"]
+OLD_TWIST = ["controller.vla.gait.posture.twist_kp=119.4", "controller.vla.gait.posture.twist_kd=5.057"]
 
 
 def kd(v):
-    return ["controller.gait.arms.on=true", "controller.gait.arms.shoulder_kd=%g" % v]
+    return ["controller.vla.gait.arms.on=true", "controller.vla.gait.arms.shoulder_kd=%g" % v]
 
 
 def speed(v):
-    return ["controller.desired_head.speed=%g" % v]
+    return ["controller.vla.desired_head.speed=%g" % v]
 
 
 VARIANTS = [
@@ -45,17 +45,17 @@ VARIANTS = [
     ("ψd 0.28, twist 119.4 / 5.057, shoulder damping 0.1", speed(0.28) + OLD_TWIST + kd(0.1)),
     ("ψd 0.28, twist 119.4 / 5.057, shoulder damping 0.3", speed(0.28) + OLD_TWIST + kd(0.3)),
     ("ψd 0.28, twist 119.4 / 5.057, shoulder damping 0.5", speed(0.28) + OLD_TWIST + kd(0.5)),
-    ("walk without shoulder damping", ["controller.gait.arms.on=false"]),
+    ("walk without shoulder damping", ["controller.vla.gait.arms.on=false"]),
     ("walk, shoulder damping 0.2", kd(0.2)),
     ("walk, shoulder damping 0.25", kd(0.25)),
     ("**walk** (ψd 0.28, twist 85 / 12.5, shoulder damping 0.3)", []),
     ("walk, shoulder damping 0.5", kd(0.5)),
     ("walk, shoulders held (damping 5)", kd(5.0)),
-    ("walk, twist 80 / 12.5", ["controller.gait.posture.twist_kp=80"]),
-    ("walk, twist 90 / 12.5", ["controller.gait.posture.twist_kp=90"]),
-    ("walk, twist 100 / 12.5", ["controller.gait.posture.twist_kp=100"]),
-    ("walk, twist 85 / 10", ["controller.gait.posture.twist_kd=10"]),
-    ("walk, twist 85 / 15", ["controller.gait.posture.twist_kd=15"]),
+    ("walk, twist 80 / 12.5", ["controller.vla.gait.posture.twist_kp=80"]),
+    ("walk, twist 90 / 12.5", ["controller.vla.gait.posture.twist_kp=90"]),
+    ("walk, twist 100 / 12.5", ["controller.vla.gait.posture.twist_kp=100"]),
+    ("walk, twist 85 / 10", ["controller.vla.gait.posture.twist_kd=10"]),
+    ("walk, twist 85 / 15", ["controller.vla.gait.posture.twist_kd=15"]),
     ("walk, ψd 0.27", speed(0.27)),
     ("walk, ψd 0.285", speed(0.285)),
     ("walk, ψd 0.29", speed(0.29)),

@@ -6,7 +6,7 @@ candidate walked by `biped section5` (release build) and scored.
     target/tune/bin/python scripts/tune_gait.py PARAMS.json [--runs 2] [--steps 100]
         [--period 0.74] [--sigma 0.05] [--pop 8] [--iters 80] [--section5 1]
 
-PARAMS.json: [[key, low, high, start], ...] with `controller.…` keys (`controller.kp` sets
+PARAMS.json: [[key, low, high, start], ...] with `controller.…` keys (`controller.vla.kp` sets
 K_p along the head's x; y, z stay 10⁴) or `body:NAME` for `biped identify`'s body parameters.
 Score (lower is better), per D: 2 × (steps short of --steps + switches that did not land
 ahead, summed over the runs); 100 × the step period's relative distance from --period beyond
@@ -28,7 +28,7 @@ def assignments(params, x):
     out = []
     for (k, lo, hi, _), u in zip(params, x):
         v = lo + min(1.0, max(0.0, u)) * (hi - lo)
-        out.append("controller.kp=[%g,10000.0,10000.0]" % v if k == "controller.kp" else "%s=%g" % (k, v))
+        out.append("controller.vla.kp=[%g,10000.0,10000.0]" % v if k == "controller.vla.kp" else "%s=%g" % (k, v))
     return out
 
 

@@ -90,7 +90,7 @@ fn main() -> anyhow::Result<()> {
     let steps = if quick { 20 } else { 100 };
     let out = std::env::temp_dir().join(format!("biped-logging-{}", std::process::id()));
     let mut cfg = RunConfig::load("walk")?;
-    cfg.controller.d = 25.0;
+    cfg.controller.vla.d = 25.0;
     cfg.run.max_time = seconds;
     cfg.run.steps = u32::MAX;
     let sources = [
@@ -150,7 +150,7 @@ fn main() -> anyhow::Result<()> {
                     steps: Some(u32::MAX),
                     max_time: Some(lock_seconds),
                     mode: plant::node::Mode::Lockstep,
-                    law: controller::node::Law::Vla,
+                    law: None,
                     source: *source,
                     out: dir.clone(),
                     domain: Some(format!("log-{}-{k}-{logged}", std::process::id())),

@@ -62,7 +62,7 @@ fn one(
         steps: Some(u32::MAX),
         max_time: Some(seconds),
         mode,
-        law: controller::node::Law::Vla,
+        law: None,
         source: biped::cli::SourceArg::Vision,
         out: out.join(tag),
         domain: Some(domain.clone()),

@@ -34,7 +34,7 @@ fn main() -> anyhow::Result<()> {
         steps,
         max_time,
         mode,
-        law: controller::node::Law::Vla,
+        law: None,
         source: biped::cli::SourceArg::Vision,
         out: out.join(dir),
         domain: None,
@@ -43,7 +43,7 @@ fn main() -> anyhow::Result<()> {
 
     // The in-process reference: the same config as `biped run` resolves it.
     let mut cfg = RunConfig::load("walk")?;
-    cfg.controller.d = 25.0;
+    cfg.controller.vla.d = 25.0;
     cfg.run.steps = steps;
     cfg.vision.source = vision::Source::Vision;
     cfg.vision.fill_camera_rate();

@@ -32,7 +32,7 @@ fn main() -> anyhow::Result<()> {
     runs = arg(&args, "--runs").unwrap_or(runs).max(1);
     steps = arg(&args, "--steps").unwrap_or(steps).max(1);
     let mut base = RunConfig::load("walk")?;
-    base.controller.d = 25.0;
+    base.controller.vla.d = 25.0;
     base.run.steps = steps;
     base.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
     // Truth; vision as configured; vision with every refinement sweep run to the end

@@ -19,7 +19,7 @@ fn main() -> Result<()> {
         .nth(2)
         .unwrap_or_else(|| "vision/benches/data/head_walk_d25.csv".into());
     let mut cfg = RunConfig::load("walk")?;
-    cfg.controller.d = 25.0;
+    cfg.controller.vla.d = 25.0;
     cfg.run.max_time = secs;
     let mut r = Runner::new(&cfg)?;
     r.record_head = true;

@@ -596,7 +596,7 @@ pub struct FallbackTableArgs {
     /// Scale the friction coefficient (`plant.friction`).
     #[arg(long, default_value_t = 1.0)]
     pub friction: f64,
-    /// Override `controller.restart_ramp` (s) of the new walk.
+    /// Override `controller.vla.restart_ramp` (s) of the new walk.
     #[arg(long)]
     pub restart_ramp: Option<f64>,
     /// A preset name or a TOML config.
@@ -610,7 +610,7 @@ fn fallback_table(a: &FallbackTableArgs) -> Result<()> {
     cfg.plant.trunk_mass_scale *= a.trunk_mass;
     cfg.plant.friction *= a.friction;
     if let Some(r) = a.restart_ramp {
-        cfg.controller.restart_ramp = r;
+        cfg.controller.vla.restart_ramp = r;
     }
     let mut named = vec![];
     for &d in &a.d {
@@ -644,7 +644,7 @@ fn fallback_table(a: &FallbackTableArgs) -> Result<()> {
             a.friction,
             a.ramp,
             hold,
-            cfg.controller.restart_ramp,
+            cfg.controller.vla.restart_ramp,
             a.steps_after
         );
         for (&d, named) in a.d.iter().zip(&named) {
@@ -768,11 +768,11 @@ pub struct StandArgs {
 /// The config for standing with τh alone at gain `kp`.
 pub fn stand_config(base: &RunConfig, kp: f64, seconds: f64) -> RunConfig {
     let mut cfg = base.clone();
-    cfg.controller.kp = [kp; 3];
-    cfg.controller.feedforward = false;
-    cfg.controller.waist = false;
-    cfg.controller.desired_head.speed = 0.0;
-    cfg.controller.desired_head.height_offset = 0.0;
+    cfg.controller.vla.kp = [kp; 3];
+    cfg.controller.vla.feedforward = false;
+    cfg.controller.vla.waist = false;
+    cfg.controller.vla.desired_head.speed = 0.0;
+    cfg.controller.vla.desired_head.height_offset = 0.0;
     cfg.run.max_time = seconds;
     cfg.run.steps = u32::MAX;
     cfg
@@ -1014,7 +1014,7 @@ pub fn run(args: Args) -> Result<()> {
 /// One D: run, write the log, report and pictures into `dir`. Returns the outcome and report.
 pub fn walk_one(cfg: &RunConfig, d: f64, dir: &Path) -> Result<(Outcome, Report)> {
     let mut cfg = cfg.clone();
-    cfg.controller.d = d;
+    cfg.controller.vla.d = d;
     cfg.validate()?;
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let mut runner = Runner::new(&cfg)?;

@@ -4,8 +4,8 @@
 
 use anyhow::{Context, Result};
 use common::Scene;
+use controller::config::ControllerConfig;
 use ipc::config::{ConfigFile, RunSection};
-use laws::VlaConfig;
 use serde::{Deserialize, Serialize};
 use sim::PlantConfig;
 use vision::VisionConfig;
@@ -18,8 +18,8 @@ pub struct RunConfig {
     pub name: String,
     /// `[plant]`.
     pub plant: PlantConfig,
-    /// `[controller]`.
-    pub controller: VlaConfig,
+    /// `[controller]`: the law and each law's section.
+    pub controller: ControllerConfig,
     /// `[vision]`.
     pub vision: VisionConfig,
     /// `[scene]`.
@@ -34,7 +34,8 @@ impl RunConfig {
         let cfg = RunConfig {
             name: f.name.clone(),
             plant: f.section("plant")?,
-            controller: f.section("controller")?,
+            controller: ControllerConfig::from_table(&f.controller)
+                .with_context(|| format!("config {}", f.origin))?,
             vision: f.section("vision")?,
             scene: f.scene.clone(),
             run: f.run.clone(),
@@ -74,7 +75,7 @@ impl RunConfig {
     /// Check every section on its own.
     pub fn validate_sections(&self) -> Result<()> {
         self.plant.validate()?;
-        self.controller.validate()?;
+        self.controller.validate(None)?;
         self.vision.validate().map_err(anyhow::Error::msg)?;
         self.run
             .validate()
@@ -90,7 +91,7 @@ impl RunConfig {
     /// head's path (`speed` from `start` until `run.max_time`, in `time` mode), and never
     /// farther than `run.steps` steps of [`Self::MAX_STEP`].
     pub fn head_reach_x(&self) -> f64 {
-        let h = &self.controller.desired_head;
+        let h = &self.controller.vla.desired_head;
         let start = self.scene.target_pose().inverse()
             * nalgebra::Point3::from(nalgebra::Vector3::from(self.vision.start_head));
         let by_steps = self.run.steps as f64 * Self::MAX_STEP;
@@ -118,13 +119,13 @@ impl RunConfig {
             anyhow::bail!(
                 "vision config: `vision.course` ends at x_R = {:.1} m, but the head can reach \
                  x_R = {:.1} m in this run (run.steps = {}, run.max_time = {} s, \
-                 controller.desired_head.speed = {} m/s) and needs markers {:.1} m beyond: \
+                 controller.vla.desired_head.speed = {} m/s) and needs markers {:.1} m beyond: \
                  set `vision.course.count` to at least {count}",
                 c.last_x(),
                 self.head_reach_x(),
                 self.run.steps,
                 self.run.max_time,
-                self.controller.desired_head.speed,
+                self.controller.vla.desired_head.speed,
                 2.0 * c.spacing,
             );
         }

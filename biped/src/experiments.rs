@@ -28,63 +28,63 @@ pub fn ablations() -> Vec<Variant> {
         v("walk (all terms)", |_| {}),
         v(
             "without posture (pelvis, trunk, bend, neck, twist centring)",
-            |c| c.controller.gait.posture.on = false,
+            |c| c.controller.vla.gait.posture.on = false,
         ),
         v("without twist centring only", |c| {
-            c.controller.gait.posture.twist_center_kp = 0.0
+            c.controller.vla.gait.posture.twist_center_kp = 0.0
         }),
         v(
             "without the twist impedance (twist_kp = twist_kd = 0)",
             |c| {
-                c.controller.gait.posture.twist_kp = 0.0;
-                c.controller.gait.posture.twist_kd = 0.0;
+                c.controller.vla.gait.posture.twist_kp = 0.0;
+                c.controller.vla.gait.posture.twist_kd = 0.0;
             },
         ),
         v("without free-hip compensation at the support hip", |c| {
-            c.controller.gait.posture.compensate_free_hip = false
+            c.controller.vla.gait.posture.compensate_free_hip = false
         }),
         v("without swing (foot placement, knee, ankle)", |c| {
-            c.controller.gait.swing.on = false
+            c.controller.vla.gait.swing.on = false
         }),
         v("swing without COM feedback (c_d = c_v = 0)", |c| {
-            c.controller.gait.swing.cd = 0.0;
-            c.controller.gait.swing.cv = 0.0;
+            c.controller.vla.gait.swing.cd = 0.0;
+            c.controller.vla.gait.swing.cv = 0.0;
         }),
         v("swing clock from t2 instead of lift-off", |c| {
-            c.controller.gait.swing.clock = laws::gait::SwingClock::Switch
+            c.controller.vla.gait.swing.clock = laws::gait::SwingClock::Switch
         }),
         v(
             "without double support (the swing starts at the switch)",
-            |c| c.controller.gait.swing.double_support = 0.0,
+            |c| c.controller.vla.gait.swing.double_support = 0.0,
         ),
         v("without stance (support knee, foot flat)", |c| {
-            c.controller.gait.stance.on = false
+            c.controller.vla.gait.stance.on = false
         }),
         v("stance without holding the foot flat", |c| {
-            c.controller.gait.stance.foot_kp = 0.0;
-            c.controller.gait.stance.foot_kd = 0.0;
+            c.controller.vla.gait.stance.foot_kp = 0.0;
+            c.controller.vla.gait.stance.foot_kd = 0.0;
         }),
         v(
             "without shoulder damping (Table 1's d11 = d14 = 0.03 alone)",
-            |c| c.controller.gait.arms.on = false,
+            |c| c.controller.vla.gait.arms.on = false,
         ),
         v("without the τh force cap", |c| {
-            c.controller.gait.head_force_limit = 0.0
+            c.controller.vla.gait.head_force_limit = 0.0
         }),
         v("without the support-ankle cap", |c| {
-            c.controller.gait.support_ankle_limit = 0.0
+            c.controller.vla.gait.support_ankle_limit = 0.0
         }),
         v("ψd as in `paper` (0.3 m/s from 1.5 s, K_p = 10⁴)", |c| {
-            c.controller.desired_head.speed = 0.3;
-            c.controller.desired_head.start = 1.5;
-            c.controller.kp = [1e4; 3];
+            c.controller.vla.desired_head.speed = 0.3;
+            c.controller.vla.desired_head.start = 1.5;
+            c.controller.vla.kp = [1e4; 3];
         }),
         v("no initial speed", |c| c.plant.initial_speed = 0.0),
         v("without τt (Eqs. (8), (10)–(17))", |c| {
-            c.controller.feedforward = false
+            c.controller.vla.feedforward = false
         }),
-        v("without τw (Eq. (9))", |c| c.controller.waist = false),
-        v("without τh (Eq. (7))", |c| c.controller.head = false),
+        v("without τw (Eq. (9))", |c| c.controller.vla.waist = false),
+        v("without τh (Eq. (7))", |c| c.controller.vla.head = false),
     ]
 }
 
@@ -102,7 +102,7 @@ pub fn robustness() -> Vec<Variant> {
     let mut out = vec![v("nominal", |_| {})];
     for s in [0.9, 1.1] {
         out.push(v(&format!("K_p × {s}"), move |c| {
-            c.controller.kp.iter_mut().for_each(|k| *k *= s)
+            c.controller.vla.kp.iter_mut().for_each(|k| *k *= s)
         }));
     }
     for s in [0.9, 1.1] {
@@ -143,7 +143,7 @@ pub struct Row {
 /// Run `base` changed by `variant` at D = `d` for `steps` steps (no log).
 pub fn run_variant(base: &RunConfig, variant: &Variant, d: f64, steps: u32) -> Result<Row> {
     let mut cfg = base.clone();
-    cfg.controller.d = d;
+    cfg.controller.vla.d = d;
     cfg.run.steps = steps;
     (variant.apply)(&mut cfg);
     cfg.validate()?;

@@ -140,11 +140,11 @@ pub fn run_gap_probed(
     extra: &mut dyn Probe,
 ) -> Result<GapOutcome> {
     let mut cfg = cfg.clone();
-    cfg.controller.d = d;
+    cfg.controller.vla.d = d;
     cfg.validate()?;
     let humanoid = Humanoid::default_model().context("model")?;
     let mut plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
-    let walk = || Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene);
+    let walk = || Vla::new(humanoid.clone(), cfg.controller.vla.clone(), &cfg.scene);
     let mut before = walk().context("controller")?;
     let mut after: Option<Vla> = None;
     let mut sup = Supervisor::new(humanoid.clone(), cfg.plant.fallback.clone(), gap.ramp)?;
@@ -340,7 +340,7 @@ impl PsiLoss {
             start,
             length,
             stand_after: controller::standby::default_stand_after(
-                cfg.controller.psi_max_age,
+                cfg.controller.vla.psi_max_age,
                 cfg.plant.dt,
             ),
             walk_after: controller::standby::WALK_AFTER,
@@ -366,14 +366,14 @@ pub struct PsiLossOutcome {
 /// The walk `cfg` at `d` through `loss`.
 pub fn run_psi_loss(cfg: &RunConfig, d: f64, loss: &PsiLoss) -> Result<PsiLossOutcome> {
     let mut cfg = cfg.clone();
-    cfg.controller.d = d;
+    cfg.controller.vla.d = d;
     cfg.validate()?;
     let humanoid = Humanoid::default_model().context("model")?;
     let mut plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
     let make = || -> Result<Box<dyn ControlLaw>> {
         Ok(Box::new(Vla::new(
             humanoid.clone(),
-            cfg.controller.clone(),
+            cfg.controller.vla.clone(),
             &cfg.scene,
         )?))
     };
@@ -382,7 +382,7 @@ pub fn run_psi_loss(cfg: &RunConfig, d: f64, loss: &PsiLoss) -> Result<PsiLossOu
         humanoid.clone(),
         loss.stand_after,
         loss.walk_after,
-        cfg.controller.psi_max_age,
+        cfg.controller.vla.psi_max_age,
         controller::standby::RAMP,
     )?;
     let dt = plant.config().dt;
@@ -475,11 +475,11 @@ pub fn gait_instants(
     every: f64,
 ) -> Result<(Vec<Instant>, Vec<Instant>)> {
     let mut cfg = cfg.clone();
-    cfg.controller.d = d;
+    cfg.controller.vla.d = d;
     cfg.validate()?;
     let humanoid = Humanoid::default_model().context("model")?;
     let mut plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
-    let mut law = Vla::new(humanoid, cfg.controller.clone(), &cfg.scene)?;
+    let mut law = Vla::new(humanoid, cfg.controller.vla.clone(), &cfg.scene)?;
     // (t, support, free phase) of every period of the steps asked for, and the switch times.
     let mut rows: Vec<(f64, Side, ContactPhase)> = Vec::new();
     let last = first + steps;

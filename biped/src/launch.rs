@@ -23,7 +23,7 @@ pub struct RunArgs {
     /// A preset name (`walk`, `paper`) or a TOML config file.
     #[arg(long, default_value = "walk")]
     pub config: String,
-    /// D of Eq. (9), N·m (overrides `controller.d`).
+    /// D of Eq. (9), N·m (overrides `controller.vla.d`).
     #[arg(long)]
     pub d: Option<f64>,
     /// Stop after this many steps (overrides `run.steps`).
@@ -35,9 +35,9 @@ pub struct RunArgs {
     /// Lockstep (deterministic, as fast as possible) or real time (1 kHz wall clock).
     #[arg(long, value_enum, default_value = "lockstep")]
     pub mode: plant::node::Mode,
-    /// The controller: the VLA law, the balance law (`stand`) or the posture hold.
-    #[arg(long, value_enum, default_value = "vla")]
-    pub law: controller::node::Law,
+    /// The control law by name, overriding `[controller] law` (laws: vla, stand, posture).
+    #[arg(long)]
+    pub law: Option<String>,
     /// Where ψ comes from: `vision` (the plant renders the head camera's frames, the vision
     /// process estimates ψ from them; a rate of 0 in the config becomes 200 Hz) or `truth`
     /// (the plant's motion capture, no vision process).
@@ -207,13 +207,13 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
     let refs: Vec<(f64, &crate::runner::Outcome)> = cfgs
         .iter()
         .zip(&outcomes)
-        .map(|(c, o)| (c.controller.d, o))
+        .map(|(c, o)| (c.controller.vla.d, o))
         .collect();
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     write_pictures(&a.out, &refs, 30.0, 0.0)?;
     println!("overlaid pictures: {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths}}.svg", a.out.display());
-    let ds: Vec<f64> = cfgs.iter().map(|c| c.controller.d).collect();
+    let ds: Vec<f64> = cfgs.iter().map(|c| c.controller.vla.d).collect();
     if ds != section5::PAPER_D {
         return Ok(());
     }
@@ -221,8 +221,8 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
         .iter()
         .zip(&outcomes)
         .map(|(c, o)| {
-            let r = Report::new(&c.name, c.controller.d, o, c.run.steady_after_switches);
-            DSet::new(c.controller.d, vec![Walk::new(c, r, o)])
+            let r = Report::new(&c.name, c.controller.vla.d, o, c.run.steady_after_switches);
+            DSet::new(c.controller.vla.d, vec![Walk::new(c, r, o)])
         })
         .collect();
     let cfg = &cfgs[0];
@@ -260,7 +260,10 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
 pub fn run(a: &RunArgs) -> Result<Report> {
     let mut cfg = RunConfig::load_set(&a.config, &a.set)?;
     if let Some(d) = a.d {
-        cfg.controller.d = d;
+        cfg.controller.vla.d = d;
+    }
+    if let Some(law) = &a.law {
+        cfg.controller.law.clone_from(law);
     }
     if let Some(s) = a.steps {
         cfg.run.steps = s;
@@ -287,11 +290,6 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         .unwrap_or_else(|| format!("run-{}", std::process::id()));
     ipc::service::Domain::new(&domain).with_context(|| format!("--domain {domain}"))?;
     let mode = a.mode.name();
-    let law = match a.law {
-        controller::node::Law::Vla => "vla",
-        controller::node::Law::Posture => "posture",
-        controller::node::Law::Stand => "stand",
-    };
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
     // Real time: the peers ask for SCHED_FIFO below the plant's 50 (controller 45, vision 40,
     // the plant's camera thread 40), so that other load on the machine cannot delay them.
@@ -348,8 +346,6 @@ pub fn run(a: &RunArgs) -> Result<Report> {
             &c,
             "--domain",
             &domain,
-            "--law",
-            law,
             "--psi-wait-ms",
             psi_wait,
             "--out",
@@ -452,7 +448,7 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     let o = outcome_of(&a.out, &cfg, wall)?;
     let mut report = Report::new(
         &cfg.name,
-        cfg.controller.d,
+        cfg.controller.vla.d,
         &o,
         cfg.run.steady_after_switches,
     );
@@ -469,7 +465,7 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     if logged {
         write_pictures(
             &a.out,
-            &[(cfg.controller.d, &o)],
+            &[(cfg.controller.vla.d, &o)],
             cfg.run.frame_rate,
             report.steady_from_s,
         )?;
@@ -480,7 +476,10 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         std::fs::write(
             a.out.join("gait.html"),
             svg::animation(
-                &format!("{} D = {} (three processes)", cfg.name, cfg.controller.d),
+                &format!(
+                    "{} D = {} (three processes)",
+                    cfg.name, cfg.controller.vla.d
+                ),
                 &o.frames,
                 &crate::runner::box_sizes(&Humanoid::default_model()?),
                 cfg.run.frame_rate,
@@ -497,7 +496,7 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     }
     println!(
         "D = {}, ψ from {}: {} steps, {}; {:.1} s simulated in {:.2} s ({:.1}x real time), {} camera frames, {} deadline misses, {} fallback periods",
-        cfg.controller.d,
+        cfg.controller.vla.d,
         report.psi_source,
         report.steps,
         report.fall_reason.as_deref().map_or("did not fall".to_string(), |f| format!("stopped: {f}")),

@@ -102,20 +102,6 @@ fn peak_to_peak(s: &Series, lo: f64, hi: f64) -> Option<(f64, f64)> {
     Some((qhi - qlo, vhi - vlo))
 }
 
-/// The median of `v`, `None` if empty (sorts `v`).
-pub fn median(v: &mut [f64]) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    Some(if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    })
-}
-
 /// The two-step cycles of the steady phase, as (start, end) times: from the first switch at or
 /// after `from`, switch k to switch k + 2.
 pub fn cycles(switch_times: &[f64], from: f64) -> Vec<(f64, f64)> {
@@ -131,15 +117,16 @@ pub fn cycles(switch_times: &[f64], from: f64) -> Vec<(f64, f64)> {
 pub fn range(s: &Series, from: f64, switch_times: &[f64]) -> Option<Range> {
     let (dq, dqd) = peak_to_peak(s, from, f64::INFINITY)?;
     let cyc = cycles(switch_times, from);
-    let (mut a, mut b): (Vec<f64>, Vec<f64>) = cyc
+    let (a, b): (Vec<f64>, Vec<f64>) = cyc
         .iter()
         .filter_map(|(lo, hi)| peak_to_peak(s, *lo, *hi))
         .unzip();
+    let median = |v: Vec<f64>| Some(measure::bench::median(v)).filter(|m| !m.is_nan());
     Some(Range {
         dq,
         dqd,
-        dq_cycle: median(&mut a),
-        dqd_cycle: median(&mut b),
+        dq_cycle: median(a),
+        dqd_cycle: median(b),
         cycles: cyc.len(),
     })
 }

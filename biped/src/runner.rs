@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use common::{Scene, Side};
-use laws::{ControlLaw, Observation, Vla};
+use laws::{ControlLaw, Observation};
 use model::Humanoid;
 use sim::{Plant, SimState, StepInfo};
 
@@ -225,9 +225,10 @@ impl Runner {
     /// The same on another body (plant and controller alike; `biped identify` varies it).
     pub fn with_humanoid(cfg: &RunConfig, humanoid: Humanoid) -> Result<Self> {
         let plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
-        let law: Box<dyn ControlLaw> = Box::new(
-            Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene).context("controller")?,
-        );
+        let built =
+            controller::registry::build(&cfg.controller, &humanoid, &cfg.scene, cfg.plant.dt)
+                .context("controller")?;
+        let law = (built.make)().context("controller")?;
         let link_order = link_orders(&humanoid);
         let psi_source = PsiFeed::new(&cfg.vision, &cfg.scene)?;
         Ok(Self {
@@ -375,7 +376,7 @@ impl Runner {
                 "psi_source",
                 format!("{:?}", self.cfg.vision.source).to_lowercase(),
             ),
-            ("controller.d", self.cfg.controller.d.to_string()),
+            ("controller.vla.d", self.cfg.controller.vla.d.to_string()),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v))

@@ -258,7 +258,7 @@ pub fn run_d(
     let configs: Vec<RunConfig> = (0..runs)
         .map(|i| {
             let mut c = cfg.clone();
-            c.controller.d = d;
+            c.controller.vla.d = d;
             if c.vision.source == vision::Source::Vision {
                 c.vision.seed = c.vision.seed.wrapping_add(i as u64);
             } else {

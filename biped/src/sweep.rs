@@ -386,7 +386,7 @@ impl SweepTable {
 /// One walk: `cfg` at D = `d` with seed `seed`.
 fn run_one(cfg: &RunConfig, d: f64, seed: u64) -> Result<SweepRun> {
     let mut cfg = cfg.clone();
-    cfg.controller.d = d;
+    cfg.controller.vla.d = d;
     cfg.vision.seed = seed;
     cfg.validate()?;
     let o = Runner::new(&cfg)?.run(None, |_, _| {})?;

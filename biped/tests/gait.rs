@@ -6,7 +6,7 @@ use biped::{RunConfig, Runner};
 
 fn walk(d: f64) -> biped::Outcome {
     let mut cfg = RunConfig::load("walk").expect("walk preset");
-    cfg.controller.d = d;
+    cfg.controller.vla.d = d;
     cfg.run.steps = 100;
     Runner::new(&cfg)
         .expect("runner")
@@ -52,11 +52,11 @@ fn the_paper_preset_is_the_printed_law() {
     let paper = RunConfig::load("paper").expect("paper preset");
     // Every gait term is off in `paper`: its controller section equals the defaults of the
     // printed law apart from the keys the file sets.
-    let g = &paper.controller.gait;
+    let g = &paper.controller.vla.gait;
     assert!(!g.any(), "a gait term is on in `paper`: {g:?}");
     assert_eq!(*g, laws::GaitConfig::default());
     assert_eq!(
-        paper.controller.desired_head.mode,
+        paper.controller.vla.desired_head.mode,
         laws::vla::HeadMode::Time
     );
     // ...and it still falls after a few steps, as README reports (the test can fail).
@@ -77,14 +77,14 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
     // The walk has every gait section, the arms' included.
     let text = include_str!("../../configs/walk.toml");
     let base = RunConfig::from_toml(text, "walk.toml").expect("config");
-    let g = &base.controller.gait;
+    let g = &base.controller.vla.gait;
     assert!(g.posture.on && g.swing.on && g.stance.on && g.arms.on);
     assert!(g.head_force_limit > 0.0 && g.support_ankle_limit > 0.0);
     for section in [
-        "[controller.gait.posture]",
-        "[controller.gait.swing]",
-        "[controller.gait.stance]",
-        "[controller.gait.arms]",
+        "[controller.vla.gait.posture]",
+        "[controller.vla.gait.swing]",
+        "[controller.vla.gait.stance]",
+        "[controller.vla.gait.arms]",
     ] {
         let edited = text.replace(
             &format!("{section}\non = true"),
@@ -95,9 +95,9 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
         let mut law = Runner::new(&cfg).expect("runner");
         // 0.5 s with the term off: its joints get no gait torque from it.
         let joints: &[usize] = match section {
-            "[controller.gait.swing]" => &[5, 6, 7],
-            "[controller.gait.stance]" => &[3],
-            "[controller.gait.arms]" => &[11, 14],
+            "[controller.vla.gait.swing]" => &[5, 6, 7],
+            "[controller.vla.gait.stance]" => &[3],
+            "[controller.vla.gait.arms]" => &[11, 14],
             _ => &[9, 10, 17],
         };
         for k in 0..500 {
@@ -133,7 +133,7 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
     };
     let (tau_on, head_on) = answer(&base);
     let (tau_off, head_off) = answer(&uncapped);
-    let ankle = base.controller.gait.support_ankle_limit;
+    let ankle = base.controller.vla.gait.support_ankle_limit;
     assert!(
         tau_on[1].abs() <= ankle + 1e-9,
         "capped ankle {}",
@@ -150,7 +150,7 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
 fn without_the_gait_terms_the_walk_config_does_not_walk() {
     // The terms are what makes it walk (the test can fail): all off, it falls early.
     let mut cfg = RunConfig::load("walk").expect("walk preset");
-    cfg.controller.gait = laws::GaitConfig::default();
+    cfg.controller.vla.gait = laws::GaitConfig::default();
     cfg.run.steps = 100;
     let o = Runner::new(&cfg)
         .expect("runner")

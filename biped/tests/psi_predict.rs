@@ -1,4 +1,4 @@
-//! ψ carried forward by the joint angles (`controller.psi_predict`): with true ψ at 20 Hz
+//! ψ carried forward by the joint angles (`controller.vla.psi_predict`): with true ψ at 20 Hz
 //! (up to 50 ms old, the head moving ~0.25 m/s), the ψ the controller uses stays near the true
 //! one within each support phase; across a switch it is used as captured (not bridged, by
 //! design: see `controller/src/psi_gate.rs`). Used as captured throughout it lags by
@@ -8,8 +8,8 @@ use biped::{RunConfig, Runner};
 
 fn used_error(predict: bool) -> (biped::Outcome, vision::PsiErrorStats) {
     let mut cfg = RunConfig::load("walk").expect("walk preset");
-    cfg.controller.d = 25.0;
-    cfg.controller.psi_predict = predict;
+    cfg.controller.vla.d = 25.0;
+    cfg.controller.vla.psi_predict = predict;
     cfg.run.max_time = 8.0;
     cfg.vision.rate_hz = 20.0;
     let o = Runner::new(&cfg)

@@ -121,15 +121,16 @@ fn body_edits_keep_table_1_masses_and_lengths_and_change_what_they_name() {
 #[test]
 fn set_changes_a_key_and_names_an_unknown_one() {
     let mut cfg = RunConfig::load("walk").expect("walk");
-    cfg.set("controller.gait.swing.hip_kp=123").expect("set");
-    assert_eq!(cfg.controller.gait.swing.hip_kp, 123.0);
-    cfg.set("controller.kp=[1, 2, 3]").expect("set");
-    assert_eq!(cfg.controller.kp, [1.0, 2.0, 3.0]);
+    cfg.set("controller.vla.gait.swing.hip_kp=123")
+        .expect("set");
+    assert_eq!(cfg.controller.vla.gait.swing.hip_kp, 123.0);
+    cfg.set("controller.vla.kp=[1, 2, 3]").expect("set");
+    assert_eq!(cfg.controller.vla.kp, [1.0, 2.0, 3.0]);
     let e = cfg
-        .set("controller.gait.swing.hip_kpp=1")
+        .set("controller.vla.gait.swing.hip_kpp=1")
         .expect_err("unknown key");
     assert!(format!("{e:#}").contains("hip_kpp"), "{e:#}");
-    assert!(cfg.set("controller.d=\"x\"").is_err());
+    assert!(cfg.set("controller.vla.d=\"x\"").is_err());
     assert!(cfg.set("no_equals").is_err());
 }
 

@@ -9,7 +9,7 @@ use biped::{RunConfig, Runner};
 /// camera rate.
 fn walk(d: f64, source: vision::Source) -> biped::Outcome {
     let mut cfg = RunConfig::load("walk").expect("walk preset");
-    cfg.controller.d = d;
+    cfg.controller.vla.d = d;
     cfg.run.max_time = 120.0;
     cfg.run.steps = 100;
     cfg.vision.source = source;

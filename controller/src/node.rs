@@ -28,22 +28,11 @@ use ipc::config::ConfigFile;
 use ipc::monotonic_ns;
 use ipc::node::{Next, Node};
 use ipc::service::{Domain, Topic};
-use laws::posture::PostureHold;
 use laws::wire::{observation, terms_record};
-use laws::{ControlLaw, Vla, VlaConfig};
-use serde::Serialize;
+use laws::ControlLaw;
 
-/// Which control law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Law {
-    /// The paper's Visual Lifting Approach (config `[controller]`).
-    Vla,
-    /// Hold the first observed posture with a PD (falls within seconds: no balance; kept for
-    /// comparison and the examples).
-    Posture,
-    /// Stand: the balance law ([`laws::Balance`]), which lands a free foot, settles and stands.
-    Stand,
-}
+use crate::config::ControllerConfig;
+use serde::Serialize;
 
 /// `controller run`: the host's arguments, the law and its D.
 #[derive(Debug, Clone, clap::Args)]
@@ -51,10 +40,11 @@ pub struct RunArgs {
     /// What the host needs, whatever the law.
     #[command(flatten)]
     pub host: HostArgs,
-    /// The control law.
-    #[arg(long, value_enum, default_value = "vla")]
-    pub law: Law,
-    /// Override `controller.d`, N·m.
+    /// The control law by name, overriding `[controller] law` (laws: vla, stand, posture;
+    /// see `controller::registry`).
+    #[arg(long)]
+    pub law: Option<String>,
+    /// Override `controller.vla.d`, N·m.
     #[arg(long)]
     pub d: Option<f64>,
 }
@@ -78,7 +68,7 @@ pub struct HostArgs {
     pub once: bool,
     /// Hand the joints to the balance law when the newest valid ψ is older than this, s of
     /// simulated time (0: never). Default: for the walk (`--law vla`) its
-    /// `controller.psi_max_age`, where its ψ gate stops bridging (at least one control
+    /// `controller.vla.psi_max_age`, where its ψ gate stops bridging (at least one control
     /// period); for any other law never. A fresh law takes over once ψ has been fresh for
     /// `--walk-after` s (see [`crate::standby`]).
     #[arg(long)]
@@ -123,35 +113,31 @@ pub struct Summary {
     pub interrupted: bool,
 }
 
-/// `controller run`: the law of `--law` under [`serve`], until SIGINT/SIGTERM (or, with
-/// `--once`, the end of the plant's run).
+/// `controller run`: the law of `[controller] law` (or `--law`) from the registry, under
+/// [`serve`], until SIGINT/SIGTERM (or, with `--once`, the end of the plant's run).
 pub fn run(args: &RunArgs) -> Result<Summary> {
     let file = ConfigFile::load(&args.host.peer.config)?;
-    let mut cfg: VlaConfig = file.section("controller")?;
-    if let Some(d) = args.d {
-        cfg.d = d;
+    let mut cfg = ControllerConfig::from_table(&file.controller)
+        .with_context(|| format!("config {}", file.origin))?;
+    if let Some(law) = &args.law {
+        cfg.law.clone_from(law);
     }
+    if let Some(d) = args.d {
+        cfg.vla.d = d;
+    }
+    cfg.validate(None)
+        .with_context(|| format!("config {}", file.origin))?;
     let dt = file.control_period()?;
     let humanoid = model::Humanoid::default_model()?;
-    let make_law = || -> Result<Box<dyn ControlLaw>> {
-        Ok(match args.law {
-            Law::Vla => Box::new(Vla::new(humanoid.clone(), cfg.clone(), &file.scene)?),
-            Law::Posture => Box::new(PostureHold::new()),
-            Law::Stand => Box::new(laws::Balance::with_defaults(humanoid.clone())),
-        })
-    };
-    let stand_after = match args.law {
-        Law::Vla => crate::standby::default_stand_after(cfg.psi_max_age, dt),
-        _ => 0.0,
-    };
+    let built = crate::registry::build(&cfg, &humanoid, &file.scene, dt)?;
     serve(
         &args.host,
         &file,
         &humanoid,
-        &format!("{:?}", args.law),
-        &make_law,
-        stand_after,
-        cfg.psi_max_age,
+        &cfg.law,
+        &built.make,
+        built.stand_after,
+        built.psi_max_age,
     )
 }
 
@@ -420,6 +406,9 @@ pub fn main(
     let args = HostCli::parse().args;
     let served = (|| -> Result<Summary> {
         let file = ConfigFile::load(&args.peer.config)?;
+        let cfg = ControllerConfig::from_table(&file.controller)
+            .and_then(|c| c.validate(Some(name)).map(|()| c))
+            .with_context(|| format!("config {}", file.origin))?;
         let humanoid = model::Humanoid::default_model()?;
         let make = || -> Result<Box<dyn ControlLaw>> { Ok(make_law(&humanoid)) };
         serve(
@@ -429,7 +418,7 @@ pub fn main(
             name,
             &make,
             0.0,
-            VlaConfig::default().psi_max_age,
+            cfg.vla.psi_max_age,
         )
     })();
     match served {

@@ -3,7 +3,7 @@
 //! sees nothing; counted from the controller's first state of the run while no valid ψ has
 //! come yet), the controller hands the joints to the balance law ([`laws::Balance`], on the
 //! state alone), which lands the free foot and stands. By default that is the walk's own ψ
-//! gate's limit, `controller.psi_max_age`: the walk's gate bridges a short loss by holding the
+//! gate's limit, `controller.vla.psi_max_age`: the walk's gate bridges a short loss by holding the
 //! last ψ, and where it stops (τh = 0) the balance law takes over, because the walk without τh
 //! falls within a second (docs/fallback.md). Once ψ has been fresh again (no older than
 //! `psi_max_age`) for `--walk-after` seconds and the balance law is not settling
@@ -41,7 +41,7 @@ pub const STAND_REACH: f64 = 1.5;
 pub const STAND_RISE: f64 = 0.2;
 
 /// `--stand-after`'s default for a walk whose ψ gate holds a ψ up to `psi_max_age` s
-/// (`controller.psi_max_age`), with control period `dt` s: the gate's limit, at least a period.
+/// (`controller.vla.psi_max_age`), with control period `dt` s: the gate's limit, at least a period.
 pub fn default_stand_after(psi_max_age: f64, dt: f64) -> f64 {
     psi_max_age.max(dt)
 }

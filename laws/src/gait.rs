@@ -37,7 +37,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::Observation;
 
-/// Posture regulation of pelvis, trunk and head (the `[controller.gait.posture]` section).
+/// Posture regulation of pelvis, trunk and head (the `[controller.vla.gait.posture]` section).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Posture {
@@ -115,7 +115,7 @@ pub enum SwingClock {
 }
 
 /// The free leg: foot placement from the centre of mass, knee and ankle for clearance and
-/// landing (the `[controller.gait.swing]` section).
+/// landing (the `[controller.vla.gait.swing]` section).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Swing {
@@ -179,7 +179,7 @@ impl Default for Swing {
     }
 }
 
-/// The support leg's knee (the `[controller.gait.stance]` section).
+/// The support leg's knee (the `[controller.vla.gait.stance]` section).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Stance {
@@ -215,7 +215,7 @@ impl Default for Stance {
     }
 }
 
-/// The shoulders (the `[controller.gait.arms]` section): a damper, no drive.
+/// The shoulders (the `[controller.vla.gait.arms]` section): a damper, no drive.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Arms {
@@ -237,7 +237,7 @@ impl Default for Arms {
     }
 }
 
-/// The gait terms (the `[controller.gait]` section). All OFF by default.
+/// The gait terms (the `[controller.vla.gait]` section). All OFF by default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct GaitConfig {

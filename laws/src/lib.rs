@@ -39,7 +39,7 @@ impl Psi {
         scene: &Scene,
     ) -> Self {
         let head = pose(head_position, head_rotation);
-        Self::from_isometry(&(head.inverse() * target_pose(scene)))
+        Self::from_isometry(&(head.inverse() * scene.target_pose()))
     }
 
     /// As an isometry H_T_R.
@@ -59,15 +59,6 @@ impl Psi {
             orientation: [q.w, q.i, q.j, q.k],
         }
     }
-}
-
-/// The target's pose in the world, W_T_R.
-pub fn target_pose(scene: &Scene) -> Isometry3<f64> {
-    let p = scene.target_position;
-    Isometry3::from_parts(
-        Translation3::new(p[0], p[1], p[2]),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), scene.target_yaw),
-    )
 }
 
 fn pose(p: &Vector3<f64>, r: &Matrix3<f64>) -> Isometry3<f64> {

@@ -3,11 +3,11 @@
 //!
 //! The controller is handed the newest ψ message if it is valid ([`Observation::psi`], with
 //! its capture time). When the newest is invalid or missing:
-//! - **hold**: the last valid ψ is used while it is at most `controller.psi_max_age` s old
+//! - **hold**: the last valid ψ is used while it is at most `controller.vla.psi_max_age` s old
 //!   (simulated time since its capture);
 //! - **drop**: beyond that, τh = 0 for the period (ψ treated as equal to ψd).
 //!
-//! **Prediction** (`controller.psi_predict`, on by default): a ψ captured at t_c and used at
+//! **Prediction** (`controller.vla.psi_predict`, on by default): a ψ captured at t_c and used at
 //! t > t_c (every camera ψ is a few ms old when it arrives, a held one up to
 //! `psi_max_age`) is carried forward by the head's motion over the support foot that the
 //! joint angles measure, the way a robot compensates its camera's latency with its encoders:
@@ -35,7 +35,7 @@
 //! errors across steps, or restarts from a raw frame more often than once per step (README,
 //! "Vision in the loop").
 //!
-//! **Blending** (`controller.psi_blend` = k < 1, with prediction): each new camera frame
+//! **Blending** (`controller.vla.psi_blend` = k < 1, with prediction): each new camera frame
 //! moves the estimate carried forward from the earlier frames only the fraction k of the way
 //! to the new measurement (translation linearly, rotation by slerp), a complementary filter
 //! whose prediction is the joint angles': the head's motion passes through unfiltered, the

@@ -24,7 +24,7 @@ use std::f64::consts::PI;
 
 use crate::gait::{Gait, GaitConfig};
 use crate::psi_gate::{PsiGate, PsiStats};
-use crate::{target_pose, ControlLaw, Observation};
+use crate::{ControlLaw, Observation};
 
 /// What "point contacting" in Eq. (17) means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -75,7 +75,7 @@ impl Default for DesiredHead {
     }
 }
 
-/// The controller's configuration (the `[controller]` section).
+/// The VLA law's configuration (the `[controller.vla]` section).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct VlaConfig {
@@ -146,7 +146,7 @@ impl VlaConfig {
     pub fn validate(&self) -> Result<(), BadValue> {
         let bad = |key: &str, v: f64, e: &str| {
             Err(BadValue {
-                key: format!("controller.{key}"),
+                key: format!("controller.vla.{key}"),
                 value: v.to_string(),
                 expected: e.into(),
             })
@@ -274,7 +274,7 @@ impl Vla {
             humanoid,
             data,
             jac: vec![0.0; 3 * N_JOINTS],
-            target: target_pose(scene),
+            target: scene.target_pose(),
             head0: None,
             start: None,
             terms: Terms::default(),

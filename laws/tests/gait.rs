@@ -132,7 +132,7 @@ fn the_shoulder_damping_is_minus_kd_times_the_shoulder_rate() {
     // A negative damping would drive the arms: refused.
     c.gait.arms.shoulder_kd = -0.1;
     let e = c.validate().expect_err("negative damping accepted");
-    assert_eq!(e.key, "controller.gait.arms.shoulder_kd");
+    assert_eq!(e.key, "controller.vla.gait.arms.shoulder_kd");
 }
 
 #[test]
@@ -168,7 +168,7 @@ fn a_non_finite_gait_gain_is_a_config_error() {
     let mut c = printed();
     c.gait.swing.cd = f64::NAN;
     let e = c.validate().expect_err("NaN accepted");
-    assert_eq!(e.key, "controller.gait.swing.cd");
+    assert_eq!(e.key, "controller.vla.gait.swing.cd");
     let mut c = printed();
     c.gait.head_force_limit = -1.0;
     assert!(c.validate().is_err());

@@ -429,7 +429,7 @@ fn a_gap_in_process_and_across_three_processes_applies_the_same_torques_bit_for_
         ..biped::fallback::Gap::new(start, length)
     };
     let mut inside = Torques::default();
-    let o = biped::fallback::run_gap_probed(&walk, walk.controller.d, &gap, &mut inside)
+    let o = biped::fallback::run_gap_probed(&walk, walk.controller.vla.d, &gap, &mut inside)
         .expect("in-process gap");
     assert!(o.fall.is_none() && o.error.is_none(), "{o:?}");
     assert!(o.switches_during > 0 || o.steps_after > 0, "{o:?}");

@@ -445,7 +445,7 @@ fn the_posture_controller_can_take_over() {
 fn a_bad_config_or_domain_is_refused_by_every_process() {
     let dir = test_dir("badcfg");
     let path = dir.join("bad.toml");
-    std::fs::write(&path, "[plant]\nfriction = -1\n[controller]\nkpp = 3\n").expect("write");
+    std::fs::write(&path, "[plant]\nfriction = -1\n[controller.vla]\nkpp = 3\n").expect("write");
     let p = path.to_string_lossy().into_owned();
     for (which, needle) in [
         ("plant", "plant.friction"),

@@ -78,7 +78,7 @@ fn the_same_config_gives_a_byte_identical_log() {
         "two runs of the same config wrote different controller logs"
     );
     // A different config gives a different log (the comparison can fail).
-    cfg.controller.d = 50.0;
+    cfg.controller.vla.d = 50.0;
     assert!(run(&cfg, "d50").0 != a);
 }
 
@@ -118,17 +118,17 @@ fn bad_configs_are_refused_before_anything_runs() {
         ("[plant]\nfriction = 0.0\n", "plant.friction"),
         ("[plant]\nfriction = -0.3\n", "plant.friction"),
         (
-            "[controller]\nkp = [inf, 1000.0, 1000.0]\n",
-            "controller.kp[0]",
+            "[controller.vla]\nkp = [inf, 1000.0, 1000.0]\n",
+            "controller.vla.kp[0]",
         ),
         (
-            "[controller]\nkp = [nan, 1000.0, 1000.0]\n",
-            "controller.kp[0]",
+            "[controller.vla]\nkp = [nan, 1000.0, 1000.0]\n",
+            "controller.vla.kp[0]",
         ),
         ("[run]\nmax_time = 0\n", "run.max_time"),
         ("[sceen]\n", "unknown field `sceen`"),
         (
-            "[controller.desired_head]\nspeed = 0.5\n[vision]\nsource = \"vision\"\nrate_hz = 200\n[vision.course]\ncount = 32\n",
+            "[controller.vla.desired_head]\nspeed = 0.5\n[vision]\nsource = \"vision\"\nrate_hz = 200\n[vision.course]\ncount = 32\n",
             "set `vision.course.count` to at least",
         ),
     ];

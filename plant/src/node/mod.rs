@@ -250,9 +250,10 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             format!("{:?}", vision.source).to_lowercase(),
         ),
         (
-            "controller.d".to_owned(),
+            "controller.vla.d".to_owned(),
             file.controller
-                .get("d")
+                .get("vla")
+                .and_then(|v| v.get("d"))
                 .map(|v| v.to_string())
                 .unwrap_or_default(),
         ),
