@@ -2,7 +2,8 @@
 //! edits of `biped identify` (Table 1's masses and lengths kept), `--set`.
 
 use biped::body::{Body, Param, PARAMS};
-use biped::report::{cycles, mean_period, median, range};
+use biped::report::{cycles, mean_period, range};
+use measure::bench::median;
 use biped::runner::Series;
 use biped::RunConfig;
 use common::Side;
@@ -36,9 +37,9 @@ fn per_cycle_ranges_ignore_a_drift_of_the_mean_that_peak_to_peak_sees() {
     assert_eq!(r.cycles, 8);
     assert_eq!(cycles(&switches, 1.0)[0], (1.0, 2.0));
     assert!((mean_period(&switches, 1.0).expect("period") - 0.5).abs() < 1e-12);
-    assert_eq!(median(&mut [3.0, 1.0, 2.0]), Some(2.0));
-    assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), Some(2.5));
-    assert_eq!(median(&mut []), None);
+    assert_eq!(median([3.0, 1.0, 2.0]), 2.0);
+    assert_eq!(median([4.0, 1.0, 2.0, 3.0]), 2.5);
+    assert!(median([]).is_nan());
 }
 
 fn totals(h: &model::Humanoid) -> (f64, Vec<f64>) {
