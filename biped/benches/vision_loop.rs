@@ -34,20 +34,20 @@ fn main() -> anyhow::Result<()> {
     let mut base = RunConfig::load("walk")?;
     base.controller.d = 25.0;
     base.run.steps = steps;
-    base.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
+    base.camera.rate_hz = vision::config::CAMERA_RATE_HZ;
     // Truth; vision as configured; vision with every refinement sweep run to the end
     // (`refine_halvings` = 0, the estimator before the pattern search settled coordinates).
     let rows = ["truth", "vision", "vision, all sweeps"];
     let mut cfgs = Vec::new();
     for row in rows {
         let mut cfg = base.clone();
-        cfg.vision.source = if row == "truth" {
+        cfg.camera.source = if row == "truth" {
             vision::Source::Truth
         } else {
             vision::Source::Vision
         };
         if row == "vision, all sweeps" {
-            cfg.vision.estimator.refine_halvings = 0;
+            cfg.estimator.ga.refine_halvings = 0;
         }
         cfg.validate()?;
         cfgs.push(cfg);
@@ -72,7 +72,7 @@ fn main() -> anyhow::Result<()> {
     bar.finish_and_clear();
     println!(
         "walk preset, D = 25, {steps} steps, ψ at {} Hz, the rows run in turn, median of {runs}:",
-        base.vision.rate_hz
+        base.camera.rate_hz
     );
     println!();
     println!("| ψ source           | steps | simulated s | wall s | × real time (wall) | CPU s | × real time (CPU) | CPU ms per camera frame |");
@@ -86,7 +86,7 @@ fn main() -> anyhow::Result<()> {
             .sim
             .iter()
             .zip(&o.cpu)
-            .map(|(s, c)| c / (s * base.vision.rate_hz) * 1e3)
+            .map(|(s, c)| c / (s * base.camera.rate_hz) * 1e3)
             .collect();
         let (xw, xc, m) = (median(x_wall), median(x_cpu), median(ms));
         per_frame.push(m);

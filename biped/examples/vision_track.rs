@@ -26,19 +26,19 @@ fn main() -> Result<()> {
     cfg.run.max_time = secs;
     if std::env::var_os("LOOP").is_some() {
         // Record the head of a walk with vision in the loop (replayed below bit for bit).
-        cfg.vision.source = vision::Source::Vision;
-        cfg.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
+        cfg.camera.source = vision::Source::Vision;
+        cfg.camera.rate_hz = vision::config::CAMERA_RATE_HZ;
     }
     let mut r = Runner::new(&cfg)?;
     r.record_head = true;
     let o = r.run(None, |_, _| {})?;
-    let mut vcfg = cfg.vision.clone();
-    vcfg.source = vision::Source::Vision;
-    vcfg.rate_hz = std::env::var("RATE")
+    let mut vcfg = cfg.clone();
+    vcfg.camera.source = vision::Source::Vision;
+    vcfg.camera.rate_hz = std::env::var("RATE")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(100.0);
-    let stride = common::config::frame_every(vcfg.rate_hz, cfg.plant.dt) as usize;
+    let stride = common::config::frame_every(vcfg.camera.rate_hz, cfg.plant.dt) as usize;
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     if let Some(v) = env("HFOV") {
         vcfg.camera.hfov_deg = v;
@@ -58,26 +58,27 @@ fn main() -> Result<()> {
     }
     let envu = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<usize>().ok());
     if let Some(v) = envu("VPOP") {
-        vcfg.estimator.population = v;
+        vcfg.estimator.ga.population = v;
     }
     if let Some(v) = envu("VGEN") {
-        vcfg.estimator.generations = v;
+        vcfg.estimator.ga.generations = v;
     }
     if let Some(v) = envu("VREF") {
-        vcfg.estimator.refine_sweeps = v;
+        vcfg.estimator.ga.refine_sweeps = v;
     }
     if let Some(v) = env("VMINR") {
-        vcfg.estimator.min_radius_px = v;
+        vcfg.estimator.ga.min_radius_px = v;
     }
     if let Some(v) = env("VMINQ") {
-        vcfg.estimator.min_quality = v;
+        vcfg.estimator.ga.min_quality = v;
     }
     if let Some(v) = envu("VPOLISH") {
-        vcfg.estimator.polish = v != 0;
+        vcfg.estimator.ga.polish = v != 0;
     }
     let mut stats = vision::PsiErrorStats::default();
     let t0 = std::time::Instant::now();
-    let mut cam = InProcessCamera::new(&vcfg, &cfg.scene).map_err(anyhow::Error::msg)?;
+    let mut cam = InProcessCamera::new(&vcfg.estimator, &vcfg.camera, &vcfg.course, &cfg.scene)
+        .map_err(anyhow::Error::msg)?;
     let target_inv = cfg.scene.target_pose().inverse();
     let dir = std::path::Path::new("target/vision_track");
     std::fs::create_dir_all(dir)?;

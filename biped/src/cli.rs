@@ -148,17 +148,17 @@ pub struct ConfigArgs {
     #[arg(long, default_value = "walk")]
     pub config: String,
     /// Set a config key, `section.key=value` (TOML value syntax, e.g.
-    /// `vision.source="vision"`); repeatable.
+    /// `camera.source="vision"`); repeatable.
     #[arg(long = "set")]
     pub set: Vec<String>,
 }
 
 impl ConfigArgs {
     /// The config with the keys set, validated, the camera's rate filled in as every process
-    /// resolves it (200 Hz with `vision.source = "vision"` and no rate).
+    /// resolves it (200 Hz with `camera.source = "vision"` and no rate).
     pub fn load(&self) -> Result<RunConfig> {
         let mut cfg = RunConfig::load_set(&self.config, &self.set)?;
-        cfg.vision.fill_camera_rate();
+        cfg.camera.fill_camera_rate();
         cfg.validate()?;
         Ok(cfg)
     }
@@ -168,7 +168,7 @@ impl ConfigArgs {
 /// Σ_R, m; colours linear RGB; Σ_R in the world; the camera's size and field of view; the
 /// prior head position of the first frame, world, m).
 pub fn course_map(cfg: &RunConfig) -> serde_json::Value {
-    let course = vision::Course::new(&cfg.vision.course);
+    let course = vision::Course::new(&cfg.course);
     let spheres: Vec<serde_json::Value> = course
         .markers
         .iter()
@@ -181,12 +181,12 @@ pub fn course_map(cfg: &RunConfig) -> serde_json::Value {
             })
         })
         .collect();
-    let c = &cfg.vision.camera;
+    let c = &cfg.camera;
     serde_json::json!({
         "reference_in_world": {"position": cfg.scene.target_position, "yaw": cfg.scene.target_yaw},
         "camera": {"width": c.width, "height": c.height, "hfov_deg": c.hfov_deg},
-        "start_head": cfg.vision.start_head,
-        "max_head_speed": cfg.vision.max_head_speed,
+        "start_head": cfg.estimator.start_head,
+        "max_head_speed": cfg.estimator.max_head_speed,
         "spheres": spheres,
     })
 }
@@ -346,7 +346,7 @@ pub struct Section5Args {
     #[arg(long = "set")]
     pub set: Vec<String>,
     /// Runs per D; the first is the nominal run of the table and the pictures. With ψ from
-    /// the camera they differ by `vision.seed` (the config's, +1, +2, …: independent samples);
+    /// the camera they differ by the seed (`camera.seed` = `estimator.seed`) (the config's, +1, +2, …: independent samples);
     /// with true ψ by the initial speed (0, −s, +s, −2s, … off the config's).
     #[arg(long, default_value_t = 10)]
     pub runs: usize,
@@ -394,8 +394,8 @@ fn section5(a: &Section5Args) -> Result<()> {
     let mut done = Vec::new();
     for src in &a.source {
         let mut cfg = base.clone();
-        cfg.vision.source = (*src).into();
-        cfg.vision.fill_camera_rate();
+        cfg.camera.source = (*src).into();
+        cfg.camera.fill_camera_rate();
         let name = match src {
             SourceArg::Truth => "truth",
             SourceArg::Vision => "vision",
@@ -869,18 +869,18 @@ pub struct SideBySide {
 }
 
 /// Run the walk for each D with ψ from the true head pose and from the camera, both at the
-/// camera rate (`vision.rate_hz`, [`vision::config::CAMERA_RATE_HZ`] if 0), and write the
+/// camera rate (`camera.rate_hz`, [`vision::config::CAMERA_RATE_HZ`] if 0), and write the
 /// side-by-side table.
 pub fn vision_vs_truth(a: &VisionVsTruthArgs) -> Result<Vec<SideBySide>> {
     let mut base = a.walks.config()?;
-    if base.vision.rate_hz == 0.0 {
-        base.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
+    if base.camera.rate_hz == 0.0 {
+        base.camera.rate_hz = vision::config::CAMERA_RATE_HZ;
     }
     let mut rows = Vec::new();
     for &d in &a.walks.d {
         for source in [vision::Source::Truth, vision::Source::Vision] {
             let mut cfg = base.clone();
-            cfg.vision.source = source;
+            cfg.camera.source = source;
             let name = if source == vision::Source::Truth {
                 "truth"
             } else {
@@ -909,7 +909,7 @@ pub fn vision_vs_truth(a: &VisionVsTruthArgs) -> Result<Vec<SideBySide>> {
     }
     let mut md = format!(
         "# The walk with ψ from the camera beside true ψ ({}, ψ at {} Hz)\n\n| D | ψ | steps | stopped | simulated s | valid ψ | error mean / p95 mm | held / τh = 0 periods |\n|---|---|---|---|---|---|---|---|\n",
-        base.name, base.vision.rate_hz
+        base.name, base.camera.rate_hz
     );
     for r in &rows {
         md += &format!(
@@ -964,11 +964,11 @@ pub struct WalkArgs {
     /// Output directory.
     #[arg(long, default_value = "out/walk")]
     pub out: PathBuf,
-    /// Override `vision.source`: `truth` (the true head pose) or `vision` (the head camera
+    /// Override `camera.source`: `truth` (the true head pose) or `vision` (the head camera
     /// and the estimator in the loop).
     #[arg(long, value_enum)]
     pub source: Option<SourceArg>,
-    /// Override `vision.rate_hz`, frames per simulated second (`--source vision` with a rate
+    /// Override `camera.rate_hz`, frames per simulated second (`--source vision` with a rate
     /// of 0 in the config uses 200).
     #[arg(long)]
     pub rate_hz: Option<f64>,
@@ -1026,7 +1026,7 @@ pub fn walk_one(cfg: &RunConfig, d: f64, dir: &Path) -> Result<(Outcome, Report)
     })?;
     eprintln!();
     let mut report = Report::new(&cfg.name, d, &outcome, cfg.run.steady_after_switches);
-    report.psi_source = match cfg.vision.source {
+    report.psi_source = match cfg.camera.source {
         vision::Source::Vision => "vision",
         vision::Source::Truth => "truth",
     }
@@ -1132,11 +1132,11 @@ pub fn write_pictures(
 fn walk(w: &WalkArgs) -> Result<()> {
     let mut cfg = w.walks.config()?;
     if let Some(s) = w.source {
-        cfg.vision.source = s.into();
-        cfg.vision.fill_camera_rate();
+        cfg.camera.source = s.into();
+        cfg.camera.fill_camera_rate();
     }
     if let Some(r) = w.rate_hz {
-        cfg.vision.rate_hz = r;
+        cfg.camera.rate_hz = r;
     }
     for d in &w.walks.d {
         if !d.is_finite() {

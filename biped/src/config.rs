@@ -8,7 +8,7 @@ use ipc::config::{ConfigFile, RunSection};
 use laws::VlaConfig;
 use plant::PlantConfig;
 use serde::{Deserialize, Serialize};
-use vision::VisionConfig;
+use vision::{CameraConfig, CourseConfig, EstimatorSection};
 
 /// The whole configuration, typed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -20,8 +20,12 @@ pub struct RunConfig {
     pub plant: PlantConfig,
     /// `[controller]`.
     pub controller: VlaConfig,
-    /// `[vision]`.
-    pub vision: VisionConfig,
+    /// `[camera]` (the plant's: source, rate, intrinsics, mount, noise).
+    pub camera: CameraConfig,
+    /// `[course]` (the world's markers: rendered by the plant, the estimator's map).
+    pub course: CourseConfig,
+    /// `[estimator]` (the vision process's: which estimator, its settings).
+    pub estimator: EstimatorSection,
     /// `[scene]`.
     pub scene: Scene,
     /// `[run]`.
@@ -35,7 +39,9 @@ impl RunConfig {
             name: f.name.clone(),
             plant: f.section("plant")?,
             controller: f.section("controller")?,
-            vision: f.section("vision")?,
+            camera: f.section("camera")?,
+            course: f.section("course")?,
+            estimator: f.section("estimator")?,
             scene: f.scene.clone(),
             run: f.run.clone(),
         };
@@ -75,7 +81,9 @@ impl RunConfig {
     pub fn validate_sections(&self) -> Result<()> {
         self.plant.validate()?;
         self.controller.validate()?;
-        self.vision.validate().map_err(anyhow::Error::msg)?;
+        self.camera.validate().map_err(anyhow::Error::msg)?;
+        self.course.validate().map_err(anyhow::Error::msg)?;
+        self.estimator.validate().map_err(anyhow::Error::msg)?;
         self.run
             .validate()
             .map_err(|m| anyhow::anyhow!("run config: {m}"))?;
@@ -92,7 +100,7 @@ impl RunConfig {
     pub fn head_reach_x(&self) -> f64 {
         let h = &self.controller.desired_head;
         let start = self.scene.target_pose().inverse()
-            * nalgebra::Point3::from(nalgebra::Vector3::from(self.vision.start_head));
+            * nalgebra::Point3::from(nalgebra::Vector3::from(self.estimator.start_head));
         let by_steps = self.run.steps as f64 * Self::MAX_STEP;
         let travel = match h.mode {
             laws::vla::HeadMode::Time => {
@@ -107,19 +115,19 @@ impl RunConfig {
     /// get: near the last station there is nothing left ahead to see, ψ is lost and the walk
     /// falls (a 32-marker course ended 1 m short of a 100-step walk at D = 50).
     fn check_course_length(&self) -> Result<()> {
-        if self.vision.source != vision::Source::Vision {
+        if self.camera.source != vision::Source::Vision {
             return Ok(());
         }
-        let c = &self.vision.course;
+        let c = &self.course;
         let needed = self.head_reach_x() + 2.0 * c.spacing;
         if c.last_x() < needed {
             let stations = ((needed - c.first) / c.spacing).ceil() as usize + 1;
             let count = if c.both_sides { 2 * stations } else { stations };
             anyhow::bail!(
-                "vision config: `vision.course` ends at x_R = {:.1} m, but the head can reach \
+                "course config: `course` ends at x_R = {:.1} m, but the head can reach \
                  x_R = {:.1} m in this run (run.steps = {}, run.max_time = {} s, \
                  controller.desired_head.speed = {} m/s) and needs markers {:.1} m beyond: \
-                 set `vision.course.count` to at least {count}",
+                 set `course.count` to at least {count}",
                 c.last_x(),
                 self.head_reach_x(),
                 self.run.steps,
@@ -134,7 +142,7 @@ impl RunConfig {
     /// Set one key, `section.key.sub = value` with the value in TOML syntax (`1.5`, `true`,
     /// `"edge"`, `[1, 2, 3]`), as if the file had said so: the key must exist (an unknown key
     /// is an error naming it) and the result is validated section by section, the camera
-    /// source with no rate at 200 Hz ([`VisionConfig::fill_camera_rate`]).
+    /// source with no rate at 200 Hz ([`CameraConfig::fill_camera_rate`]).
     pub fn set(&mut self, assignment: &str) -> Result<()> {
         let (key, value) = assignment
             .split_once('=')
@@ -159,8 +167,15 @@ impl RunConfig {
             )
         })?;
         // As every process resolves it: the camera source with no rate runs at 200 Hz.
-        self.vision.fill_camera_rate();
+        self.camera.fill_camera_rate();
         self.validate_sections()
+    }
+
+    /// Seed the run's randomness: the camera's noise (`camera.seed`) and the estimator's
+    /// (`estimator.seed`) alike, as the sweeps and section 5 vary it.
+    pub fn set_seed(&mut self, seed: u64) {
+        self.camera.seed = seed;
+        self.estimator.seed = seed;
     }
 
     /// The configuration as TOML, to hand the same run to every process.
@@ -176,14 +191,27 @@ mod tests {
     #[test]
     fn a_set_key_must_exist_and_the_camera_source_alone_gets_the_cameras_rate() {
         let mut cfg = RunConfig::load("walk").expect("walk");
-        let err = cfg.set("vision.sauce=1").expect_err("unknown key");
-        assert!(format!("{err:#}").contains("vision.sauce"), "{err:#}");
-        assert_eq!(cfg.vision.rate_hz, 0.0);
-        cfg.set("vision.source=\"vision\"")
+        let err = cfg.set("camera.sauce=1").expect_err("unknown key");
+        assert!(format!("{err:#}").contains("camera.sauce"), "{err:#}");
+        let err = cfg.set("estimator.ga.sauce=1").expect_err("unknown key");
+        assert!(format!("{err:#}").contains("estimator.ga.sauce"), "{err:#}");
+        let err = cfg
+            .set("vision.rate_hz=100")
+            .expect_err("the former section");
+        assert!(format!("{err:#}").contains("vision.rate_hz"), "{err:#}");
+        assert_eq!(cfg.camera.rate_hz, 0.0);
+        cfg.set("camera.source=\"vision\"")
             .expect("the camera source");
-        assert_eq!(cfg.vision.source, vision::Source::Vision);
-        assert_eq!(cfg.vision.rate_hz, vision::config::CAMERA_RATE_HZ);
-        cfg.set("vision.rate_hz=100").expect("a rate");
-        assert_eq!(cfg.vision.rate_hz, 100.0);
+        assert_eq!(cfg.camera.source, vision::Source::Vision);
+        assert_eq!(cfg.camera.rate_hz, vision::config::CAMERA_RATE_HZ);
+        cfg.set("camera.rate_hz=100").expect("a rate");
+        cfg.set("estimator.kind=\"pnp\"")
+            .expect("the pnp estimator");
+        assert_eq!(cfg.estimator.kind, vision::EstimatorKind::Pnp);
+        let err = cfg
+            .set("estimator.kind=\"sift\"")
+            .expect_err("no such estimator");
+        assert!(format!("{err:#}").contains("estimator.kind"), "{err:#}");
+        assert_eq!(cfg.camera.rate_hz, 100.0);
     }
 }

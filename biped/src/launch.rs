@@ -137,7 +137,7 @@ pub fn outcome_of(dir: &Path, cfg: &RunConfig, wall: f64) -> Result<crate::runne
     let summary: serde_json::Value = serde_json::from_str(&text)?;
     let mut o = if cfg.run.log {
         let humanoid = Humanoid::default_model()?;
-        let camera = cfg.vision.source == vision::Source::Vision;
+        let camera = cfg.camera.source == vision::Source::Vision;
         let target = cfg.scene.target_pose();
         let mut o = outcome_from_log(
             &dir.join("run.mcap"),
@@ -226,7 +226,7 @@ pub fn compare(a: &CompareArgs) -> Result<()> {
         })
         .collect();
     let cfg = &cfgs[0];
-    let source = match cfg.vision.source {
+    let source = match cfg.camera.source {
         vision::Source::Vision => "vision",
         vision::Source::Truth => "truth",
     };
@@ -268,12 +268,12 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     if let Some(t) = a.max_time {
         cfg.run.max_time = t;
     }
-    cfg.vision.source = a.source.into();
-    cfg.vision.fill_camera_rate();
-    cfg.vision.threads = cfg
-        .vision
+    cfg.camera.source = a.source.into();
+    cfg.camera.fill_camera_rate();
+    cfg.estimator.threads = cfg
+        .estimator
         .resolved_threads(a.mode == plant::node::Mode::Realtime);
-    let camera = cfg.vision.source == vision::Source::Vision;
+    let camera = cfg.camera.source == vision::Source::Vision;
     cfg.validate()?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;

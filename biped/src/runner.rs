@@ -1,7 +1,7 @@
 //! The in-process runner: plant and control law in one loop, ψ from the plant's motion capture
-//! or from the head camera (`vision.source`: the same [`plant::eval::Mocap`] as the plant
+//! or from the head camera (`camera.source`: the same [`plant::eval::Mocap`] as the plant
 //! process, or the same renderer and [`vision::Tracker`] as the plant's camera thread and the
-//! vision process), one ψ every `1/(vision.rate_hz · dt)` states, the newest valid one handed
+//! vision process), one ψ every `1/(camera.rate_hz · dt)` states, the newest valid one handed
 //! to the law. The three-process version runs the same state message → ψ → observation → law
 //! → [`Plant::step`] sequence, so both write the same per-period records in `run.mcap`.
 
@@ -26,7 +26,7 @@ use plant::wire::SimRecord;
 pub fn observe(plant: &Plant, scene: &Scene, seq: u64) -> Observation {
     let state = plant::wire::state_message(plant, 0, seq);
     let head = Truth::of(plant, 0, seq).head();
-    let psi = Mocap::new(&vision::VisionConfig::default(), scene).psi(&head, seq, state.t_sim);
+    let psi = Mocap::new(&vision::CameraConfig::default(), scene).psi(&head, seq, state.t_sim);
     // The messages come from our own plant: their codes are always valid.
     laws::wire::observation(&state, Some(&psi)).unwrap_or_else(|_| unreachable_observation(&state))
 }
@@ -230,7 +230,7 @@ impl Runner {
             Vla::new(humanoid.clone(), cfg.controller.clone(), &cfg.scene).context("controller")?,
         );
         let link_order = link_orders(&humanoid);
-        let psi_source = PsiFeed::new(&cfg.vision, &cfg.scene)?;
+        let psi_source = PsiFeed::new(&cfg.camera, &cfg.course, &cfg.estimator, &cfg.scene)?;
         Ok(Self {
             plant,
             law,
@@ -271,7 +271,7 @@ impl Runner {
         let dt = self.plant.config().dt;
         let run = self.cfg.run.clone();
         let mut out = Outcome::empty();
-        let every = common::config::frame_every(self.cfg.vision.rate_hz, dt);
+        let every = common::config::frame_every(self.cfg.camera.rate_hz, dt);
         let mut newest: Option<common::msg::HeadPose> = None;
         let mut errors = vision::PsiErrorStats::default();
         // The ψ the controller used (carried forward, blended) against the truth, per period,
@@ -439,7 +439,7 @@ impl Runner {
             ("mode", "in-process".to_owned()),
             (
                 "psi_source",
-                format!("{:?}", self.cfg.vision.source).to_lowercase(),
+                format!("{:?}", self.cfg.camera.source).to_lowercase(),
             ),
             ("controller.d", self.cfg.controller.d.to_string()),
         ]
@@ -466,19 +466,26 @@ fn record(out: &mut Outcome, obs: &Observation) {
 /// camera thread and the vision process give, in one loop.
 #[derive(Debug, Clone)]
 pub enum PsiFeed {
-    /// The motion capture (`vision.source = "truth"`).
+    /// The motion capture (`camera.source = "truth"`).
     Mocap(Mocap),
-    /// The head camera and the estimator (`vision.source = "vision"`).
+    /// The head camera and the estimator (`camera.source = "vision"`).
     Camera(Box<vision::InProcessCamera>),
 }
 
 impl PsiFeed {
-    /// The feed `cfg` asks for, in the world of `scene`.
-    pub fn new(cfg: &vision::VisionConfig, scene: &Scene) -> Result<Self> {
-        Ok(match cfg.source {
-            vision::Source::Truth => Self::Mocap(Mocap::new(cfg, scene)),
+    /// The feed `cam` asks for (its source), in the world of `scene`: the motion capture, or
+    /// the camera looking at `course` with the estimator of `estimator`.
+    pub fn new(
+        cam: &vision::CameraConfig,
+        course: &vision::CourseConfig,
+        estimator: &vision::EstimatorSection,
+        scene: &Scene,
+    ) -> Result<Self> {
+        Ok(match cam.source {
+            vision::Source::Truth => Self::Mocap(Mocap::new(cam, scene)),
             vision::Source::Vision => Self::Camera(Box::new(
-                vision::InProcessCamera::new(cfg, scene).map_err(anyhow::Error::msg)?,
+                vision::InProcessCamera::new(estimator, cam, course, scene)
+                    .map_err(anyhow::Error::msg)?,
             )),
         })
     }

@@ -11,7 +11,7 @@
 //! about [`PAPER_STEP_PERIOD`]. Fig. 7 says only that the steps are longer at D = 25 than at
 //! D = 50; we compare the mean step length at the two D by the 95 % interval of their
 //! difference ([`StepLengthDiff`]): over independent runs per D (with ψ from the camera, each
-//! run with its own `vision.seed`: its own sensor noise and estimator randomness), or, with a
+//! run with its own seed (`camera.seed` = `estimator.seed`): its own sensor noise and estimator randomness), or, with a
 //! single run per D, over batches of consecutive steps of each run.
 
 use std::fmt::Write as _;
@@ -61,7 +61,7 @@ pub const LIMIT_MARGIN: f64 = 0.01;
 pub struct Walk {
     /// Initial forward speed, m/s (what differs between the runs of one D with true ψ).
     pub initial_speed: f64,
-    /// `vision.seed` of the run (what differs between the runs of one D with the camera).
+    /// The seed (`camera.seed` = `estimator.seed`) of the run (what differs between the runs of one D with the camera).
     pub seed: u64,
     /// The report of the run.
     pub report: Report,
@@ -74,7 +74,7 @@ impl Walk {
     pub fn new(cfg: &RunConfig, report: Report, outcome: &Outcome) -> Self {
         Self {
             initial_speed: cfg.plant.initial_speed,
-            seed: cfg.vision.seed,
+            seed: cfg.estimator.seed,
             q8_max_abs: max_abs(&outcome.waist),
             report,
         }
@@ -240,7 +240,7 @@ fn max_abs(s: &Series) -> f64 {
 }
 
 /// Run `cfg` on `body` at D = `d`, `runs` times, on up to `threads` threads, counting each
-/// finished run on `progress`. With ψ from the camera the runs differ by `vision.seed` (the
+/// finished run on `progress`. With ψ from the camera the runs differ by the seed (`camera.seed` = `estimator.seed`) (the
 /// config's, then +1, +2, …: each run its own sensor noise and estimator randomness, so the
 /// runs are independent samples); with true ψ, which has no randomness, by the initial speed
 /// (offsets of `speed_step`, [`speed_offset`]; such runs settle on one cycle). Returns the set
@@ -259,8 +259,8 @@ pub fn run_d(
         .map(|i| {
             let mut c = cfg.clone();
             c.controller.d = d;
-            if c.vision.source == vision::Source::Vision {
-                c.vision.seed = c.vision.seed.wrapping_add(i as u64);
+            if c.camera.source == vision::Source::Vision {
+                c.set_seed(c.estimator.seed.wrapping_add(i as u64));
             } else {
                 c.plant.initial_speed += speed_offset(i, speed_step);
             }
@@ -692,7 +692,7 @@ impl Comparison {
         }
         let _ = writeln!(
             s,
-            "\n| D | run | vision.seed | initial speed [m/s] | steps | step period [s] | mean step [m] | δq8 pp / cycle | largest abs q8 |\n|---|---|---|---|---|---|---|---|---|"
+            "\n| D | run | seed | initial speed [m/s] | steps | step period [s] | mean step [m] | δq8 pp / cycle | largest abs q8 |\n|---|---|---|---|---|---|---|---|---|"
         );
         for set in &self.sets {
             for (i, w) in set.walks.iter().enumerate() {

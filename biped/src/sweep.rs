@@ -9,7 +9,7 @@
 //! noise, a camera mount error the estimator is not told about (rendered side only), markers
 //! knocked over (absent from the rendered world, still in the estimator's map).
 //!
-//! `vision.seed` seeds both the estimator and the camera noise, so a seed is one
+//! `camera.seed` and `estimator.seed`, set together, seed the camera noise and the estimator, so a seed is one
 //! deterministic run of the (chaotic) walk.
 
 use std::ops::RangeInclusive;
@@ -35,7 +35,7 @@ pub struct SweepArgs {
     /// Steps per run.
     #[arg(long, default_value_t = 100)]
     pub steps: u32,
-    /// `vision` (the head camera; the camera rate is `vision.rate_hz`, 200 Hz if 0) or
+    /// `vision` (the head camera; the camera rate is `camera.rate_hz`, 200 Hz if 0) or
     /// `truth`.
     #[arg(long, value_enum, default_value = "vision")]
     pub source: crate::cli::SourceArg,
@@ -109,15 +109,14 @@ impl Condition {
 
     /// `cfg` with this condition.
     pub fn apply(self, cfg: &mut RunConfig) {
-        let v = &mut cfg.vision;
         match self {
             Condition::Nominal => {}
-            Condition::Noise6 => v.camera.noise_sigma = 6.0,
+            Condition::Noise6 => cfg.camera.noise_sigma = 6.0,
             Condition::Mount => {
-                v.camera.mount_error_offset = [0.0, 0.005, 0.0];
-                v.camera.mount_error_deg = [0.0, 0.5, 0.0];
+                cfg.camera.mount_error_offset = [0.0, 0.005, 0.0];
+                cfg.camera.mount_error_deg = [0.0, 0.5, 0.0];
             }
-            Condition::Missing => v.course.missing = MISSING_MARKERS.to_vec(),
+            Condition::Missing => cfg.course.missing = MISSING_MARKERS.to_vec(),
         }
     }
 
@@ -387,7 +386,7 @@ impl SweepTable {
 fn run_one(cfg: &RunConfig, d: f64, seed: u64) -> Result<SweepRun> {
     let mut cfg = cfg.clone();
     cfg.controller.d = d;
-    cfg.vision.seed = seed;
+    cfg.set_seed(seed);
     cfg.validate()?;
     let o = Runner::new(&cfg)?.run(None, |_, _| {})?;
     let e = o.psi_errors.clone().unwrap_or_default();
@@ -419,8 +418,8 @@ fn run_one(cfg: &RunConfig, d: f64, seed: u64) -> Result<SweepRun> {
 pub fn sweep_condition(a: &SweepArgs, condition: Condition) -> Result<SweepTable> {
     let mut base = RunConfig::load(&a.config)?;
     base.run.steps = a.steps;
-    base.vision.source = a.source.into();
-    base.vision.fill_camera_rate();
+    base.camera.source = a.source.into();
+    base.camera.fill_camera_rate();
     condition.apply(&mut base);
     for d in &a.d {
         if !d.is_finite() {
@@ -496,8 +495,8 @@ pub fn sweep_condition(a: &SweepArgs, condition: Condition) -> Result<SweepTable
         condition,
         config: base.name.clone(),
         steps: a.steps,
-        source: format!("{:?}", base.vision.source).to_lowercase(),
-        rate_hz: base.vision.rate_hz,
+        source: format!("{:?}", base.camera.source).to_lowercase(),
+        rate_hz: base.camera.rate_hz,
         runs,
     })
 }
@@ -566,16 +565,15 @@ mod tests {
         for c in Condition::ALL {
             let mut cfg = base.clone();
             c.apply(&mut cfg);
-            let v = &cfg.vision;
             assert_eq!(
-                v.camera.noise_sigma != base.vision.camera.noise_sigma,
+                cfg.camera.noise_sigma != base.camera.noise_sigma,
                 c == Condition::Noise6
             );
             assert_eq!(
-                v.camera.true_mount() != v.camera.nominal_mount(),
+                cfg.camera.true_mount() != cfg.camera.nominal_mount(),
                 c == Condition::Mount
             );
-            assert_eq!(!v.course.missing.is_empty(), c == Condition::Missing);
+            assert_eq!(!cfg.course.missing.is_empty(), c == Condition::Missing);
             assert_eq!(cfg.controller, base.controller);
         }
         assert!(Condition::parse_list(&["bogus".into()]).is_err());

@@ -11,7 +11,7 @@ fn used_error(predict: bool) -> (biped::Outcome, vision::PsiErrorStats) {
     cfg.controller.d = 25.0;
     cfg.controller.psi_predict = predict;
     cfg.run.max_time = 8.0;
-    cfg.vision.rate_hz = 20.0;
+    cfg.camera.rate_hz = 20.0;
     let o = Runner::new(&cfg)
         .expect("runner")
         .run(None, |_, _| {})

@@ -12,8 +12,8 @@ fn walk(d: f64, source: vision::Source) -> biped::Outcome {
     cfg.controller.d = d;
     cfg.run.max_time = 120.0;
     cfg.run.steps = 100;
-    cfg.vision.source = source;
-    cfg.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
+    cfg.camera.source = source;
+    cfg.camera.rate_hz = vision::config::CAMERA_RATE_HZ;
     Runner::new(&cfg)
         .expect("runner")
         .run(None, |_, _| {})
@@ -79,4 +79,43 @@ fn with_vision_in_the_loop_at_d25_the_robot_walks_100_steps_and_psi_stays_within
 #[test]
 fn with_vision_in_the_loop_at_d50_the_robot_walks_100_steps_and_psi_stays_within_6_mm() {
     check_100_steps(50.0);
+}
+
+/// The second estimator behind the seam in a walk: a few seconds of the `walk` preset at
+/// D = 25 with `estimator.kind = "pnp"`. It runs behind the tracker in the loop (ψ from the
+/// camera, most frames valid) and its errors are measured against the truth; how far it
+/// walks is in docs/results/estimators.md.
+#[test]
+fn the_pnp_estimator_runs_behind_the_seam_in_a_walk() {
+    let mut cfg = RunConfig::load("walk").expect("walk preset");
+    cfg.controller.d = 25.0;
+    cfg.run.max_time = 4.0;
+    cfg.camera.source = vision::Source::Vision;
+    cfg.camera.rate_hz = vision::config::CAMERA_RATE_HZ;
+    cfg.set("estimator.kind=\"pnp\"")
+        .expect("the pnp estimator");
+    let o = Runner::new(&cfg)
+        .expect("runner")
+        .run(None, |_, _| {})
+        .expect("run");
+    let e = o.psi_errors.as_ref().expect("camera errors");
+    println!(
+        "pnp, D = 25: {} steps in {:.1} s; ψ: {}",
+        o.steps,
+        o.sim_time,
+        e.line()
+    );
+    assert!(e.frames > 0 && e.valid > 0, "{}", e.line());
+    let share = e.valid as f64 / e.frames as f64;
+    assert!(
+        share >= 0.5,
+        "only {:.1} % valid: {}",
+        100.0 * share,
+        e.line()
+    );
+    assert!(
+        e.position_mean_mm.is_finite() && e.position_mean_mm < 20.0,
+        "{}",
+        e.line()
+    );
 }

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::pinhole::{Camera, Mount};
 use crate::scene::{Stage, Target};
 
-/// `[vision.course]`: the markers, placed in Σ_R (x along the path, y left, z up).
+/// `[course]`: the markers, placed in Σ_R (x along the path, y left, z up).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CourseConfig {
@@ -90,12 +90,11 @@ impl CourseConfig {
 
     /// Check the values.
     pub fn validate(&self) -> Result<(), String> {
-        let bad = |key: &str, v: f64, e: &str| {
-            Err(format!("vision config: `vision.course.{key}` = {v}: {e}"))
-        };
+        let bad =
+            |key: &str, v: f64, e: &str| Err(format!("course config: `course.{key}` = {v}: {e}"));
         if self.count == 0 || self.count > 1000 {
             return Err(format!(
-                "vision config: `vision.course.count` = {}: must be 1..=1000",
+                "course config: `course.count` = {}: must be 1..=1000",
                 self.count
             ));
         }
@@ -123,7 +122,7 @@ impl CourseConfig {
         }
         if let Some(k) = self.missing.iter().find(|&&k| k >= self.count) {
             return Err(format!(
-                "vision config: `vision.course.missing` has marker {k}: the course has {} (0..{})",
+                "course config: `course.missing` has marker {k}: the course has {} (0..{})",
                 self.count, self.count
             ));
         }

@@ -18,7 +18,7 @@ pub struct HeadCamera {
     camera: Camera,
     /// The robot's calibration of the mount (sent in every frame header).
     nominal: Mount,
-    /// Where the camera really sits: the nominal mount with `vision.camera.mount_error_*`
+    /// Where the camera really sits: the nominal mount with `camera.mount_error_*`
     /// applied, an error the estimator is not told about.
     actual: Mount,
     noise_sigma: f64,
@@ -30,22 +30,21 @@ pub struct HeadCamera {
 
 impl HeadCamera {
     /// The camera of `cfg` looking at the course of `course` placed at `reference_in_world`
-    /// (W_T_R of the `[scene]`); `seed` seeds the sensor noise (per frame, with the state's
-    /// sequence number).
+    /// (W_T_R of the `[scene]`); `cfg.seed` seeds the sensor noise (per frame, with the
+    /// state's sequence number).
     pub fn new(
         cfg: &CameraConfig,
         course: &CourseConfig,
         reference_in_world: &Isometry3<f64>,
-        seed: u64,
     ) -> Self {
-        let camera = Camera::with_hfov(cfg.width, cfg.height, cfg.hfov_deg);
+        let camera = cfg.model();
         let scene = Course::new(course).scene(reference_in_world);
         Self {
             camera,
             nominal: cfg.nominal_mount(),
             actual: cfg.true_mount(),
             noise_sigma: cfg.noise_sigma,
-            seed,
+            seed: cfg.seed,
             scene,
             renderer: Renderer::new(camera),
             image: Image::new(cfg.width, cfg.height),

@@ -10,8 +10,9 @@
 //! - [`render`](mod@render): a z-buffer renderer with Lambert shading and sensor noise.
 //! - [`image`]: RGB8 images and PNG output.
 //! - [`head`]: the head camera in the simulated world (what the plant renders with).
-//! - [`config`]: the vision system's settings, the `[vision]` section (camera, course,
-//!   estimator): one struct that the plant and the vision process both read.
+//! - [`config`]: the `[camera]` section (source, rate, intrinsics, mount, noise), the
+//!   plant's; the `[course]` section is [`course::CourseConfig`] (the world: the plant renders
+//!   it, the estimator takes it as its surveyed map).
 //!
 //! Everything here is pure: no IPC, no clock.
 
@@ -23,7 +24,7 @@ pub mod pinhole;
 pub mod render;
 pub mod scene;
 
-pub use config::{CameraConfig, Source, VisionConfig};
+pub use config::{CameraConfig, Source};
 pub use course::{Course, CourseConfig};
 pub use head::HeadCamera;
 pub use image::Image;

@@ -5,7 +5,7 @@
 //! Waiting: inputs spin 20 µs, then sleep on their iceoryx2 event, so an idle controller frees
 //! the core (three processes share 2 cores here) while a lockstep answer still goes out within
 //! microseconds. With `--psi-wait-ms N`, a state for which a ψ is due (every state with
-//! `vision.rate_hz = 0`, else every 1/(rate·dt)-th) waits up to N ms for the ψ of that very
+//! `camera.rate_hz = 0`, else every 1/(rate·dt)-th) waits up to N ms for the ψ of that very
 //! state (lockstep: deterministic); the first ψ is waited for without limit. Otherwise the
 //! newest ψ received is used.
 //!
@@ -178,7 +178,7 @@ pub fn serve(
 ) -> Result<Summary> {
     let dt = file.control_period()?;
     let rate: f64 = file
-        .vision
+        .camera
         .get("rate_hz")
         .and_then(|v| v.as_float())
         .unwrap_or(0.0);

@@ -1,5 +1,9 @@
 //! The one run configuration file shared by all processes: TOML with the sections
-//! `[plant]`, `[controller]`, `[vision]`, `[scene]` and `[run]` (and a top-level `name`).
+//! `[plant]`, `[controller]`, `[camera]`, `[course]`, `[estimator]`, `[scene]` and `[run]`
+//! (and a top-level `name`). `[camera]` (source, rate, intrinsics, mount, noise) is the
+//! plant's; `[estimator]` (which estimator, its settings, start, gate) the vision process's;
+//! `[course]` (the markers) is the world's, rendered by the plant and matched by the
+//! estimator as its surveyed map. (They replace the former `[vision]` section.)
 //!
 //! The file's top level is checked here (an unknown section is an error); each process then
 //! reads its own section strictly into its own type with [`ConfigFile::section`] (an unknown
@@ -95,8 +99,12 @@ pub struct ConfigFile {
     pub plant: toml::Table,
     /// `[controller]`, read by the controller.
     pub controller: toml::Table,
-    /// `[vision]`, read by the vision process.
-    pub vision: toml::Table,
+    /// `[camera]`, read by the plant (the vision process reads the camera's model from it).
+    pub camera: toml::Table,
+    /// `[course]`: the markers, rendered by the plant and matched by the vision process.
+    pub course: toml::Table,
+    /// `[estimator]`, read by the vision process.
+    pub estimator: toml::Table,
     /// `[scene]`: where the target stands (everyone).
     pub scene: Scene,
     /// `[run]`: duration and recording (plant, launcher).
@@ -166,13 +174,16 @@ impl ConfigFile {
         Self::parse(&text, name_or_path)
     }
 
-    /// Section `name` (`plant`, `controller`, `vision`) read strictly into `T` (whose
+    /// Section `name` (`plant`, `controller`, `camera`, `course`, `estimator`) read strictly
+    /// into `T` (whose
     /// defaults fill missing keys).
     pub fn section<T: DeserializeOwned>(&self, name: &str) -> Result<T, ConfigError> {
         let table = match name {
             "plant" => &self.plant,
             "controller" => &self.controller,
-            "vision" => &self.vision,
+            "camera" => &self.camera,
+            "course" => &self.course,
+            "estimator" => &self.estimator,
             other => {
                 return Err(ConfigError {
                     origin: self.origin.clone(),

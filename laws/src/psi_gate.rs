@@ -89,7 +89,7 @@ pub struct PsiStats {
 }
 
 /// Fastest head motion a prediction may report, m/s (the `walk` gait's head moves at about
-/// 0.5 m/s; the same bound as `vision.max_head_speed`'s default).
+/// 0.5 m/s; the same bound as `estimator.max_head_speed`'s default).
 pub const MAX_HEAD_SPEED: f64 = 2.0;
 
 impl PsiStats {

@@ -6,7 +6,7 @@
 //! so neither can subscribe to the truth; a fixed-size message of another layout would be
 //! refused by iceoryx2.
 //!
-//! The motion capture ([`Mocap`]) is the one other user: with `vision.source = "truth"`
+//! The motion capture ([`Mocap`]) is the one other user: with `camera.source = "truth"`
 //! the plant itself publishes the exact ψ on `{domain}/vision/psi`, like a motion-capture
 //! system in a lab, instead of rendering camera frames.
 
@@ -96,7 +96,7 @@ pub fn head_in_world(plant: &Plant) -> Isometry3<f64> {
 }
 
 /// The simulator's motion capture: the exact ψ of the head, optionally with white noise on
-/// the position for noise studies (`vision.truth_noise_mm`).
+/// the position for noise studies (`camera.truth_noise_mm`).
 #[derive(Debug, Clone)]
 pub struct Mocap {
     scene: common::Scene,
@@ -106,7 +106,7 @@ pub struct Mocap {
 
 impl Mocap {
     /// The motion capture of `scene`'s target frame with the noise of `cfg`.
-    pub fn new(cfg: &camera::VisionConfig, scene: &common::Scene) -> Self {
+    pub fn new(cfg: &camera::CameraConfig, scene: &common::Scene) -> Self {
         Self {
             scene: scene.clone(),
             noise: (cfg.truth_noise_mm > 0.0).then_some((cfg.truth_noise_mm * 1e-3, cfg.seed)),

@@ -20,7 +20,7 @@ fn a_walking_control_period_with_contact_does_not_allocate() {
     let file = ConfigFile::load("walk").expect("preset");
     let cfg: PlantConfig = file.section("plant").expect("plant");
     let vla: VlaConfig = file.section("controller").expect("controller");
-    let vision: camera::VisionConfig = file.section("vision").expect("vision");
+    let vision: camera::CameraConfig = file.section("camera").expect("camera");
     let humanoid = Humanoid::default_model().expect("model");
     let mut plant = Plant::new(humanoid.clone(), cfg).expect("plant");
     let mut law = Vla::new(humanoid, vla, &file.scene).expect("law");

@@ -272,8 +272,8 @@ pub fn config_with(
 
 /// Edits a config to take ψ from the camera at 200 Hz.
 pub fn camera(c: &mut biped::RunConfig) {
-    c.vision.source = vision::Source::Vision;
-    c.vision.rate_hz = vision::config::CAMERA_RATE_HZ;
+    c.camera.source = vision::Source::Vision;
+    c.camera.rate_hz = vision::config::CAMERA_RATE_HZ;
 }
 
 /// The plant's per-period records in `dir/run.mcap` so far (a log still being written, or cut

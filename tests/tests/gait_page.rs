@@ -108,7 +108,7 @@ fn open_gait_page(mode: &str, dir: &str) -> Seen {
     std::fs::create_dir_all(&out).expect("output dir");
     let mut cfg = biped::RunConfig::load("walk").expect("preset");
     cfg.run.max_time = 8.0;
-    cfg.vision.source = vision::Source::Truth;
+    cfg.camera.source = vision::Source::Truth;
     let (outcome, _) = biped::cli::walk_one(&cfg, 25.0, &out).expect("walk");
     let page = out.join("gait.html");
 

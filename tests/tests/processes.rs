@@ -189,7 +189,7 @@ fn the_vision_process_refuses_the_truth_source() {
     let st = v.wait_timeout(Duration::from_secs(10)).expect("exits");
     assert_eq!(st.code(), Some(1));
     assert!(
-        v.stderr().contains("motion capture") && v.stderr().contains("vision.source"),
+        v.stderr().contains("motion capture") && v.stderr().contains("camera.source"),
         "{}",
         v.stderr()
     );

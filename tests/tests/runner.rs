@@ -127,9 +127,15 @@ fn bad_configs_are_refused_before_anything_runs() {
         ),
         ("[run]\nmax_time = 0\n", "run.max_time"),
         ("[sceen]\n", "unknown field `sceen`"),
+        // The former `[vision]` section is gone: its keys are `[camera]`, `[course]` and
+        // `[estimator]`'s.
+        ("[vision]\nsource = \"vision\"\n", "unknown field `vision`"),
+        ("[estimator.ga]\npopulaton = 8\n", "unknown field `populaton`"),
+        ("[estimator]\nkind = \"sift\"\n", "unknown variant `sift`"),
+        ("[camera]\nhfov_deg = 200.0\n", "camera.hfov_deg"),
         (
-            "[controller.desired_head]\nspeed = 0.5\n[vision]\nsource = \"vision\"\nrate_hz = 200\n[vision.course]\ncount = 32\n",
-            "set `vision.course.count` to at least",
+            "[controller.desired_head]\nspeed = 0.5\n[camera]\nsource = \"vision\"\nrate_hz = 200\n[course]\ncount = 32\n",
+            "set `course.count` to at least",
         ),
     ];
     for (k, (text, needle)) in cases.iter().enumerate() {

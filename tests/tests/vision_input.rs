@@ -25,12 +25,7 @@ fn stale_and_malformed_frames_are_dropped_counted_and_named() {
         ],
         &dir,
     );
-    let head = camera::HeadCamera::new(
-        &cfg.vision.camera,
-        &cfg.vision.course,
-        &cfg.scene.target_pose(),
-        1,
-    );
+    let head = camera::HeadCamera::new(&cfg.camera, &cfg.course, &cfg.scene.target_pose());
     let template = head.header();
     let len = head.frame_bytes();
     let node = Node::join(&Domain::new(&dom).expect("domain"), "fake-camera").expect("node");
@@ -97,7 +92,7 @@ fn stale_and_malformed_frames_are_dropped_counted_and_named() {
     );
     let err = vision.stderr();
     assert!(
-        err.contains("frame 14 is 640×480, but `vision.camera` is 320×240"),
+        err.contains("frame 14 is 640×480, but `camera.width` × `camera.height` is 320×240"),
         "{err}"
     );
     assert!(err.contains("frame 13 is") && err.contains("rgb8"), "{err}");

@@ -13,8 +13,12 @@
 //!   pitch, roll and the ±30–40° yaw of the trunk's twist are the walk's own. "still" holds
 //!   the recorded pose at t = 0. The first 400 frames (4 s, about nine steps).
 //! - **the course** (what runs in the loop): the raw recorded head walking past the marker
-//!   course of `VisionConfig::default()`, through [`vision::InProcessCamera`] (render + estimate
-//!   + relocalisation after a loss), all 1000 frames. Errors are of ψ (head in Σ_R).
+//!   course of `CourseConfig::default()`, through [`vision::InProcessCamera`] (render + estimate
+//!   + relocalisation after a loss), all 1000 frames. Errors are of ψ (head in Σ_R). One row
+//!   per estimator behind the tracker, on the same frames: the GA (`estimator.kind = "ga"`,
+//!   its default settings, and with `--baseline` its full effort) and the blob + PnP
+//!   estimator (`estimator.kind = "pnp"`); "track ms" is the tracker's time per frame
+//!   (estimate, relocalisation, re-seeds), the render not included.
 //!
 //! Frames have σ = 3 grey-level noise. Errors are over the valid estimates after the first
 //! three frames ("valid" counts them; in the one-marker walking rows the head's ±40° yaw
@@ -33,8 +37,8 @@ use nalgebra::{Isometry3, Translation3};
 use vision::estimate::{position_error, rotation_error};
 use vision::pipeline::psi_error;
 use vision::{
-    Camera, Estimator, EstimatorConfig, EstimatorSettings, Image, InProcessCamera, Mount, Noise,
-    Renderer, Source, Stage, VisionConfig,
+    Camera, CameraConfig, Estimator, EstimatorConfig, EstimatorKind, EstimatorSection, GaSettings,
+    Image, InProcessCamera, Mount, Noise, Renderer, Source, Stage,
 };
 
 const FRAMES: usize = 400;
@@ -126,7 +130,7 @@ fn main() {
     ];
 
     // Progress on stderr: one step per table row.
-    let rows = (if course_only { 0 } else { 4 }) + 2 * (1 + u64::from(baseline));
+    let rows = (if course_only { 0 } else { 4 }) + 2 * (2 + u64::from(baseline));
     let bar = measure::progress::runs(rows, "vision bench");
     println!(
         "vision benchmark: recorded walk, {} frames at 100 Hz, {repeats} timing repeats, noise σ = 3",
@@ -254,33 +258,41 @@ fn main() {
         "course (the loop's configuration), the raw recorded walk, {} frames{}:",
         walk.len(),
         if baseline {
-            "; baseline = the estimator's full effort on every frame (EstimatorSettings::full_effort), measured in this run"
+            "; baseline = the GA's full effort on every frame (GaSettings::full_effort), measured in this run"
         } else {
             ""
         }
     );
     println!();
-    println!("| resolution | settings | render ms (med/p90/p99) | render CPU ms (med) | both ms (med/p90/p99) | both CPU ms (med/p99) | × baseline (both med) | pos err mean/p95/max mm | rot err mean/max ° | valid |");
-    println!("|------------|----------|-------------------------|---------------------|-----------------------|-----------------------|-----------------------|-------------------------|--------------------|-------|");
+    println!("| resolution | estimator | render ms (med/p90/p99) | render CPU ms (med) | both ms (med/p90/p99) | both CPU ms (med/p99) | track ms (med) | × baseline (both med) | pos err mean/p95/max mm | rot err mean/p95/max ° | valid |");
+    println!("|------------|-----------|-------------------------|---------------------|-----------------------|-----------------------|----------------|-----------------------|-------------------------|------------------------|-------|");
     for (w, h) in [(320u32, 240u32), (640, 480)] {
-        let tuned = EstimatorSettings::default();
-        let full = EstimatorSettings::full_effort();
+        let ga = |settings: GaSettings| EstimatorSection {
+            ga: settings,
+            ..EstimatorSection::default()
+        };
+        let pnp = EstimatorSection {
+            kind: EstimatorKind::Pnp,
+            ..EstimatorSection::default()
+        };
         // The baseline first, so that a machine warming up does not favour it.
-        let base = baseline.then(|| course(&walk, w, h, &full));
+        let base = baseline.then(|| course(&walk, w, h, &ga(GaSettings::full_effort())));
         bar.inc(u64::from(baseline));
-        let row = course(&walk, w, h, &tuned);
+        let row = course(&walk, w, h, &ga(GaSettings::default()));
+        bar.inc(1);
+        let row_pnp = course(&walk, w, h, &pnp);
         bar.inc(1);
         for (name, r) in base
             .iter()
-            .map(|b| ("baseline", b))
-            .chain([("default", &row)])
+            .map(|b| ("ga full", b))
+            .chain([("ga", &row), ("pnp", &row_pnp)])
         {
             let ratio = base.as_ref().map_or("".to_string(), |b| {
                 format!("{:.2}", r.both.median / b.both.median)
             });
             let st = &r.errors;
             println!(
-                "| {w}x{h:<6} | {name:<8} | {:>6.3} / {:.3} / {:<6.3} | {:>8.3} | {:>6.3} / {:.3} / {:<6.3} | {:>6.3} / {:<6.3} | {ratio:>9} | {:>6.2} / {:>6.2} / {:<6.2} | {:>7.3} / {:<8.3} | {}/{} |",
+                "| {w}x{h:<6} | {name:<9} | {:>6.3} / {:.3} / {:<6.3} | {:>8.3} | {:>6.3} / {:.3} / {:<6.3} | {:>6.3} / {:<6.3} | {:>6.3} | {ratio:>9} | {:>6.2} / {:>6.2} / {:<6.2} | {:>7.3} / {:.3} / {:<8.3} | {}/{} |",
                 r.render.median,
                 r.render.p90,
                 r.render.p99,
@@ -290,10 +302,12 @@ fn main() {
                 r.both.p99,
                 r.cpu.median,
                 r.cpu.p99,
+                r.track.median,
                 st.position_mean_mm,
                 st.position_p95_mm,
                 st.position_max_mm,
                 st.rotation_mean_deg,
+                st.rotation_p95_deg,
                 st.rotation_max_deg,
                 st.valid,
                 st.frames
@@ -313,31 +327,34 @@ struct CourseRow {
     both: Stats,
     /// Render + estimate, this thread's CPU ms.
     cpu: Stats,
+    /// The tracker alone ([`vision::Tracker::track`]), wall-clock ms.
+    track: Stats,
     errors: vision::PsiErrorStats,
 }
 
-/// The course of `VisionConfig::default()` at `w × h` with the estimator `settings`, seen
+/// The course of `CourseConfig::default()` at `w × h` with the estimator `settings`, seen
 /// along the recorded walk: render alone, then render + estimate.
 fn course(
     walk: &[(f64, Isometry3<f64>)],
     w: u32,
     h: u32,
-    settings: &EstimatorSettings,
+    settings: &EstimatorSection,
 ) -> CourseRow {
-    let mut cfg = VisionConfig {
+    let cam_cfg = CameraConfig {
         source: Source::Vision,
         rate_hz: 100.0,
-        estimator: settings.clone(),
-        ..VisionConfig::default()
+        width: w,
+        height: h,
+        ..CameraConfig::default()
     };
-    cfg.camera.width = w;
-    cfg.camera.height = h;
+    let map = camera::CourseConfig::default();
+    let mut settings = settings.clone();
     // The same angular size threshold at either resolution.
-    cfg.estimator.min_radius_px *= f64::from(w) / 320.0;
+    settings.ga.min_radius_px *= f64::from(w) / 320.0;
+    settings.pnp.min_radius_px *= f64::from(w) / 320.0;
     let scene = common::Scene::default();
     // Render alone: the world's head camera, as the plant renders with it.
-    let mut head_camera =
-        camera::HeadCamera::new(&cfg.camera, &cfg.course, &scene.target_pose(), cfg.seed);
+    let mut head_camera = camera::HeadCamera::new(&cam_cfg, &map, &scene.target_pose());
     let (mut t_render, mut c_render) = (Vec::new(), Vec::new());
     for (k, (_, head)) in walk.iter().enumerate() {
         let (t0, c0) = (Instant::now(), (thread_cpu_s() * 1e3));
@@ -346,13 +363,23 @@ fn course(
         t_render.push(t0.elapsed().as_secs_f64() * 1e3);
     }
 
-    let mut cam = InProcessCamera::new(&cfg, &scene).expect("camera");
+    // What `InProcessCamera::capture` does, with the tracker's share timed on its own.
+    let mut cam = InProcessCamera::new(&settings, &cam_cfg, &map, &scene).expect("camera");
     let target_inv = scene.target_pose().inverse();
     let mut errors = vision::PsiErrorStats::default();
-    let (mut t_both, mut t_cpu) = (Vec::new(), Vec::new());
+    let (mut t_both, mut t_cpu, mut t_track) = (Vec::new(), Vec::new(), Vec::new());
     for (k, (t, head)) in walk.iter().enumerate() {
+        let header = common::msg::FrameHeader {
+            seq: k as u64,
+            state_seq: 10 * k as u64,
+            t_sim: *t,
+            ..cam.head.header()
+        };
         let (t0, c0) = (Instant::now(), (thread_cpu_s() * 1e3));
-        let m = black_box(cam.capture(head, 10 * k as u64, *t));
+        let image = cam.head.render(head, 10 * k as u64);
+        let t1 = Instant::now();
+        let m = black_box(cam.tracker.track(&image.view(), &header));
+        t_track.push(t1.elapsed().as_secs_f64() * 1e3);
         t_cpu.push((thread_cpu_s() * 1e3) - c0);
         t_both.push(t0.elapsed().as_secs_f64() * 1e3);
         let truth = target_inv * head;
@@ -367,6 +394,7 @@ fn course(
         render_cpu: stats_of(c_render),
         both: stats_of(t_both),
         cpu: stats_of(t_cpu),
+        track: stats_of(t_track),
         errors,
     }
 }

@@ -24,9 +24,9 @@ fn main() {
     let mut img = Image::new(w, h);
     let mut config = EstimatorConfig::new(cam, scene.target.clone());
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse().ok());
-    config.population = env("POP").unwrap_or(config.population);
-    config.generations = env("GEN").unwrap_or(config.generations);
-    config.refine_sweeps = env("REF").unwrap_or(config.refine_sweeps);
+    config.ga.population = env("POP").unwrap_or(config.ga.population);
+    config.ga.generations = env("GEN").unwrap_or(config.ga.generations);
+    config.ga.refine_sweeps = env("REF").unwrap_or(config.ga.refine_sweeps);
     let mut est = Estimator::new(config, 1);
     let rate = std::env::var("RATE")
         .ok()

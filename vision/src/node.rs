@@ -18,7 +18,9 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use camera::image::ImageView;
-use camera::{Source, VisionConfig};
+use camera::{CameraConfig, CourseConfig, Source};
+
+use crate::config::EstimatorSection;
 use common::msg::{frame_flags, FrameHeader, HeadPose};
 use ipc::config::ConfigFile;
 use ipc::monotonic_ns;
@@ -90,34 +92,40 @@ fn resume(tracker: &mut Tracker, file: &PoseFile, h: &FrameHeader, summary: &mut
             );
         }
         Ok(None) if h.t_sim > 1.0 => eprintln!(
-            "vision: joining the run at t = {:.3} s with no saved ψ of it in {}: the search starts at vision.start_head, and ψ may lock a course period (repeating marker codes) away or not at all",
+            "vision: joining the run at t = {:.3} s with no saved ψ of it in {}: the search starts at estimator.start_head, and ψ may lock a course period (repeating marker codes) away or not at all",
             h.t_sim,
             file.path().display()
         ),
         Ok(None) => {}
-        Err(e) => eprintln!("vision: {e}: the search starts at vision.start_head"),
+        Err(e) => eprintln!("vision: {e}: the search starts at estimator.start_head"),
     }
 }
 
 /// Run until SIGINT/SIGTERM (or, with `--once`, the end of the plant's run).
 pub fn run(args: &RunArgs) -> Result<Summary> {
     let file = ConfigFile::load(&args.peer.config)?;
-    let mut cfg: VisionConfig = file.section("vision")?;
-    if cfg.source == Source::Truth {
+    // The camera's model and rate (its calibration) are the plant's `[camera]`; the map is
+    // the `[course]`; the estimator is this process's own `[estimator]`.
+    let mut cam: CameraConfig = file.section("camera")?;
+    let course: CourseConfig = file.section("course")?;
+    let cfg: EstimatorSection = file.section("estimator")?;
+    if cam.source == Source::Truth {
         bail!(
-            "`vision.source` = \"truth\": ψ comes from the plant's motion capture and no camera \
-             frames are rendered; the vision process runs with `vision.source = \"vision\"` \
+            "`camera.source` = \"truth\": ψ comes from the plant's motion capture and no camera \
+             frames are rendered; the vision process runs with `camera.source = \"vision\"` \
              (`biped run --source vision`)"
         );
     }
-    cfg.fill_camera_rate();
+    cam.fill_camera_rate();
+    cam.validate().map_err(anyhow::Error::msg)?;
+    course.validate().map_err(anyhow::Error::msg)?;
     cfg.validate().map_err(anyhow::Error::msg)?;
     if args.rt_priority > 0 {
         // Before the tracker: the estimator's helper threads inherit the policy.
         let got = ipc::node::realtime_scheduling(args.rt_priority);
         eprintln!("vision: real-time scheduling: {got}");
     }
-    let new_tracker = || Tracker::new(&cfg, &file.scene).map_err(anyhow::Error::msg);
+    let new_tracker = || Tracker::new(&cfg, &cam, &course, &file.scene).map_err(anyhow::Error::msg);
     let mut tracker = new_tracker()?;
     let domain =
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;

@@ -5,20 +5,22 @@
 //!
 //! What the tracker knows: the image and its header (time, sequence numbers), the camera
 //! model and nominal mount, the marker model and the surveyed course map, and, for the very
-//! first frame, the configured starting place `vision.start_head` (or, started mid-run, the
+//! first frame, the configured starting place `estimator.start_head` (or, started mid-run, the
 //! last ψ a predecessor saved: [`Tracker::start_from`]). It never sees the true
 //! head pose: rendering is the simulated world's ([`camera::HeadCamera`], in the plant).
 
 use common::msg::{FrameHeader, HeadPose, PoseSource, PsiInvalid, NO_SEQ};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-use camera::course::Course;
+use camera::course::{Course, CourseConfig};
 use camera::image::ImageView;
 use camera::pinhole::{Camera, Mount};
-use camera::VisionConfig;
+use camera::CameraConfig;
 
+use crate::config::EstimatorSection;
 use crate::estimate::acquire::find_markers;
-use crate::estimate::{Estimator, EstimatorConfig, InvalidReason};
+use crate::estimate::{InvalidReason, CHROMA_RAMP, CHROMA_THRESHOLD};
+use crate::estimator::PoseEstimator;
 
 /// A valid ψ farther than this from the previous valid one (plus the head's travel at
 /// `max_head_speed`) is implausible, m.
@@ -75,8 +77,9 @@ pub struct Tracker {
     mount: Mount,
     max_head_speed: f64,
     course: Course,
-    /// The estimator, matching the whole course ([`Course::model`]) as one rigid model in Σ_R.
-    estimator: Estimator,
+    /// The estimator (`estimator.kind`), matching the whole course ([`Course::model`]) as one
+    /// rigid model in Σ_R.
+    estimator: Box<dyn PoseEstimator>,
     /// The last frame's estimate.
     estimate: Option<crate::Estimate>,
     /// Last valid ψ (R_T_H) and its capture time, s.
@@ -96,33 +99,23 @@ pub struct Tracker {
 }
 
 impl Tracker {
-    /// A tracker for the camera, course and estimator of `cfg`, with the course surveyed in
-    /// the reference target frame Σ_R of `scene` (for the starting place only).
-    pub fn new(cfg: &VisionConfig, scene: &common::Scene) -> Result<Self, String> {
+    /// A tracker with the estimator of `cfg` for the frames of the camera `cam` (its model,
+    /// nominal mount and frame rate, never its mount error) and the surveyed `course`, placed
+    /// in the reference target frame Σ_R of `scene` (for the starting place only).
+    pub fn new(
+        cfg: &EstimatorSection,
+        cam: &CameraConfig,
+        course: &CourseConfig,
+        scene: &common::Scene,
+    ) -> Result<Self, String> {
         cfg.validate()?;
-        let c = &cfg.camera;
-        let camera = Camera::with_hfov(c.width, c.height, c.hfov_deg);
-        let mount = c.nominal_mount();
-        let course = Course::new(&cfg.course);
+        cam.validate()?;
+        course.validate()?;
+        let camera = cam.model();
+        let mount = cam.nominal_mount();
+        let course = Course::new(course);
         let w_t_r = scene.target_pose();
-        let mut e = EstimatorConfig::new(camera, course.model());
-        // A lone marker may be searched for over the whole image; on a course the blobs of
-        // several markers would merge, so re-acquisition goes by the prediction instead.
-        e.acquire = course.markers.len() == 1;
-        // A marker knocked over or hidden whole is left out of the quality.
-        e.group_size = course.targets.first().map_or(0, |t| t.spheres.len());
-        let x = &cfg.estimator;
-        e.population = x.population;
-        e.generations = x.generations;
-        e.refine_sweeps = x.refine_sweeps;
-        e.refine_halvings = x.refine_halvings;
-        e.retries = x.retries;
-        e.retry_below = x.retry_below;
-        e.polish = x.polish;
-        e.min_quality = x.min_quality;
-        e.min_spheres = x.min_spheres;
-        e.min_radius_px = x.min_radius_px;
-        e.threads = cfg.resolved_threads(false);
+        let estimator = crate::estimator::make(cfg, camera, &course);
         let s = cfg.start_head;
         let start = w_t_r.inverse()
             * Isometry3::from_parts(
@@ -134,11 +127,11 @@ impl Tracker {
             mount,
             max_head_speed: cfg.max_head_speed,
             course,
-            estimator: Estimator::new(e, cfg.seed),
+            estimator,
             estimate: None,
             last: None,
             track: std::collections::VecDeque::new(),
-            period: 1.0 / cfg.rate_hz.max(1e-3),
+            period: 1.0 / cam.rate_hz.max(1e-3),
             start,
             pending: None,
             lost_frames: 0,
@@ -147,7 +140,7 @@ impl Tracker {
         })
     }
 
-    /// Start the search at `head` (ψ, R_T_H in Σ_R) instead of `vision.start_head`: a
+    /// Start the search at `head` (ψ, R_T_H in Σ_R) instead of `estimator.start_head`: a
     /// tracker started mid-run resumes from the last ψ its predecessor saved
     /// ([`crate::resume`]). Only before the first frame; after it, the tracker's own ψ lead.
     pub fn start_from(&mut self, head: Isometry3<f64>) {
@@ -163,7 +156,7 @@ impl Tracker {
 
     /// `e`'s estimate of `image`, its fitness evaluations counted as extra work (a
     /// relocalisation or re-seed).
-    fn extra_estimate(&mut self, e: &mut Estimator, image: &ImageView) -> crate::Estimate {
+    fn extra_estimate(&mut self, e: &mut dyn PoseEstimator, image: &ImageView) -> crate::Estimate {
         let before = e.work().evaluations;
         let r = e.estimate(image);
         self.work.extra_evaluations += e.work().evaluations - before;
@@ -175,7 +168,12 @@ impl Tracker {
         self.estimate.as_ref()
     }
 
-    /// The camera model the tracker assumes (from `vision.camera`).
+    /// Which estimator the tracker runs.
+    pub fn estimator_kind(&self) -> crate::config::EstimatorKind {
+        self.estimator.kind()
+    }
+
+    /// The camera model the tracker assumes (from `[camera]`).
     pub fn camera(&self) -> &Camera {
         &self.camera
     }
@@ -193,7 +191,7 @@ impl Tracker {
         }
         if (header.width, header.height) != (c.width, c.height) {
             return Err(format!(
-                "frame {} is {}×{}, but `vision.camera` is {}×{}",
+                "frame {} is {}×{}, but `camera.width` × `camera.height` is {}×{}",
                 header.seq, header.width, header.height, c.width, c.height
             ));
         }
@@ -232,15 +230,8 @@ impl Tracker {
     /// first, at most two) as the course marker of its code nearest the prediction (within
     /// 2 m), and track from there. The estimate if one is valid.
     fn relocate(&mut self, image: &ImageView, t: f64) -> Option<crate::Estimate> {
-        let cfg = self.estimator.config();
         let codes = &self.course.targets[..self.course.targets.len().min(6)];
-        let found = find_markers(
-            image,
-            &self.camera,
-            codes,
-            cfg.chroma_threshold,
-            cfg.chroma_ramp,
-        );
+        let found = find_markers(image, &self.camera, codes, CHROMA_THRESHOLD, CHROMA_RAMP);
         self.work.relocations += 1;
         let n_codes = codes.len();
         let predicted = self.predict(t).translation.vector;
@@ -262,7 +253,7 @@ impl Tracker {
             let mut e = self.estimator.clone();
             e.track_from(&c_t_r, 0.01, 0.02);
             self.work.relocation_tries += 1;
-            let r = self.extra_estimate(&mut e, image);
+            let r = self.extra_estimate(e.as_mut(), image);
             if r.is_valid() {
                 self.estimator = e;
                 return Some(r);
@@ -278,7 +269,7 @@ impl Tracker {
         let predicted = self.predict(t);
         let turns = RESEED_YAWS.len() * RESEED_SHIFTS.len() - 1;
         let first = (self.lost_frames * (RESEEDS_PER_FRAME - 1)) % turns;
-        let mut best: Option<(Estimator, crate::Estimate)> = None;
+        let mut best: Option<(Box<dyn PoseEstimator>, crate::Estimate)> = None;
         for n in 0..RESEEDS_PER_FRAME {
             let k = if n == 0 {
                 0
@@ -293,7 +284,7 @@ impl Tracker {
             let mut e = self.estimator.clone();
             e.track_from(&self.reference_in_camera(&turned), 0.02, 0.02);
             self.work.reseed_tries += 1;
-            let r = self.extra_estimate(&mut e, image);
+            let r = self.extra_estimate(e.as_mut(), image);
             if best.as_ref().is_none_or(|(_, b)| r.quality > b.quality) {
                 best = Some((e, r));
             }
@@ -418,11 +409,17 @@ pub struct InProcessCamera {
 }
 
 impl InProcessCamera {
-    /// The camera, course and estimator of `cfg` in the world of `scene`.
-    pub fn new(cfg: &VisionConfig, scene: &common::Scene) -> Result<Self, String> {
+    /// The camera `cam` looking at `course` in the world of `scene`, and a tracker with the
+    /// estimator of `cfg`.
+    pub fn new(
+        cfg: &EstimatorSection,
+        cam: &CameraConfig,
+        course: &CourseConfig,
+        scene: &common::Scene,
+    ) -> Result<Self, String> {
         Ok(Self {
-            head: camera::HeadCamera::new(&cfg.camera, &cfg.course, &scene.target_pose(), cfg.seed),
-            tracker: Tracker::new(cfg, scene)?,
+            tracker: Tracker::new(cfg, cam, course, scene)?,
+            head: camera::HeadCamera::new(cam, course, &scene.target_pose()),
             frames: 0,
         })
     }

@@ -1,7 +1,7 @@
 //! The estimator's last pose, saved so that a vision process started again mid-run resumes
 //! from it, as a localiser saves its last pose for its next start.
 //!
-//! Without a prior, a [`crate::Tracker`] starts its search at `vision.start_head`, the run's
+//! Without a prior, a [`crate::Tracker`] starts its search at `estimator.start_head`, the run's
 //! starting place. The course repeats its colour codes every three stations (4.5 m with the
 //! default 1.5 m spacing), so the view from a head one period further on is the view from the
 //! start: a tracker started there from scratch can lock onto a pose a period behind the true
@@ -178,7 +178,7 @@ impl PoseSaver {
                         Err(e) if !failing => {
                             failing = true;
                             eprintln!(
-                                "{who}: cannot write {}: {e} (a {who} process started again on this run will search from vision.start_head)",
+                                "{who}: cannot write {}: {e} (a {who} process started again on this run will search from estimator.start_head)",
                                 file.path().display()
                             );
                         }

@@ -5,7 +5,7 @@
 use common::msg::{HeadPose, PsiInvalid};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use vision::pipeline::psi_error;
-use vision::{InProcessCamera, Source, Sphere, VisionConfig};
+use vision::{CameraConfig, EstimatorSection, InProcessCamera, Source, Sphere};
 
 /// A head at `x` m along the path, 1.57 m high, turned by `yaw_deg` (world, W_T_H).
 fn head_at(x: f64, yaw_deg: f64) -> Isometry3<f64> {
@@ -22,14 +22,31 @@ fn capture(s: &mut InProcessCamera, seq: u64, x: f64, yaw_deg: f64) -> (HeadPose
     (s.capture(&head, seq, seq as f64 * 1e-3), truth)
 }
 
-fn source(count: usize) -> InProcessCamera {
-    let mut cfg = VisionConfig {
+/// The camera source at 100 Hz.
+fn camera_100hz() -> CameraConfig {
+    CameraConfig {
         source: Source::Vision,
         rate_hz: 100.0,
-        ..VisionConfig::default()
-    };
-    cfg.course.count = count;
-    InProcessCamera::new(&cfg, &common::Scene::default()).expect("source")
+        ..CameraConfig::default()
+    }
+}
+
+/// A course of `count` markers.
+fn course(count: usize) -> camera::CourseConfig {
+    camera::CourseConfig {
+        count,
+        ..camera::CourseConfig::default()
+    }
+}
+
+fn source(count: usize) -> InProcessCamera {
+    InProcessCamera::new(
+        &EstimatorSection::default(),
+        &camera_100hz(),
+        &course(count),
+        &common::Scene::default(),
+    )
+    .expect("source")
 }
 
 #[test]
@@ -113,14 +130,15 @@ fn a_course_lost_by_a_jump_is_reacquired_from_the_colours() {
 #[test]
 fn markers_knocked_over_still_give_a_valid_psi_near_the_truth() {
     // The two markers of the nearest station ahead absent from the world, still in the map.
-    let mut cfg = VisionConfig {
-        source: Source::Vision,
-        rate_hz: 100.0,
-        ..VisionConfig::default()
-    };
-    cfg.course.count = 16;
-    cfg.course.missing = vec![2, 3];
-    let mut s = InProcessCamera::new(&cfg, &common::Scene::default()).expect("source");
+    let mut map = course(16);
+    map.missing = vec![2, 3];
+    let mut s = InProcessCamera::new(
+        &EstimatorSection::default(),
+        &camera_100hz(),
+        &map,
+        &common::Scene::default(),
+    )
+    .expect("source");
     assert_eq!(s.head.scene().placements().count(), 14, "rendered markers");
     let mut valid = 0;
     let mut last = None;
@@ -144,10 +162,12 @@ fn markers_knocked_over_still_give_a_valid_psi_near_the_truth() {
 
 #[test]
 fn a_mount_error_moves_the_rendered_camera_only() {
-    let mut cfg = VisionConfig::default();
-    cfg.camera.mount_error_offset = [0.0, 0.005, 0.0];
-    cfg.camera.mount_error_deg = [0.0, 0.5, 0.0];
-    let (truth, nominal) = (cfg.camera.true_mount(), cfg.camera.nominal_mount());
+    let cfg = CameraConfig {
+        mount_error_offset: [0.0, 0.005, 0.0],
+        mount_error_deg: [0.0, 0.5, 0.0],
+        ..CameraConfig::default()
+    };
+    let (truth, nominal) = (cfg.true_mount(), cfg.nominal_mount());
     let d = truth.camera_in_head.translation.vector - nominal.camera_in_head.translation.vector;
     assert!((d - Vector3::new(0.0, 0.005, 0.0)).norm() < 1e-12);
     let angle = truth
@@ -156,11 +176,11 @@ fn a_mount_error_moves_the_rendered_camera_only() {
         .angle_to(&nominal.camera_in_head.rotation);
     assert!((angle.to_degrees() - 0.5).abs() < 1e-9, "{angle}");
     assert_eq!(
-        VisionConfig::default().camera.true_mount(),
-        VisionConfig::default().camera.nominal_mount()
+        CameraConfig::default().true_mount(),
+        CameraConfig::default().nominal_mount()
     );
     // The frames' headers carry the nominal mount (the robot's calibration), not the true one.
-    let head = camera::HeadCamera::new(&cfg.camera, &cfg.course, &Isometry3::identity(), 1);
+    let head = camera::HeadCamera::new(&cfg, &course(32), &Isometry3::identity());
     let h = head.header();
     let n = nominal.camera_in_head.translation.vector;
     assert_eq!(h.mount_position, [n.x, n.y, n.z]);
@@ -198,14 +218,17 @@ fn the_same_frames_give_the_same_psi_on_one_two_or_three_threads() {
     // A head walking along the course with a sway, a lost frame (a jump) and a recovery: the
     // tracking, relocalisation and re-seed paths all run their fitness evaluations split.
     let run = |threads: usize| -> Vec<(u32, [u64; 7], u8)> {
-        let mut cfg = VisionConfig {
-            source: Source::Vision,
-            rate_hz: 100.0,
+        let cfg = EstimatorSection {
             threads,
-            ..VisionConfig::default()
+            ..EstimatorSection::default()
         };
-        cfg.course.count = 16;
-        let mut s = InProcessCamera::new(&cfg, &common::Scene::default()).expect("source");
+        let mut s = InProcessCamera::new(
+            &cfg,
+            &camera_100hz(),
+            &course(16),
+            &common::Scene::default(),
+        )
+        .expect("source");
         (0..120u64)
             .map(|k| {
                 let jump = if (60..64).contains(&k) { 0.3 } else { 0.0 };

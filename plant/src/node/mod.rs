@@ -31,7 +31,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use camera::VisionConfig;
+use camera::{CameraConfig, CourseConfig};
 use common::msg::{state_flags, torque_flags, HeadPose, PlantState, TorqueCmd, TorqueError};
 use common::N_JOINTS;
 use ipc::config::{ConfigFile, RunSection};
@@ -216,7 +216,8 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     let file = ConfigFile::load(&args.peer.config)?;
     let mut cfg: PlantConfig = file.section("plant")?;
     let mut run: RunSection = file.run.clone();
-    let mut vision: VisionConfig = file.section("vision")?;
+    let mut cam: CameraConfig = file.section("camera")?;
+    let course: CourseConfig = file.section("course")?;
     if let Some(dt) = args.dt {
         cfg.dt = dt;
     }
@@ -226,10 +227,11 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     if let Some(s) = args.steps {
         run.steps = s;
     }
-    vision.fill_camera_rate();
+    cam.fill_camera_rate();
     cfg.validate()?;
     run.validate().map_err(anyhow::Error::msg)?;
-    vision.validate().map_err(anyhow::Error::msg)?;
+    cam.validate().map_err(anyhow::Error::msg)?;
+    course.validate().map_err(anyhow::Error::msg)?;
     let domain =
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
     std::fs::create_dir_all(&args.out)
@@ -241,7 +243,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         ("mode".to_owned(), args.mode.name().to_owned()),
         (
             "psi_source".to_owned(),
-            format!("{:?}", vision.source).to_lowercase(),
+            format!("{:?}", cam.source).to_lowercase(),
         ),
         (
             "controller.d".to_owned(),
@@ -270,13 +272,14 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         state: node.output::<PlantState>()?,
         truth: node.output::<Truth>()?,
         torque: node.input::<TorqueCmd>()?,
-        psi: match vision.source {
+        psi: match cam.source {
             camera::Source::Vision => Some(node.input::<HeadPose>()?),
             camera::Source::Truth => None,
         },
     };
     let sensors = Sensors::start(
-        &vision,
+        &cam,
+        &course,
         &file.scene,
         &domain,
         &node,
@@ -286,11 +289,11 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             Mode::Lockstep => 0,
         },
     )?;
-    let psi_source = match vision.source {
+    let psi_source = match cam.source {
         camera::Source::Vision => "vision",
         camera::Source::Truth => "truth",
     };
-    let every = common::config::frame_every(vision.rate_hz, cfg.dt);
+    let every = common::config::frame_every(cam.rate_hz, cfg.dt);
     let mut session = Session {
         args: args.clone(),
         silence: Duration::from_secs_f64(match args.mode {

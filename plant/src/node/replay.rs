@@ -4,7 +4,7 @@
 //! The replay publishes the recorded states (`{domain}/plant/state`) in their order, under a
 //! fresh `run_id` (peers that outlive runs start afresh), and the recorded truth at each
 //! camera frame's state; from that truth the plant's own sensors make the frame again — the
-//! camera renders it (`vision.source = "vision"`) or the motion capture publishes ψ
+//! camera renders it (`camera.source = "vision"`) or the motion capture publishes ψ
 //! (`"truth"`) — exactly as in the recorded run. It compares every torque a controller sends
 //! back with the recorded one for the same state, bit for bit, and every ψ an estimator sends
 //! with the recorded ψ of the same frame.
@@ -22,7 +22,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use camera::VisionConfig;
+use camera::{CameraConfig, CourseConfig};
 use common::msg::{state_flags, torque_flags, HeadPose, PlantState, TorqueCmd};
 use ipc::config::ConfigFile;
 use ipc::node::Node;
@@ -194,9 +194,11 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary> {
     }
     let rec = load(args)?;
     let cfg: PlantConfig = rec.config.section("plant")?;
-    let mut vision: VisionConfig = rec.config.section("vision")?;
-    vision.fill_camera_rate();
-    vision.validate().map_err(anyhow::Error::msg)?;
+    let mut cam: CameraConfig = rec.config.section("camera")?;
+    let course: CourseConfig = rec.config.section("course")?;
+    cam.fill_camera_rate();
+    cam.validate().map_err(anyhow::Error::msg)?;
+    course.validate().map_err(anyhow::Error::msg)?;
     let domain = Domain::new(&args.domain).with_context(|| format!("--domain {}", args.domain))?;
     if let Some(d) = &args.out {
         std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
@@ -211,8 +213,16 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary> {
         psi: node.input::<HeadPose>()?,
     };
     let lockstep = args.pace == Pace::Lockstep;
-    let mut sensors = Sensors::start(&vision, &rec.config.scene, &domain, &node, lockstep, 0)?;
-    let every = common::config::frame_every(vision.rate_hz, cfg.dt);
+    let mut sensors = Sensors::start(
+        &cam,
+        &course,
+        &rec.config.scene,
+        &domain,
+        &node,
+        lockstep,
+        0,
+    )?;
+    let every = common::config::frame_every(cam.rate_hz, cfg.dt);
     let run_id = monotonic_ns();
     let mut s = ReplaySummary {
         file: args.file.display().to_string(),

@@ -1,6 +1,6 @@
 //! The plant's exteroceptive sensors: the head camera, rendered on a thread of its own and
-//! published as zero-copy frames (`vision.source = "vision"`), or the motion capture that
-//! publishes the exact ψ (`vision.source = "truth"`).
+//! published as zero-copy frames (`camera.source = "vision"`), or the motion capture that
+//! publishes the exact ψ (`camera.source = "truth"`).
 //!
 //! The camera thread owns its iceoryx2 node (`plant-camera-{pid}`) and the renderer; the
 //! physics loop hands it the true head pose of every `1/(rate·dt)`-th state over a channel of
@@ -13,7 +13,7 @@ use std::thread::JoinHandle;
 
 use anyhow::{Context, Result};
 use camera::image::ImageViewMut;
-use camera::{HeadCamera, VisionConfig};
+use camera::{CameraConfig, CourseConfig, HeadCamera};
 use common::msg::{frame_flags, FrameHeader, HeadPose};
 use crossbeam_channel::{bounded, Sender, TrySendError};
 use ipc::node::Node;
@@ -76,7 +76,8 @@ impl Sensors {
     /// `node` (the motion capture). `lockstep`: never drop a frame. `rt_priority` > 0: the
     /// camera thread asks for SCHED_FIFO at it.
     pub fn start(
-        cfg: &VisionConfig,
+        cfg: &CameraConfig,
+        course: &CourseConfig,
         scene: &common::Scene,
         domain: &Domain,
         node: &Node,
@@ -90,8 +91,7 @@ impl Sensors {
                 seq: 0,
             },
             camera::Source::Vision => {
-                let head =
-                    HeadCamera::new(&cfg.camera, &cfg.course, &scene.target_pose(), cfg.seed);
+                let head = HeadCamera::new(cfg, course, &scene.target_pose());
                 let (tx, rx) = bounded::<Job>(1);
                 let domain = domain.clone();
                 let thread = std::thread::Builder::new()

@@ -47,12 +47,17 @@ pub struct Sighting {
 
 /// A connected region of one colour.
 #[derive(Debug, Clone, Copy)]
-struct Blob {
-    colour: usize,
-    n: f32,
-    u: f32,
-    v: f32,
-    r: f32,
+pub(crate) struct Blob {
+    /// Index of its colour in the hues it was found with.
+    pub(crate) colour: usize,
+    /// Area, pixels.
+    pub(crate) n: f32,
+    /// Centroid, pixels (column, row).
+    pub(crate) u: f32,
+    /// See `u`.
+    pub(crate) v: f32,
+    /// Radius of a disk of its area, pixels.
+    pub(crate) r: f32,
 }
 
 /// Smallest blob, pixels (a sphere of about 1.6 px radius).
@@ -118,8 +123,8 @@ pub fn find_markers(
     out
 }
 
-/// The blobs of the palette colours in `image`, largest first.
-fn blobs(frame: &ChromaImage, hues: &[Hue]) -> Vec<Blob> {
+/// The blobs of the palette colours in `image` (at least 8 pixels each), largest first.
+pub(crate) fn blobs(frame: &ChromaImage, hues: &[Hue]) -> Vec<Blob> {
     let (w, h) = (frame.width(), frame.height());
     let mut label = vec![u8::MAX; w * h];
     for (k, l) in label.iter_mut().enumerate() {

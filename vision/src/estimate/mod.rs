@@ -55,7 +55,7 @@
 //! [`common::SplitMix64`], so the same seed and the same images give bit-identical estimates.
 
 pub mod acquire;
-mod fitness;
+pub(crate) mod fitness;
 mod ga;
 pub mod geometry;
 mod polish;
@@ -72,7 +72,141 @@ use fitness::{ChromaImage, Fitness, STRIP_RINGS};
 use ga::{Individual, Search};
 use geometry::Pose;
 
-/// Settings of the estimator.
+/// Chroma (grey levels of 255) a pixel needs before it starts to match a sphere colour.
+pub const CHROMA_THRESHOLD: f64 = 20.0;
+
+/// Chroma range (grey levels) over which a pixel's match to a sphere colour rises from 0 to 1.
+pub const CHROMA_RAMP: f64 = 50.0;
+
+/// The GA's search effort and acceptance: the `[estimator.ga]` section (formerly
+/// `[estimator.ga]`), and the part of [`EstimatorConfig`] a run configures.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GaSettings {
+    /// Pose hypotheses in the population.
+    pub population: usize,
+    /// GA generations per frame.
+    pub generations: usize,
+    /// Pattern-search sweeps over the six pose coordinates after the GA.
+    pub refine_sweeps: usize,
+    /// A pose coordinate of the pattern search is settled once its step has halved this many
+    /// times (from about a pixel, 4 pixels in depth, 0.004 rad) and not tried again; the
+    /// search ends when all six are. 0: every coordinate, every sweep.
+    pub refine_halvings: usize,
+    /// Further GA rounds (generations + refinement, wider steps) on the same image while the
+    /// fit is poor (quality below `retry_below`, or invalid).
+    pub retries: usize,
+    /// Quality below which a frame is searched again (up to `retries` times), 0–1.
+    pub retry_below: f64,
+    /// After the search, polish the pose on the sub-pixel centroids of the spheres' colours
+    /// (Gauss–Newton on their reprojection), when that keeps the fitness.
+    pub polish: bool,
+    /// Below this quality (mean sphere score, 0–1) an estimate is invalid.
+    pub min_quality: f64,
+    /// Spheres that must lie (at least half) in the image at the best pose for a valid
+    /// estimate.
+    pub min_spheres: usize,
+    /// Spheres that would look smaller than this radius, pixels, are left out of the fitness
+    /// (too few pixels to say anything; far markers of a course).
+    pub min_radius_px: f64,
+}
+
+impl Default for GaSettings {
+    /// The settings of a run (the course in the loop).
+    fn default() -> Self {
+        // The accuracy comes from the refinement sweeps (8 sweeps instead of 10 cost 0.3 mm
+        // of mean error on the benchmark's course); 8 hypotheses × 2 generations find the
+        // basin as well as 24 × 5 did (cargo bench -p vision -- --course --baseline). A
+        // pattern-search coordinate settled after 6 halvings (1/64 of its first step) saves
+        // a fifth of the fitness evaluations in the loop (134 → 105 per frame, `cargo bench -p
+        // biped --bench vision_loop`) for about 0.1 mm of mean ψ error; after 4 halvings the
+        // mean error rose by 1 mm.
+        Self {
+            population: 8,
+            generations: 2,
+            refine_halvings: 6,
+            ..Self::full_effort()
+        }
+    }
+}
+
+impl GaSettings {
+    /// The effort of the first version of the estimator, on every frame: 24 hypotheses,
+    /// 5 generations, 10 refinement sweeps. The benchmark's baseline.
+    pub fn full_effort() -> Self {
+        Self {
+            population: 24,
+            generations: 5,
+            refine_sweeps: 10,
+            refine_halvings: 0,
+            retries: 2,
+            retry_below: 0.74,
+            polish: true,
+            min_quality: 0.68,
+            min_spheres: 4,
+            min_radius_px: 1.8,
+        }
+    }
+
+    /// The settings of [`EstimatorConfig::new`]: one marker in view (the estimator's unit
+    /// tests and the single-target benchmark).
+    pub fn single_marker() -> Self {
+        Self {
+            population: 12,
+            generations: 3,
+            refine_sweeps: 4,
+            refine_halvings: 0,
+            retries: 0,
+            retry_below: 0.0,
+            polish: true,
+            min_quality: 0.6,
+            min_spheres: 6,
+            min_radius_px: 1.5,
+        }
+    }
+
+    /// Check the values; the error names the key (`estimator.ga.…`).
+    pub fn validate(&self) -> Result<(), String> {
+        let bad = |key: &str, v: f64, e: &str| {
+            Err(format!("estimator config: `estimator.ga.{key}` = {v}: {e}"))
+        };
+        if self.population < 4 || self.population > 1000 {
+            return bad("population", self.population as f64, "must be 4..=1000");
+        }
+        if self.refine_halvings > 30 {
+            return bad(
+                "refine_halvings",
+                self.refine_halvings as f64,
+                "must be 0..=30",
+            );
+        }
+        if self.generations > 100 {
+            return bad("generations", self.generations as f64, "must be 0..=100");
+        }
+        if self.refine_sweeps > 100 {
+            return bad(
+                "refine_sweeps",
+                self.refine_sweeps as f64,
+                "must be 0..=100",
+            );
+        }
+        if self.retries > 10 {
+            return bad("retries", self.retries as f64, "must be 0..=10");
+        }
+        if !(self.retry_below.is_finite() && (0.0..=1.0).contains(&self.retry_below)) {
+            return bad("retry_below", self.retry_below, "must be in [0, 1]");
+        }
+        if !(self.min_quality.is_finite() && (0.0..1.0).contains(&self.min_quality)) {
+            return bad("min_quality", self.min_quality, "must be in [0, 1)");
+        }
+        if !(self.min_radius_px.is_finite() && self.min_radius_px >= 0.5) {
+            return bad("min_radius_px", self.min_radius_px, "must be >= 0.5 pixels");
+        }
+        Ok(())
+    }
+}
+
+/// Settings of the GA estimator: the configured [`GaSettings`] and what the tracker sets up.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EstimatorConfig {
     /// The camera the images come from.
@@ -82,32 +216,14 @@ pub struct EstimatorConfig {
     /// Initial guess of the pose of Σ_R in Σ_C (translation in m); the first population is
     /// spread around it.
     pub prior: Isometry3<f64>,
-    /// Hypotheses in the population.
-    pub population: usize,
+    /// The search effort and acceptance (`[estimator.ga]`).
+    pub ga: GaSettings,
     /// Hypotheses kept unchanged into the next generation.
     pub elite: usize,
-    /// Generations per frame.
-    pub generations: usize,
-    /// Pattern-search sweeps over the six pose coordinates after the GA.
-    pub refine_sweeps: usize,
-    /// A pose coordinate whose pattern-search step has halved this many times (from about a
-    /// pixel, 4 pixels in depth, 0.004 rad) is settled and not tried again; the search ends
-    /// when all six are. 0: every coordinate for every sweep.
-    pub refine_halvings: usize,
-    /// Further GA rounds (generations + refinement, wider steps) on the same image while the
-    /// fit is poor (quality below `retry_below`, or invalid).
-    pub retries: usize,
-    /// Quality below which a frame is searched again (up to `retries` times).
-    pub retry_below: f64,
-    /// After the search, polish the pose on the sub-pixel centroids of the spheres' colours
-    /// (Gauss–Newton on their reprojection), when that keeps the fitness.
-    pub polish: bool,
     /// Smallest mutation step of the position, m (standard deviation per axis).
     pub min_step_position: f64,
     /// Smallest mutation step of the orientation, rad (standard deviation per axis).
     pub min_step_rotation: f64,
-    /// Below this quality an estimate is invalid.
-    pub min_quality: f64,
     /// Chroma (grey levels of 255) a pixel needs before it starts to match a sphere colour.
     pub chroma_threshold: f64,
     /// Chroma range (grey levels) over which the match rises from 0 to 1.
@@ -116,11 +232,6 @@ pub struct EstimatorConfig {
     /// Off when several markers may be in view: their blobs would merge; a course re-seeds
     /// the tracker from its prediction instead ([`Estimator::track_from`]).
     pub acquire: bool,
-    /// Spheres that must lie wholly in the image at the best pose for a valid estimate.
-    pub min_spheres: usize,
-    /// Spheres that would look smaller than this radius, pixels, are left out of the fitness
-    /// (too few pixels to say anything; far markers of a course).
-    pub min_radius_px: f64,
     /// The model's spheres come in rigid groups of this many consecutive spheres (the
     /// markers of a course, 6 each). A group none of whose spheres is found where the pose
     /// puts them, while the other groups have `min_spheres` found, is taken as absent from
@@ -133,29 +244,20 @@ pub struct EstimatorConfig {
 }
 
 impl EstimatorConfig {
-    /// Defaults for `camera` and `target`, with the prior: target 1 m straight ahead,
-    /// facing the camera (Σ_R x away from the camera, y left, z up).
+    /// Defaults for `camera` and `target` ([`GaSettings::single_marker`]), with the prior:
+    /// target 1 m straight ahead, facing the camera (Σ_R x away from the camera, y left, z up).
     pub fn new(camera: Camera, target: Target) -> Self {
         Self {
             camera,
             target,
             prior: Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.0), facing_camera()),
-            population: 12,
+            ga: GaSettings::single_marker(),
             elite: 2,
-            generations: 3,
-            refine_sweeps: 4,
-            refine_halvings: 0,
-            retries: 0,
-            retry_below: 0.0,
-            polish: true,
             min_step_position: 0.002,
             min_step_rotation: 0.005,
-            min_quality: 0.6,
-            chroma_threshold: 20.0,
-            chroma_ramp: 50.0,
+            chroma_threshold: CHROMA_THRESHOLD,
+            chroma_ramp: CHROMA_RAMP,
             acquire: true,
-            min_spheres: 6,
-            min_radius_px: 1.5,
             group_size: 0,
             threads: 1,
         }
@@ -263,7 +365,7 @@ pub struct Work {
 impl Counts {
     /// Enough of the model in view, matching well enough, for a valid estimate.
     fn good(&self, cfg: &EstimatorConfig) -> bool {
-        self.in_view >= self.need && f64::from(self.quality) >= cfg.min_quality
+        self.in_view >= self.need && f64::from(self.quality) >= cfg.ga.min_quality
     }
 }
 
@@ -322,7 +424,7 @@ impl Estimator {
                 ),
             }
         }
-        let n = config.population.max(config.elite + 2);
+        let n = config.ga.population.max(config.elite + 2);
         let mut est = Self {
             fitness,
             frame: ChromaImage::default(),
@@ -374,7 +476,7 @@ impl Estimator {
         self.last_best = centre;
         self.motion = None;
         self.last_valid = false;
-        let n = self.config.population.max(self.config.elite + 2);
+        let n = self.config.ga.population.max(self.config.elite + 2);
         self.search.restart(centre, n, step_t, step_r);
     }
 
@@ -425,10 +527,10 @@ impl Estimator {
             self.search.replace_worst(unmoved);
         }
         let (generations, elite, sweeps, halvings) = (
-            self.config.generations,
+            self.config.ga.generations,
             self.config.elite,
-            self.config.refine_sweeps,
-            self.config.refine_halvings,
+            self.config.ga.refine_sweeps,
+            self.config.ga.refine_halvings,
         );
         let fx = cam.fx as f32;
         self.work.frames += 1;
@@ -446,8 +548,9 @@ impl Estimator {
         // A poor fit is more often a search that fell short than a bad image: search again
         // from the population with wider steps (a few times at most) while the quality is
         // below `retry_below`.
-        for round in 0..self.config.retries {
-            if counts.good(&self.config) && f64::from(counts.quality) >= self.config.retry_below {
+        for round in 0..self.config.ga.retries {
+            if counts.good(&self.config) && f64::from(counts.quality) >= self.config.ga.retry_below
+            {
                 break;
             }
             self.work.retry_rounds += 1;
@@ -469,7 +572,7 @@ impl Estimator {
             }
         }
 
-        if self.config.polish && counts.good(&self.config) {
+        if self.config.ga.polish && counts.good(&self.config) {
             if let Some(p) =
                 polish::polish(&self.fitness, &cam, &self.active, &best.pose, &self.frame)
             {
@@ -567,7 +670,7 @@ impl Estimator {
         let (w, h) = (cam.width as f32, cam.height as f32);
         let margin = 0.25 * w;
         let rot = at.q.to_rotation_matrix().into_inner();
-        let min_r = self.config.min_radius_px as f32;
+        let min_r = self.config.ga.min_radius_px as f32;
         let spheres = &self.fitness.spheres;
         self.active.clear();
         for (k, s) in spheres.iter().enumerate() {
@@ -658,7 +761,7 @@ impl Estimator {
                 }
                 visible += usize::from(s.score > VISIBLE_SCORE);
             }
-            let explained_by_others = visible_total - visible >= self.config.min_spheres.max(3);
+            let explained_by_others = visible_total - visible >= self.config.ga.min_spheres.max(3);
             if in_view > 0 && visible == 0 && explained_by_others {
                 c.absent += 1;
                 absent_spheres += end - start;
@@ -671,6 +774,7 @@ impl Estimator {
         }
         c.need = self
             .config
+            .ga
             .min_spheres
             .min(self.active.len() - absent_spheres)
             .max(1);
@@ -689,12 +793,12 @@ impl Estimator {
         // near it (within a tenth of the image width), else in the middle (occluded).
         let need = counts.need;
         let explains =
-            counts.visible >= 3 && f64::from(counts.quality) >= 0.5 * self.config.min_quality;
+            counts.visible >= 3 && f64::from(counts.quality) >= 0.5 * self.config.ga.min_quality;
         let in_view = match self.last_good {
             Some(p) if !explains => {
                 let edge = 0.1 * self.config.camera.width as f32;
                 let inside = self.inside(&p, edge);
-                if inside >= self.config.min_spheres.min(self.fitness.spheres.len()) {
+                if inside >= self.config.ga.min_spheres.min(self.fitness.spheres.len()) {
                     need
                 } else {
                     need.saturating_sub(1)
