@@ -28,7 +28,7 @@ rm -rf "$OUT"; mkdir -p "$OUT"
 # Markers far enough for the head to reach in DURATION at the walk's ψd speed (0.28 m/s, a pair
 # every 1.5 m), at least 200: the launcher refuses a course shorter than the run can walk.
 COURSE=$(( DURATION * 2 / 5 + 20 )); (( COURSE >= 200 )) || COURSE=200
-"$BIN/biped" run --mode realtime --source vision --max-time "$DURATION" --steps 1000000 --set vision.course.count="$COURSE" \
+"$BIN/biped" run --mode realtime --source vision --max-time "$DURATION" --steps 1000000 --set course.count="$COURSE" \
   --out "$OUT" > "$OUT/biped.out" 2>&1 &
 BPID=$!
 DOMAIN="run-$BPID"

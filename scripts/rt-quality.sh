@@ -18,7 +18,7 @@ if ! command -v cyclictest > /dev/null; then
 fi
 [ -x "$BIN/biped" ] || cargo build --release --workspace --bins
 rm -rf "$OUT"; mkdir -p "$OUT"
-"$BIN/biped" run --mode realtime --max-time "$SECONDS_RUN" --set vision.course.count=200 \
+"$BIN/biped" run --mode realtime --max-time "$SECONDS_RUN" --set course.count=200 \
   --out "$OUT/run" > "$OUT/biped.out" 2>&1 &
 BPID=$!
 until grep -q "controller answered" "$OUT/run/plant.log" 2>/dev/null; do

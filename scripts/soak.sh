@@ -24,7 +24,7 @@ rm -rf "$OUT"; mkdir -p "$OUT"
 # every 1.5 m), at least 200: the launcher refuses a course shorter than the run can walk.
 COURSE=$(( DURATION * 2 / 5 + 20 )); (( COURSE >= 200 )) || COURSE=200
 "$BIN/biped" run --mode realtime --law stand --source vision --max-time "$DURATION" \
-  --steps 1000000 --set vision.course.count="$COURSE" --out "$OUT" > "$OUT/biped.out" 2>&1 &
+  --steps 1000000 --set course.count="$COURSE" --out "$OUT" > "$OUT/biped.out" 2>&1 &
 BPID=$!
 trap 'kill -TERM $BPID 2>/dev/null || true' EXIT
 echo "t_s,process,pid,rss_kb" > "$OUT/rss.csv"

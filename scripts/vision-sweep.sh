@@ -52,7 +52,7 @@ readme=$doc/README.md
   echo
   echo "Written by \`bash scripts/vision-sweep.sh\` from the tables \`biped sweep\` wrote (the"
   echo "\`walk\` preset, ψ from the camera at 200 Hz, 100 steps), each under its command, run at"
-  echo "\`nice -n 10\` with \`--jobs 2\`. \`vision.seed\` seeds the estimator and the camera noise;"
+  echo "\`nice -n 10\` with \`--jobs 2\`. \`camera.seed\` and \`estimator.seed\`, set together, seed the camera noise and the estimator;"
   echo "seeds 1–12 are the ones tried before, 101–112 were never tuned on. The per-run files are"
   echo "beside this one (\`<sweep>-<condition>.md\`, \`.json\`). The speed line under each table is"
   echo "wall-clock of two runs at once at nice 10 on a shared machine: not a speed measurement"
