@@ -5,19 +5,23 @@
 //! 1. **Blobs.** Every pixel is classified to the nearest of the course's sphere colours (the
 //!    chroma match of the GA's fitness, [`crate::estimate`]; too little chroma or no clear
 //!    winner: none) and connected regions of one colour are blobs with an area and a centroid
-//!    (the blob finder the tracker relocalises with, [`crate::estimate::acquire`]).
+//!    (the blob finder the tracker relocalises with, [`crate::estimate::acquire`]). A matched
+//!    blob's centre is then the centroid of its colour's pixels (shaded ones too) in a window
+//!    about it, as in the GA's sub-pixel polish.
 //! 2. **Correspondences from the prior.** The codes of the course repeat every six markers,
 //!    so colours alone do not say which sphere a blob is; the prior does: every sphere of the
-//!    map is projected at the prior pose (its last estimate moved on at the last frame's
-//!    motion, or the pose the tracker seeds it with), and those that would be wholly in the
+//!    map is projected at the prior pose (its last valid estimate, or the pose the tracker
+//!    seeds it with; no motion prediction: extrapolating the last frames' motion carried their
+//!    depth errors forward and grew them on the recorded walk), and those that would be wholly in the
 //!    image, at least `min_radius_px` big and not hidden by a nearer one are candidates. Each
 //!    blob of a candidate's colour within `gate_px` of it and of a compatible area (0.4–2.5
 //!    times the predicted disk) is a possible match; the closest pairs are taken one to one.
 //! 3. **Pose.** Gauss–Newton on the reprojection error of the matched sphere centres
-//!    ([`crate::estimate::geometry`]'s PnP, from the prior), each blob centroid corrected for
+//!    ([`crate::estimate::geometry`]'s, from the prior, in f64), each centroid corrected for
 //!    where a sphere's image (an ellipse off the axis) has its centre: for a sphere at c
 //!    (Σ_C) of radius R that is (f·c_x·c_z/(c_z² − R²), f·c_y·c_z/(c_z² − R²)) + principal
-//!    point, not the projection of c. Matches left more than `max_residual_px` off are dropped
+//!    point, not the projection of c. The solver's rotation turns about the matched spheres'
+//!    centroid (Σ_R's origin may be metres away). Matches left more than `max_residual_px` off are dropped
 //!    and the pose fitted again; then the matching is done again at the new pose with a gate
 //!    of a few residuals, and fitted again (three rounds in all).
 //! 4. **Acceptance.** Valid with at least `min_spheres` matches and an RMS reprojection error
@@ -41,7 +45,8 @@ use camera::scene::Target;
 use crate::config::EstimatorKind;
 use crate::estimate::acquire::{blobs, Blob};
 use crate::estimate::fitness::{ChromaImage, Hue};
-use crate::estimate::geometry::{pnp, Pose};
+use crate::estimate::geometry::gauss_newton;
+use crate::estimate::polish::colour_centroid;
 use crate::estimate::{Estimate, InvalidReason, Work, CHROMA_RAMP, CHROMA_THRESHOLD};
 use crate::estimator::PoseEstimator;
 
@@ -131,10 +136,9 @@ pub struct PnpEstimator {
     hues: Vec<Hue>,
     /// The frame being estimated, on the chroma plane (reused from frame to frame).
     frame: ChromaImage,
-    /// Where the next frame's search starts: C_T_R, translation in m.
+    /// Where the next frame's search starts (the last valid estimate, or the tracker's
+    /// seed): C_T_R, translation in m.
     prior: Isometry3<f64>,
-    /// The last valid estimate, if the last frame gave one.
-    last_valid: Option<Isometry3<f64>>,
     work: Work,
 }
 
@@ -176,7 +180,6 @@ impl PnpEstimator {
                 nalgebra::Translation3::new(0.0, 0.0, 1.0),
                 crate::estimate::facing_camera(),
             ),
-            last_valid: None,
             work: Work::default(),
         }
     }
@@ -239,7 +242,7 @@ impl PnpEstimator {
                 }
                 let d =
                     (f64::from(b.u) - c.image_centre.0).hypot(f64::from(b.v) - c.image_centre.1);
-                if d < gate {
+                if d < gate.max(0.5 * c.radius_px + 2.0) {
                     pairs.push((d, i, j));
                 }
             }
@@ -257,40 +260,80 @@ impl PnpEstimator {
         out
     }
 
-    /// The pose fitted to `matches` from `start`, and each match's reprojection error
-    /// (pixels, of the sphere's image centre against the blob centroid).
+    /// Where each match's sphere is seen, pixels: the centroid of its colour in a window
+    /// about the blob's ([`crate::estimate::polish::colour_centroid`], as in the GA's
+    /// sub-pixel polish: darker, shaded pixels counted too), or the blob's centroid where
+    /// that window holds more than the sphere.
+    fn observed(
+        &self,
+        cands: &[Seen],
+        found: &[Blob],
+        matches: &[(usize, usize)],
+    ) -> Vec<(f64, f64)> {
+        matches
+            .iter()
+            .map(|&(i, j)| {
+                let b = &found[j];
+                let hue = &self.hues[self.spheres[cands[i].sphere].colour];
+                colour_centroid(&self.frame, hue, (b.u, b.v), cands[i].radius_px as f32)
+                    .map_or((f64::from(b.u), f64::from(b.v)), |(u, v)| {
+                        (f64::from(u), f64::from(v))
+                    })
+            })
+            .collect()
+    }
+
+    /// The pose fitted to `matches` seen at `obs` from `start`, and each match's reprojection
+    /// error (pixels, of the sphere's image centre against `obs`).
     fn fit(
         &mut self,
         start: &Isometry3<f64>,
         cands: &[Seen],
-        found: &[Blob],
         matches: &[(usize, usize)],
+        obs: &[(f64, f64)],
     ) -> (Isometry3<f64>, Vec<f64>) {
-        // The blob centroid less the ellipse's offset from the projected centre at `start`:
+        // The observation less the ellipse's offset from the projected centre at `start`:
         // what the centre projects to, for the PnP's point model.
+        // The model about the matched spheres' centroid, so that the solver's rotation steps
+        // turn about them and not about Σ_R's origin, which may be metres away (a course).
+        let centroid = matches
+            .iter()
+            .map(|&(i, _)| self.spheres[cands[i].sphere].centre)
+            .sum::<Vector3<f64>>()
+            / matches.len().max(1) as f64;
+        let about = Isometry3::translation(centroid.x, centroid.y, centroid.z);
         let model: Vec<Vector3<f32>> = matches
             .iter()
-            .map(|&(i, _)| self.spheres[cands[i].sphere].centre.cast::<f32>())
+            .map(|&(i, _)| (self.spheres[cands[i].sphere].centre - centroid).cast::<f32>())
             .collect();
         let seen: Vec<(f32, f32)> = matches
             .iter()
-            .map(|&(i, j)| {
+            .zip(obs)
+            .map(|(&(i, _), &(u, v))| {
                 let c = &cands[i];
-                let (du, dv) = (
-                    c.image_centre.0 - c.projected.0,
-                    c.image_centre.1 - c.projected.1,
-                );
                 (
-                    (f64::from(found[j].u) - du) as f32,
-                    (f64::from(found[j].v) - dv) as f32,
+                    (u - (c.image_centre.0 - c.projected.0)) as f32,
+                    (v - (c.image_centre.1 - c.projected.1)) as f32,
                 )
             })
             .collect();
         self.work.evaluations += 1;
-        let pose = pnp(Pose::from_iso(start), &model, &seen, &self.camera).to_iso();
+        let (fitted, cost, start_cost) =
+            gauss_newton(&(start * about), &model, &seen, &self.camera);
+        // Kept if it fits better with every matched sphere in front of the camera (Σ_R's own
+        // origin may be behind it: the head walks past the start of the course).
+        let in_front = model
+            .iter()
+            .all(|m| (fitted * Point3::from(m.cast::<f64>())).z > 0.0);
+        let pose = if cost < start_cost && in_front {
+            fitted * about.inverse()
+        } else {
+            *start
+        };
         let residuals = matches
             .iter()
-            .map(|&(i, j)| {
+            .zip(obs)
+            .map(|(&(i, _), &(ou, ov))| {
                 let s = self.spheres[cands[i].sphere];
                 let c = pose * Point3::from(s.centre);
                 let d = c.z * c.z - s.radius * s.radius;
@@ -299,7 +342,7 @@ impl PnpEstimator {
                 }
                 let u = self.camera.fx * c.x * c.z / d + self.camera.cx;
                 let v = self.camera.fy * c.y * c.z / d + self.camera.cy;
-                (u - f64::from(found[j].u)).hypot(v - f64::from(found[j].v))
+                (u - ou).hypot(v - ov)
             })
             .collect();
         (pose, residuals)
@@ -346,16 +389,15 @@ impl PoseEstimator for PnpEstimator {
             if matches.len() < s.min_spheres {
                 break;
             }
-            let (mut p, mut res) = self.fit(&pose, &cands, &found, &matches);
-            let kept: Vec<(usize, usize)> = matches
-                .iter()
-                .zip(&res)
-                .filter(|(_, &r)| r <= s.max_residual_px)
-                .map(|(m, _)| *m)
+            let mut obs = self.observed(&cands, &found, &matches);
+            let (mut p, mut res) = self.fit(&pose, &cands, &matches, &obs);
+            let kept: Vec<usize> = (0..matches.len())
+                .filter(|&k| res[k] <= s.max_residual_px)
                 .collect();
             if kept.len() < matches.len() && kept.len() >= s.min_spheres {
-                matches = kept;
-                (p, res) = self.fit(&pose, &cands, &found, &matches);
+                matches = kept.iter().map(|&k| matches[k]).collect();
+                obs = kept.iter().map(|&k| obs[k]).collect();
+                (p, res) = self.fit(&pose, &cands, &matches, &obs);
             }
             pose = p;
             inliers = res.iter().filter(|&&r| r <= s.max_residual_px).count();
@@ -376,14 +418,9 @@ impl PoseEstimator for PnpEstimator {
             Ok(())
         };
         if valid.is_ok() {
-            // Constant velocity in Σ_C: the motion from the last valid frame once more.
-            self.prior = match self.last_valid {
-                Some(prev) => pose * prev.inverse() * pose,
-                None => pose,
-            };
-            self.last_valid = Some(pose);
-        } else {
-            self.last_valid = None;
+            // The next frame starts here (a constant-velocity prediction carried the poses'
+            // depth errors forward, and grew them, on the recorded walk).
+            self.prior = pose;
         }
         Estimate {
             pose: if valid.is_ok() { pose } else { self.prior },
@@ -396,7 +433,6 @@ impl PoseEstimator for PnpEstimator {
 
     fn track_from(&mut self, pose: &Isometry3<f64>, _position_spread: f64, _rotation_spread: f64) {
         self.prior = *pose;
-        self.last_valid = None;
     }
 
     fn work(&self) -> Work {

@@ -61,11 +61,30 @@ pub(crate) fn kabsch(model: &[Vector3<f32>], seen: &[Vector3<f32>]) -> Option<Po
 }
 
 /// Gauss–Newton on the reprojection error of the model points `model` (Σ_R) against image
-/// points `seen` (pixels), from `start`; returns `start` if it does not improve.
+/// points `seen` (pixels), from `start`; returns `start` if it does not improve or puts Σ_R's
+/// origin behind the camera (one marker: the model is about its origin).
 pub(crate) fn pnp(start: Pose, model: &[Vector3<f32>], seen: &[(f32, f32)], cam: &Camera) -> Pose {
     if model.len() < 3 {
         return start;
     }
+    let (pose, cost, start_cost) = gauss_newton(&start.to_iso(), model, seen, cam);
+    if cost < start_cost && pose.translation.z > 0.0 {
+        Pose::from_iso(&pose)
+    } else {
+        start
+    }
+}
+
+/// Ten Gauss–Newton steps (a little damped) on the reprojection error of the model points
+/// `model` (Σ_R) against image points `seen` (pixels) from `start` (C_T_R): the pose reached,
+/// its cost and the start's (sums of squared pixel errors). `start` itself with fewer than
+/// three points.
+pub(crate) fn gauss_newton(
+    start: &Isometry3<f64>,
+    model: &[Vector3<f32>],
+    seen: &[(f32, f32)],
+    cam: &Camera,
+) -> (Isometry3<f64>, f64, f64) {
     let residuals = |p: &Isometry3<f64>, out: &mut Vec<f64>| {
         out.clear();
         for (m, &(u, v)) in model.iter().zip(seen) {
@@ -83,10 +102,13 @@ pub(crate) fn pnp(start: Pose, model: &[Vector3<f32>], seen: &[(f32, f32)], cam:
         )
     };
     let cost = |r: &[f64]| r.iter().map(|x| x * x).sum::<f64>();
-    let mut pose = start.to_iso();
+    let mut pose = *start;
     let (mut r0, mut r1) = (Vec::new(), Vec::new());
     residuals(&pose, &mut r0);
     let start_cost = cost(&r0);
+    if model.len() < 3 {
+        return (pose, start_cost, start_cost);
+    }
     let m = r0.len();
     let mut jac = nalgebra::DMatrix::<f64>::zeros(m, 6);
     for _ in 0..10 {
@@ -109,11 +131,7 @@ pub(crate) fn pnp(start: Pose, model: &[Vector3<f32>], seen: &[(f32, f32)], cam:
         pose = step(&pose, d.as_slice());
     }
     residuals(&pose, &mut r0);
-    if cost(&r0) < start_cost && pose.translation.z > 0.0 {
-        Pose::from_iso(&pose)
-    } else {
-        start
-    }
+    (pose, cost(&r0), start_cost)
 }
 
 /// Rotation angle between two orientations, rad (for error reports).

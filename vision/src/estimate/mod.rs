@@ -58,7 +58,7 @@ pub mod acquire;
 pub(crate) mod fitness;
 mod ga;
 pub mod geometry;
-mod polish;
+pub(crate) mod polish;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
