@@ -13,8 +13,8 @@
 //!   pitch, roll and the ±30–40° yaw of the trunk's twist are the walk's own. "still" holds
 //!   the recorded pose at t = 0. The first 400 frames (4 s, about nine steps).
 //! - **the course** (what runs in the loop): the raw recorded head walking past the marker
-//!   course of `CourseConfig::default()`, through [`vision::InProcessCamera`] (render + estimate
-//!   + relocalisation after a loss), all 1000 frames. Errors are of ψ (head in Σ_R). One row
+//!   course of `CourseConfig::default()`, through [`vision::InProcessCamera`] (render, estimate
+//!   and relocalisation after a loss), all 1000 frames. Errors are of ψ (head in Σ_R). One row
 //!   per estimator behind the tracker, on the same frames: the GA (`estimator.kind = "ga"`,
 //!   its default settings, and with `--baseline` its full effort) and the blob + PnP
 //!   estimator (`estimator.kind = "pnp"`); "track ms" is the tracker's time per frame
