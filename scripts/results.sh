@@ -94,6 +94,7 @@ done
   echo "command: [docs/section5.md](section5.md) (the Section 5 study),"
   echo "[docs/vision-sweep/](vision-sweep/README.md) (the walk over estimator seeds),"
   echo "[docs/vision-profile.md](vision-profile.md) (where the estimator's time goes),"
+  echo "[docs/estimators.md](estimators.md) (the estimators behind one seam, side by side),"
   echo "[docs/fallback.md](fallback.md) (controller gaps), [docs/bridge.md](bridge.md) (two hosts),"
   echo "[docs/live-view.md](live-view.md) (the live view)."
   echo

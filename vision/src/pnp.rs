@@ -11,19 +11,21 @@
 //! 2. **Correspondences from the prior.** The codes of the course repeat every six markers,
 //!    so colours alone do not say which sphere a blob is; the prior does: every sphere of the
 //!    map is projected at the prior pose (its last valid estimate, or the pose the tracker
-//!    seeds it with; no motion prediction: extrapolating the last frames' motion carried their
-//!    depth errors forward and grew them on the recorded walk), and those that would be wholly in the
-//!    image, at least `min_radius_px` big and not hidden by a nearer one are candidates. Each
-//!    blob of a candidate's colour within `gate_px` of it and of a compatible area (0.4–2.5
-//!    times the predicted disk) is a possible match; the closest pairs are taken one to one.
+//!    seeds it with; no motion prediction: extrapolating the last frames' motion carried
+//!    their depth errors forward and grew them on the recorded walk), and those that would be
+//!    wholly in the image, at least `min_radius_px` big and not hidden by a nearer one are
+//!    candidates. Each blob of a candidate's colour within `gate_px` of it and of a
+//!    compatible area (0.4–2.5 times the predicted disk) is a possible match; the closest
+//!    pairs are taken one to one.
 //! 3. **Pose.** Gauss–Newton on the reprojection error of the matched sphere centres
 //!    ([`crate::estimate::geometry`]'s, from the prior, in f64), each centroid corrected for
 //!    where a sphere's image (an ellipse off the axis) has its centre: for a sphere at c
 //!    (Σ_C) of radius R that is (f·c_x·c_z/(c_z² − R²), f·c_y·c_z/(c_z² − R²)) + principal
 //!    point, not the projection of c. The solver's rotation turns about the matched spheres'
-//!    centroid (Σ_R's origin may be metres away). Matches left more than `max_residual_px` off are dropped
-//!    and the pose fitted again; then the matching is done again at the new pose with a gate
-//!    of a few residuals, and fitted again (three rounds in all).
+//!    centroid (Σ_R's origin may be metres away). Matches left more than `max_residual_px`
+//!    off are dropped and the pose fitted again; then the matching is done again at the new
+//!    pose with a gate of max(3 · `max_residual_px`, half the sphere's radius + 2 px), and
+//!    fitted again (three rounds in all).
 //! 4. **Acceptance.** Valid with at least `min_spheres` matches and an RMS reprojection error
 //!    at most `max_rms_px`. The quality is the fraction of the candidates matched times
 //!    1/(1 + rms²) (rms in pixels), in [0, 1].
