@@ -179,7 +179,9 @@ impl Tracker {
     }
 
     /// Checks that a frame is what this tracker expects: RGB8 of the configured size, rows
-    /// packed or padded, and `len` pixel bytes enough for them. The error names both sides.
+    /// packed or padded, `len` pixel bytes enough for them, and the intrinsics and nominal
+    /// mount the estimator was made for (the camera model of `[camera]`; the header carries
+    /// those the frame was rendered with). The error names both sides.
     pub fn check_frame(&self, header: &FrameHeader, len: usize) -> Result<(), String> {
         let c = &self.camera;
         if header.encoding != common::msg::encoding::RGB8 {
@@ -200,6 +202,29 @@ impl Tracker {
             return Err(format!(
                 "frame {} has {len} bytes with a stride of {} for {}×{} rgb8 (needs {need})",
                 header.seq, header.stride, c.width, c.height
+            ));
+        }
+        let near = |a: &[f64], b: &[f64]| {
+            a.iter()
+                .zip(b)
+                .all(|(x, y)| (x - y).abs() <= 1e-9 * y.abs().max(1.0))
+        };
+        let ours = [c.fx, c.fy, c.cx, c.cy];
+        if !near(&header.intrinsics, &ours) {
+            return Err(format!(
+                "frame {} has the intrinsics fx, fy, cx, cy = {:?} px, but the estimator's camera \
+                 (`camera.width`, `camera.height`, `camera.hfov_deg`) has {ours:?} px",
+                header.seq, header.intrinsics
+            ));
+        }
+        let m = &self.mount.camera_in_head;
+        let q = m.rotation.quaternion();
+        let (p, r): ([f64; 3], [f64; 4]) = (m.translation.vector.into(), [q.w, q.i, q.j, q.k]);
+        if !near(&header.mount_position, &p) || !near(&header.mount_orientation, &r) {
+            return Err(format!(
+                "frame {} has the nominal mount at {:?} m, turned by {:?} (w, x, y, z), but the \
+                 estimator's (`camera.offset`, `camera.tilt_down_deg`) is at {p:?} m, turned by {r:?}",
+                header.seq, header.mount_position, header.mount_orientation
             ));
         }
         Ok(())

@@ -310,3 +310,30 @@ fn a_tracker_started_far_along_the_course_needs_the_saved_psi() {
     let (p, _) = psi_error(&m, &truth);
     assert!(m.valid == 0 || p > 1.0, "valid {} and {p} m off", m.valid);
 }
+
+#[test]
+fn a_frame_of_other_intrinsics_or_mount_is_refused_naming_both() {
+    let s = source(16);
+    let good = s.head.header();
+    let len = s.head.frame_bytes();
+    s.tracker
+        .check_frame(&good, len)
+        .expect("the camera's own frames");
+    let mut h = good;
+    h.intrinsics[0] *= 1.01;
+    let err = s
+        .tracker
+        .check_frame(&h, len)
+        .expect_err("another focal length");
+    assert!(
+        err.contains("intrinsics") && err.contains("camera.hfov_deg"),
+        "{err}"
+    );
+    let mut h = good;
+    h.mount_position[2] += 0.01;
+    let err = s.tracker.check_frame(&h, len).expect_err("another mount");
+    assert!(
+        err.contains("nominal mount") && err.contains("camera.offset"),
+        "{err}"
+    );
+}
