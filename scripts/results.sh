@@ -51,8 +51,8 @@ section logging 'The MCAP log: cost and size' \
   'BIPED_ROUNDS=11 cargo bench -q -p biped --bench logging -- --figure "$PWD/docs/figures/logging.svg" 2>/dev/null | sed -n '\''/=== results ===/,$p'\''' text figures/logging.svg
 section vision 'The estimators per frame, on a recorded walk' \
   'cargo bench -q -p vision 2>/dev/null' text
-section estimators 'A walk with each estimator behind the seam (estimator.kind), ψ from the camera, 100 steps at D = 25, in process' \
-  'for k in ga pnp; do echo "estimator.kind = \"$k\":"; target/release/biped walk --d 25 --source vision --set "estimator.kind=\"$k\"" --out target/results/estimator-$k 2>/dev/null | grep -E "^D = |ψ"; echo; done' text
+section estimators 'A walk with each estimator behind the seam (estimator.kind), ψ from the camera, 100 steps at D = 25 and 50, in process' \
+  'for k in ga pnp; do echo "estimator.kind = \"$k\":"; target/release/biped walk --d 25 --d 50 --source vision --set "estimator.kind=\"$k\"" --out target/results/estimator-$k 2>/dev/null | grep -E "^D = |ψ"; echo; done' text
 
 mkdir -p docs/results target/results
 if [ "${1:-}" = "--list" ]; then
