@@ -42,7 +42,8 @@ pub enum Command {
     /// How much the fallback depends on its gains: each changed in turn, 10 s gaps from the
     /// named instants of two steps, a new walk after.
     FallbackSensitivity(FallbackSensitivityArgs),
-    /// The wire contract (message layouts, topics, settings, constants) as JSON or a C header.
+    /// The wire contract (message layouts, topics, settings, constants, joint map) as JSON, a C
+    /// header or Markdown.
     Contract(ContractArgs),
     /// A run's MCAP logs as CSV: `log.csv` and `psi.csv` from `run.mcap`, `controller.csv`
     /// from `controller.mcap`.
@@ -203,21 +204,32 @@ pub struct ContractArgs {
     /// Write the C header to this file (e.g. examples/c/biped_wire.h).
     #[arg(long)]
     pub header_out: Option<PathBuf>,
+    /// Print the contract as Markdown instead of the JSON (docs/wire.md).
+    #[arg(long)]
+    pub markdown: bool,
+    /// Write the Markdown to this file (e.g. docs/wire.md).
+    #[arg(long)]
+    pub markdown_out: Option<PathBuf>,
 }
 
-/// The whole wire contract, with the plant's evaluation message.
-pub fn contract() -> common::contract::Contract {
-    ipc::service::contract(common::contract::spec::<plant::eval::Truth>())
+/// The whole wire contract: the messages of `common::msg` and the plant's evaluation message,
+/// the topic table, the constants and the joint map of the robot's model.
+pub fn contract() -> Result<common::contract::Contract> {
+    let humanoid = model::Humanoid::default_model()?;
+    Ok(common::contract::contract(
+        [common::contract::spec::<plant::eval::Truth>()],
+        humanoid.joint_map(),
+    )?)
 }
 
 /// The contract as the JSON the Python mirror loads (pretty, one trailing newline).
-pub fn contract_json() -> Result<String> {
-    Ok(serde_json::to_string_pretty(&contract())? + "\n")
+pub fn contract_json(c: &common::contract::Contract) -> Result<String> {
+    Ok(serde_json::to_string_pretty(c)? + "\n")
 }
 
 fn contract_cmd(a: &ContractArgs) -> Result<()> {
-    let c = contract();
-    let json = contract_json()?;
+    let c = contract()?;
+    let json = contract_json(&c)?;
     let header = common::contract::c_header(&c);
     let mut printed = false;
     if let Some(p) = &a.json_out {
@@ -230,8 +242,16 @@ fn contract_cmd(a: &ContractArgs) -> Result<()> {
         eprintln!("wrote {}", p.display());
         printed = true;
     }
+    let markdown = common::contract::markdown(&c);
+    if let Some(p) = &a.markdown_out {
+        std::fs::write(p, &markdown).with_context(|| format!("cannot write {}", p.display()))?;
+        eprintln!("wrote {}", p.display());
+        printed = true;
+    }
     if a.c_header {
         print_out(&header)?;
+    } else if a.markdown {
+        print_out(&markdown)?;
     } else if !printed {
         print_out(&json)?;
     }

@@ -256,7 +256,7 @@ fn declare_publisher<'a>(shared: &'a Shared, topic: Topic) -> Result<zenoh::pubs
 /// The "out" thread of a fixed-size topic: this domain's `M` (except `own`'s) to the link.
 pub fn out_fixed<M: Message + Described>(shared: &Shared, own: NodeId) -> Result<Timings> {
     let topic = M::TOPIC;
-    let mut node = Node::join(&shared.domain, &format!("bridge-{}", topic.short_name()))?;
+    let mut node = Node::join(&shared.domain, &format!("bridge-{}", topic.spec().short))?;
     let input = node.input::<M>()?;
     let publisher = declare_publisher(shared, topic)?;
     let (to_bridge, _) = hop_names(topic);
@@ -293,7 +293,7 @@ pub fn out_fixed<M: Message + Described>(shared: &Shared, own: NodeId) -> Result
 /// The "out" thread of the camera frames.
 pub fn out_frames(shared: &Shared, own: NodeId) -> Result<Timings> {
     let topic = Topic::CameraImage;
-    let mut node = Node::join(&shared.domain, &format!("bridge-{}", topic.short_name()))?;
+    let mut node = Node::join(&shared.domain, &format!("bridge-{}", topic.spec().short))?;
     let input = node.frame_input()?;
     let publisher = declare_publisher(shared, topic)?;
     let (to_bridge, _) = hop_names(topic);

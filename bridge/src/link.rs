@@ -86,7 +86,7 @@ pub fn key(prefix: &str, topic: Topic) -> String {
     format!(
         "{prefix}/v{}/{}",
         common::contract::WIRE_VERSION,
-        topic.path()
+        topic.spec().path
     )
 }
 

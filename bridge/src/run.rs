@@ -66,7 +66,7 @@ pub fn run(args: &RunArgs) -> Result<Outcome> {
     };
     eprintln!(
         "bridge: domain `{domain}` ⇄ Zenoh {endpoint}, keys {}",
-        link::key(&args.key_prefix, Topic::PlantState).replace(Topic::PlantState.path(), "…")
+        link::key(&args.key_prefix, Topic::PlantState).replace(Topic::PlantState.spec().path, "…")
     );
     let mut threads = Vec::new();
     // The "in" thread first: its node id is what the "out" threads skip.
@@ -98,7 +98,7 @@ pub fn run(args: &RunArgs) -> Result<Outcome> {
             Topic::CameraImage => Box::new(move || forward::out_frames(&shared, own)),
             Topic::EvalTruth => continue,
         };
-        threads.push(spawn(topic.short_name(), body)?);
+        threads.push(spawn(topic.spec().short, body)?);
     }
     let mut outcome = Outcome::default();
     let mut first_error = None;

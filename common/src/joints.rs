@@ -36,6 +36,29 @@ pub const LEFT_SHOULDER: usize = 13;
 /// 0-based index of joint 17, the neck.
 pub const NECK: usize = 16;
 
+/// The role of each index in the support chain (the contract's joint map), 0-based: joint 1
+/// is the supporting foot's pitch about its contact edge (unactuated, sensed by the foot's
+/// IMU); joints 2..7 run from the support ankle to the free ankle.
+pub const ROLES: [&str; N_JOINTS] = [
+    "support_foot_pitch",
+    "support_ankle",
+    "support_knee",
+    "support_hip",
+    "free_hip",
+    "free_knee",
+    "free_ankle",
+    "waist_twist",
+    "lateral_bend",
+    "trunk_pitch",
+    "right_shoulder",
+    "right_elbow",
+    "right_wrist",
+    "left_shoulder",
+    "left_elbow",
+    "left_wrist",
+    "neck",
+];
+
 /// The joints of the head Jacobian J_h of Eq. (7): 1, 2, 3, 4, 8, 9, 10, 17 (0-based).
 pub const HEAD_CHAIN: [usize; 8] = [0, 1, 2, 3, 7, 8, 9, 16];
 

@@ -21,3 +21,9 @@ pub use contact::ContactPhase;
 pub use joints::{Side, N_JOINTS};
 pub use rng::SplitMix64;
 pub use scene::Scene;
+
+/// iceoryx2, for the `ZeroCopySend` implementations [`wire_message!`] makes (feature
+/// `iceoryx2`): the declaring crate needs no iceoryx2 of its own.
+#[cfg(feature = "iceoryx2")]
+#[doc(hidden)]
+pub use iceoryx2 as __iceoryx2;

@@ -3,14 +3,14 @@
 //! Every type here is `#[repr(C)]`, holds only fixed arrays, integers and floats (no
 //! pointers, no `bool`, no Rust enums: a byte read from shared memory written by another
 //! program must never be undefined behaviour), and, with this crate's feature `iceoryx2`,
-//! derives iceoryx2's `ZeroCopySend` with a versioned `#[type_name]` (`biped::v2::…`,
-//! [`WIRE_VERSION`]). The same name is [`crate::contract::Described::TYPE_NAME`], with or
-//! without the feature, the name the logs record. iceoryx2 refuses to connect two ports
+//! implements iceoryx2's `ZeroCopySend` under its versioned type name
+//! `biped::v{WIRE_VERSION}::{Name}` ([`crate::contract::Described::TYPE_NAME`], with or
+//! without the feature, the name the logs record). iceoryx2 refuses to connect two ports
 //! whose type name, size or alignment differ (`IncompatibleTypes`), so the type name
 //! **and** the field order below are the contract. Each type is declared
 //! with [`wire_message!`](crate::wire_message), which also records its layout for
-//! [`crate::contract`]: the machine-readable description other languages' mirrors are
-//! made from. Padding is explicit (`_reserved` fields, always zero).
+//! [`crate::contract`] (the machine-readable description other languages' mirrors are
+//! made from) and puts it on its topic of the table [`crate::contract::Topic`]. Padding is explicit (`_reserved` fields, always zero).
 //!
 //! # What a robot senses, and what only the simulator knows
 //!
@@ -37,9 +37,9 @@
 //! - Simulation time `t_sim` is seconds since the plant started (simulated, not wall).
 
 pub use crate::contract::WIRE_VERSION;
+use crate::contract::{clean_doc, spec, Constant, MessageSpec};
 use crate::joints::{joint_name, Side, N_JOINTS, SUPPORT_PIVOT};
-#[cfg(feature = "iceoryx2")]
-use iceoryx2::prelude::ZeroCopySend;
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
 /// `seq` value meaning "no message" (e.g. no torque was applied: fallback).
 pub const NO_SEQ: u64 = u64::MAX;
@@ -56,58 +56,73 @@ pub struct InvalidCode {
     pub value: u8,
 }
 
-/// Bits of [`PlantState::flags`].
-pub mod state_flags {
-    /// The robot has fallen (trunk or head below the plant's threshold); the run is over.
-    pub const FALLEN: u32 = 1 << 0;
-    /// The integrator diverged (non-finite state or excessive penetration); state unusable.
-    pub const DIVERGED: u32 = 1 << 1;
-    /// No valid torque arrived in time: the plant applied its fallback in the step that
-    /// produced this state.
-    pub const FALLBACK_ACTIVE: u32 = 1 << 2;
-    /// A torque received for the step that produced this state was rejected (non-finite or
-    /// `tau[0] != 0`) and not integrated.
-    pub const TORQUE_REJECTED: u32 = 1 << 3;
-    /// The torque applied in that step was clamped to the joint torque limits.
-    pub const TORQUE_CLAMPED: u32 = 1 << 4;
-    /// The plant runs in lockstep mode (waits for the torque answering each state).
-    pub const LOCKSTEP: u32 = 1 << 5;
-    /// The plant is shutting down; this is its last state.
-    pub const SHUTDOWN: u32 = 1 << 31;
-    /// Every bit, by name (for the contract).
-    pub const ALL: [(&str, u32); 7] = [
-        ("fallen", FALLEN),
-        ("diverged", DIVERGED),
-        ("fallback_active", FALLBACK_ACTIVE),
-        ("torque_rejected", TORQUE_REJECTED),
-        ("torque_clamped", TORQUE_CLAMPED),
-        ("lockstep", LOCKSTEP),
-        ("shutdown", SHUTDOWN),
-    ];
+/// Declares a module of named `u32` contract constants and their table `ALL` (name, value,
+/// meaning) from one declaration: the doc comment of each constant is its meaning in the
+/// contract.
+macro_rules! wire_constants {
+    (
+        $(#[doc = $mdoc:literal])*
+        pub mod $module:ident: u32 {
+            $( $(#[doc = $doc:literal])* $name:ident = $value:expr; )*
+        }
+    ) => {
+        $(#[doc = $mdoc])*
+        pub mod $module {
+            $( $(#[doc = $doc])* pub const $name: u32 = $value; )*
+            /// Every constant, by name, with its meaning (for the contract).
+            pub const ALL: [(&str, u32, &str); [$(stringify!($name)),*].len()] =
+                [$( (stringify!($name), $name, concat!($($doc, "\n"),*)) ),*];
+        }
+    };
 }
 
-/// Bits of [`TorqueCmd::flags`].
-pub mod torque_flags {
-    /// The torque comes from a posture-holding or balancing law, not a walking law.
-    pub const POSTURE_HOLD: u32 = 1 << 0;
-    /// Some entries were saturated by the controller itself.
-    pub const SATURATED: u32 = 1 << 1;
-    /// The controller is shutting down; this is its last command. The plant applies its
-    /// fallback from the next period on, without waiting out the silence.
-    pub const SHUTDOWN: u32 = 1 << 31;
-    /// Every bit, by name (for the contract).
-    pub const ALL: [(&str, u32); 3] = [
-        ("posture_hold", POSTURE_HOLD),
-        ("saturated", SATURATED),
-        ("shutdown", SHUTDOWN),
-    ];
+wire_constants! {
+    /// Bits of [`PlantState::flags`].
+    pub mod state_flags: u32 {
+        /// The robot has fallen (trunk or head below the plant's threshold); the run is over.
+        FALLEN = 1 << 0;
+        /// The integrator diverged (non-finite state or excessive penetration); state unusable.
+        DIVERGED = 1 << 1;
+        /// No valid torque arrived in time: the plant applied its fallback in the step that
+        /// produced this state.
+        FALLBACK_ACTIVE = 1 << 2;
+        /// A torque received for the step that produced this state was rejected (non-finite or
+        /// `tau[0] != 0`) and not integrated.
+        TORQUE_REJECTED = 1 << 3;
+        /// The torque applied in that step was clamped to the joint torque limits.
+        TORQUE_CLAMPED = 1 << 4;
+        /// The plant runs in lockstep mode (waits for the torque answering each state).
+        LOCKSTEP = 1 << 5;
+        /// The plant ends its run; this is the run's last state (published after the last
+        /// period, not integrated further). Do not answer it: a peer that outlives the run
+        /// waits for a state of a new `run_id`, where every `seq` starts again at 0.
+        SHUTDOWN = 1 << 31;
+    }
+}
+
+wire_constants! {
+    /// Bits of [`TorqueCmd::flags`].
+    pub mod torque_flags: u32 {
+        /// The torque comes from a posture-holding or balancing law, not a walking law.
+        POSTURE_HOLD = 1 << 0;
+        /// Some entries were saturated by the controller itself.
+        SATURATED = 1 << 1;
+        /// The goodbye: the controller leaves and this is its last command. Send it with
+        /// `run_id` and `state_seq` of the last state you answered (the plant takes it in
+        /// place of an answer to that state or any later one), your next `seq`, your
+        /// `controller_id`; its `tau` is ignored (neither validated nor integrated: send
+        /// zeros). The plant applies its fallback from the period the goodbye arrives in,
+        /// without waiting out the silence (`plant.fallback_after`), until a controller
+        /// answers again.
+        SHUTDOWN = 1 << 31;
+    }
 }
 
 crate::wire_message! {
     /// The robot's sensors after one integration step: plant → controller.
     ///
     /// Service `{domain}/plant/state`. Only what a robot senses itself (module docs).
-    #[type_name("biped::v2::PlantState")]
+    #[topic(PlantState)]
     pub struct PlantState {
         /// Identifies the plant run: the plant's start time, `CLOCK_MONOTONIC` ns. A new value
         /// means a new run (the sequence numbers restart); peers that outlive a run reset on
@@ -131,10 +146,14 @@ crate::wire_message! {
         /// Simulation time of the last support switch (t2 of Eqs. (8)–(16)), s; from the
         /// foot switches.
         pub t_switch: f64,
-        /// `TorqueCmd::seq` of the command applied during the step that produced this state,
-        /// or `NO_SEQ` if the fallback was applied.
+        /// `TorqueCmd::seq` of the controller's command applied during the step that
+        /// produced this state (in real time, the newest one received, kept in force for up
+        /// to `plant.fallback_after`), or `NO_SEQ` if the plant's fallback drove that step
+        /// (then `FALLBACK_ACTIVE` is set too): a controller reads here whether its torque,
+        /// and which one, moved the robot. `NO_SEQ` on the first state of a run.
         pub torque_seq_applied: u64,
-        /// When that torque was taken for integration, `CLOCK_MONOTONIC` ns (0 if none).
+        /// When the plant took that command for integration, `CLOCK_MONOTONIC` ns; 0 with
+        /// `NO_SEQ`.
         pub stamp_torque_applied_ns: u64,
         /// Completed steps (support switches) since start; from the foot switches.
         pub steps: u32,
@@ -174,7 +193,7 @@ crate::wire_message! {
     ///
     /// Service `{domain}/controller/torque`. After each send, notify
     /// `{domain}/controller/torque/notify`: a lockstep plant sleeps on it.
-    #[type_name("biped::v2::TorqueCmd")]
+    #[topic(Torque)]
     pub struct TorqueCmd {
         /// `PlantState::run_id` of the state this command answers.
         pub run_id: u64,
@@ -305,7 +324,7 @@ crate::wire_message! {
     ///
     /// Service `{domain}/vision/psi`. Σ_R is fixed in the world (its placement is the
     /// `[scene]` config); the head frame Σ_H is link 17's. ψ is the head's pose in Σ_R.
-    #[type_name("biped::v2::HeadPose")]
+    #[topic(HeadPose)]
     pub struct HeadPose {
         /// `PlantState::run_id` of the run whose frame this estimate comes from.
         pub run_id: u64,
@@ -341,25 +360,29 @@ crate::wire_message! {
     }
 }
 
-/// Bits of [`FrameHeader::flags`].
-pub mod frame_flags {
-    /// The plant ends the run: this frame has no pixels and is the run's last.
-    pub const SHUTDOWN: u32 = 1 << 31;
-    /// Every bit, by name (for the contract).
-    pub const ALL: [(&str, u32); 1] = [("shutdown", SHUTDOWN)];
+wire_constants! {
+    /// Bits of [`FrameHeader::flags`].
+    pub mod frame_flags: u32 {
+        /// The plant ends the run: this frame has no pixels and is the run's last.
+        SHUTDOWN = 1 << 31;
+    }
 }
 
 /// Pixel encodings of [`FrameHeader::encoding`].
 pub mod encoding {
     /// 8-bit red, green, blue per pixel, rows top to bottom, `stride` bytes per row.
     pub const RGB8: u32 = 1;
-    /// Every code, by name (for the contract).
-    pub const ALL: [(&str, u32); 1] = [("rgb8", RGB8)];
+    /// Every code, by name, with its meaning (for the contract).
+    pub const ALL: [(&str, u32, &str); 1] = [(
+        "RGB8",
+        RGB8,
+        "8-bit red, green, blue per pixel, rows top to bottom, `stride` bytes per row.",
+    )];
     /// The name of a code, for messages.
     pub fn name(code: u32) -> String {
-        ALL.iter().find(|(_, c)| *c == code).map_or_else(
+        ALL.iter().find(|(_, c, _)| *c == code).map_or_else(
             || format!("unknown encoding {code}"),
-            |(n, _)| (*n).to_owned(),
+            |(n, _, _)| n.to_lowercase(),
         )
     }
 }
@@ -370,7 +393,7 @@ crate::wire_message! {
     /// Service `{domain}/camera/image`: an iceoryx2 byte-slice payload (the pixels,
     /// `stride × height` bytes) with this as its user header. Subscribers read the pixels
     /// in place, zero-copy.
-    #[type_name("biped::v2::FrameHeader")]
+    #[topic(CameraImage)]
     pub struct FrameHeader {
         /// `PlantState::run_id` of the run this frame belongs to.
         pub run_id: u64,
@@ -500,6 +523,114 @@ impl HeadPose {
             return Ok(None);
         }
         PsiInvalid::try_from(self.invalid_reason).map(Some)
+    }
+}
+
+/// The layouts of this module's messages (the contract's other messages are declared in the
+/// crates that own them and given to [`crate::contract::contract`]).
+pub fn specs() -> Vec<MessageSpec> {
+    vec![
+        spec::<PlantState>(),
+        spec::<TorqueCmd>(),
+        spec::<HeadPose>(),
+        spec::<FrameHeader>(),
+    ]
+}
+
+/// Every flag bit and enum code of the wire, by group, with its meaning.
+pub fn constants() -> std::collections::BTreeMap<&'static str, Vec<Constant>> {
+    let table = |all: &[(&'static str, u32, &'static str)]| {
+        all.iter()
+            .map(|&(name, value, doc)| Constant {
+                name: name.to_lowercase(),
+                value: u64::from(value),
+                doc: clean_doc(doc),
+            })
+            .collect::<Vec<_>>()
+    };
+    let codes = |all: Vec<(&'static str, u8)>| {
+        all.into_iter()
+            .map(|(name, value)| Constant {
+                name: name.to_owned(),
+                value: u64::from(value),
+                doc: String::new(),
+            })
+            .collect::<Vec<_>>()
+    };
+    let mut c = std::collections::BTreeMap::new();
+    c.insert("state_flags", table(&state_flags::ALL));
+    c.insert("torque_flags", table(&torque_flags::ALL));
+    c.insert("frame_flags", table(&frame_flags::ALL));
+    c.insert("encoding", table(&encoding::ALL));
+    c.insert(
+        "psi_invalid",
+        codes(PsiInvalid::ALL.iter().map(|&(n, r)| (n, r as u8)).collect()),
+    );
+    c.insert(
+        "contact_phase",
+        codes(
+            ContactPhase::ALL
+                .iter()
+                .map(|&p| (p.name(), p as u8))
+                .collect(),
+        ),
+    );
+    c.insert(
+        "pose_source",
+        codes(vec![
+            ("truth", PoseSource::Truth as u8),
+            ("vision", PoseSource::Vision as u8),
+        ]),
+    );
+    c.insert(
+        "support",
+        codes(
+            [Side::Right, Side::Left]
+                .iter()
+                .map(|&s| (s.name(), s.index() as u8))
+                .collect(),
+        ),
+    );
+    c.insert(
+        "seq",
+        vec![Constant {
+            name: "no_seq".to_owned(),
+            value: NO_SEQ,
+            doc: clean_doc(NO_SEQ_DOC),
+        }],
+    );
+    c
+}
+
+/// The meaning of [`NO_SEQ`], for the contract.
+const NO_SEQ_DOC: &str = "`seq` value meaning \"no message\": `PlantState::torque_seq_applied` \
+    when the plant's fallback drove the step, `HeadPose::frame_seq` of the motion capture.";
+
+/// A pose from a position (m) and a unit quaternion `[w, x, y, z]`, as the wire carries them
+/// (a quaternion a little off unit length is normalised).
+pub fn pose_from_wire(position: [f64; 3], orientation: [f64; 4]) -> Isometry3<f64> {
+    let [w, x, y, z] = orientation;
+    Isometry3::from_parts(
+        Translation3::new(position[0], position[1], position[2]),
+        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+    )
+}
+
+/// A pose as the wire carries it: position (m) and unit quaternion `[w, x, y, z]`.
+pub fn pose_to_wire(pose: &Isometry3<f64>) -> ([f64; 3], [f64; 4]) {
+    let q = pose.rotation.quaternion();
+    (pose.translation.vector.into(), [q.w, q.i, q.j, q.k])
+}
+
+impl HeadPose {
+    /// ψ as a pose: the head frame Σ_H in the target frame Σ_R, R_T_H.
+    pub fn pose(&self) -> Isometry3<f64> {
+        pose_from_wire(self.position, self.orientation)
+    }
+
+    /// Sets `position` and `orientation` from the head's pose in Σ_R, R_T_H.
+    pub fn set_pose(&mut self, r_t_h: &Isometry3<f64>) {
+        (self.position, self.orientation) = pose_to_wire(r_t_h);
     }
 }
 

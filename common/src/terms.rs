@@ -3,15 +3,12 @@
 //! in-process runner write it (the `laws` crate fills it from a law's terms); `biped export`
 //! and the reports read it back.
 
-#[cfg(feature = "iceoryx2")]
-use iceoryx2::prelude::ZeroCopySend;
-
 use crate::N_JOINTS;
 
 crate::wire_message! {
     /// The law's terms for one state: the `/controller/terms` channel of `controller.mcap`
     /// (exported as `controller.csv`).
-    #[type_name("biped::v2::ControllerTerms")]
+    #[wire_name(ControllerTerms)]
     pub struct TermsRecord {
         /// Simulation time of the state answered, s.
         pub t: f64,

@@ -12,8 +12,10 @@
 #define BIPED_CONTACT_PHASE_HEEL 3u
 #define BIPED_CONTACT_PHASE_SLIPPING 4u
 
+/* 8-bit red, green, blue per pixel, rows top to bottom, `stride` bytes per row. */
 #define BIPED_ENCODING_RGB8 1u
 
+/* The plant ends the run: this frame has no pixels and is the run's last. */
 #define BIPED_FRAME_FLAGS_SHUTDOWN 2147483648u
 
 #define BIPED_POSE_SOURCE_TRUTH 0u
@@ -26,20 +28,132 @@
 #define BIPED_PSI_INVALID_IMPLAUSIBLE 4u
 #define BIPED_PSI_INVALID_OCCLUDED 5u
 
+/* `seq` value meaning "no message": `PlantState::torque_seq_applied` when the plant's fallback drove the step, `HeadPose::frame_seq` of the motion capture. */
+#define BIPED_SEQ_NO_SEQ 18446744073709551615u
+
+/* The robot has fallen (trunk or head below the plant's threshold); the run is over. */
 #define BIPED_STATE_FLAGS_FALLEN 1u
+/* The integrator diverged (non-finite state or excessive penetration); state unusable. */
 #define BIPED_STATE_FLAGS_DIVERGED 2u
+/* No valid torque arrived in time: the plant applied its fallback in the step that produced this state. */
 #define BIPED_STATE_FLAGS_FALLBACK_ACTIVE 4u
+/* A torque received for the step that produced this state was rejected (non-finite or `tau[0] != 0`) and not integrated. */
 #define BIPED_STATE_FLAGS_TORQUE_REJECTED 8u
+/* The torque applied in that step was clamped to the joint torque limits. */
 #define BIPED_STATE_FLAGS_TORQUE_CLAMPED 16u
+/* The plant runs in lockstep mode (waits for the torque answering each state). */
 #define BIPED_STATE_FLAGS_LOCKSTEP 32u
+/* The plant ends its run; this is the run's last state (published after the last period, not integrated further). Do not answer it: a peer that outlives the run waits for a state of a new `run_id`, where every `seq` starts again at 0. */
 #define BIPED_STATE_FLAGS_SHUTDOWN 2147483648u
 
 #define BIPED_SUPPORT_RIGHT 0u
 #define BIPED_SUPPORT_LEFT 1u
 
+/* The torque comes from a posture-holding or balancing law, not a walking law. */
 #define BIPED_TORQUE_FLAGS_POSTURE_HOLD 1u
+/* Some entries were saturated by the controller itself. */
 #define BIPED_TORQUE_FLAGS_SATURATED 2u
+/* The goodbye: the controller leaves and this is its last command. Send it with `run_id` and `state_seq` of the last state you answered (the plant takes it in place of an answer to that state or any later one), your next `seq`, your `controller_id`; its `tau` is ignored (neither validated nor integrated: send zeros). The plant applies its fallback from the period the goodbye arrives in, without waiting out the silence (`plant.fallback_after`), until a controller answers again. */
 #define BIPED_TORQUE_FLAGS_SHUTDOWN 2147483648u
+
+/* Topics: services are "{domain}/" + PATH, their event services "{domain}/" + NOTIFY_PATH; open both with exactly these settings (safe overflow on; the notify services without notifier created/dropped/dead events and without a deadline). */
+#define BIPED_TOPIC_IMAGE_PATH "camera/image"
+#define BIPED_TOPIC_IMAGE_NOTIFY_PATH "camera/image/notify"
+#define BIPED_TOPIC_IMAGE_HISTORY 1u
+#define BIPED_TOPIC_IMAGE_BUFFER 2u
+#define BIPED_TOPIC_IMAGE_MAX_PUBLISHERS 4u
+#define BIPED_TOPIC_IMAGE_MAX_SUBSCRIBERS 8u
+#define BIPED_TOPIC_IMAGE_MAX_NODES 16u
+#define BIPED_TOPIC_IMAGE_MAX_BORROWED_SAMPLES 2u
+#define BIPED_TOPIC_IMAGE_NOTIFY_MAX_NOTIFIERS 4u
+#define BIPED_TOPIC_IMAGE_NOTIFY_MAX_LISTENERS 8u
+#define BIPED_TOPIC_IMAGE_NOTIFY_MAX_NODES 16u
+#define BIPED_TOPIC_IMAGE_NOTIFY_EVENT_ID_MAX_VALUE 255u
+#define BIPED_TOPIC_IMAGE_NOTIFY_EVENT_ID 0u
+
+#define BIPED_TOPIC_PSI_PATH "vision/psi"
+#define BIPED_TOPIC_PSI_NOTIFY_PATH "vision/psi/notify"
+#define BIPED_TOPIC_PSI_HISTORY 1u
+#define BIPED_TOPIC_PSI_BUFFER 4u
+#define BIPED_TOPIC_PSI_MAX_PUBLISHERS 4u
+#define BIPED_TOPIC_PSI_MAX_SUBSCRIBERS 8u
+#define BIPED_TOPIC_PSI_MAX_NODES 16u
+#define BIPED_TOPIC_PSI_MAX_BORROWED_SAMPLES 2u
+#define BIPED_TOPIC_PSI_NOTIFY_MAX_NOTIFIERS 4u
+#define BIPED_TOPIC_PSI_NOTIFY_MAX_LISTENERS 8u
+#define BIPED_TOPIC_PSI_NOTIFY_MAX_NODES 16u
+#define BIPED_TOPIC_PSI_NOTIFY_EVENT_ID_MAX_VALUE 255u
+#define BIPED_TOPIC_PSI_NOTIFY_EVENT_ID 0u
+
+#define BIPED_TOPIC_STATE_PATH "plant/state"
+#define BIPED_TOPIC_STATE_NOTIFY_PATH "plant/state/notify"
+#define BIPED_TOPIC_STATE_HISTORY 1u
+#define BIPED_TOPIC_STATE_BUFFER 4u
+#define BIPED_TOPIC_STATE_MAX_PUBLISHERS 4u
+#define BIPED_TOPIC_STATE_MAX_SUBSCRIBERS 8u
+#define BIPED_TOPIC_STATE_MAX_NODES 16u
+#define BIPED_TOPIC_STATE_MAX_BORROWED_SAMPLES 2u
+#define BIPED_TOPIC_STATE_NOTIFY_MAX_NOTIFIERS 4u
+#define BIPED_TOPIC_STATE_NOTIFY_MAX_LISTENERS 8u
+#define BIPED_TOPIC_STATE_NOTIFY_MAX_NODES 16u
+#define BIPED_TOPIC_STATE_NOTIFY_EVENT_ID_MAX_VALUE 255u
+#define BIPED_TOPIC_STATE_NOTIFY_EVENT_ID 0u
+
+#define BIPED_TOPIC_TORQUE_PATH "controller/torque"
+#define BIPED_TOPIC_TORQUE_NOTIFY_PATH "controller/torque/notify"
+#define BIPED_TOPIC_TORQUE_HISTORY 0u
+#define BIPED_TOPIC_TORQUE_BUFFER 4u
+#define BIPED_TOPIC_TORQUE_MAX_PUBLISHERS 4u
+#define BIPED_TOPIC_TORQUE_MAX_SUBSCRIBERS 8u
+#define BIPED_TOPIC_TORQUE_MAX_NODES 16u
+#define BIPED_TOPIC_TORQUE_MAX_BORROWED_SAMPLES 2u
+#define BIPED_TOPIC_TORQUE_NOTIFY_MAX_NOTIFIERS 4u
+#define BIPED_TOPIC_TORQUE_NOTIFY_MAX_LISTENERS 8u
+#define BIPED_TOPIC_TORQUE_NOTIFY_MAX_NODES 16u
+#define BIPED_TOPIC_TORQUE_NOTIFY_EVENT_ID_MAX_VALUE 255u
+#define BIPED_TOPIC_TORQUE_NOTIFY_EVENT_ID 0u
+
+#define BIPED_TOPIC_TRUTH_PATH "eval/truth"
+#define BIPED_TOPIC_TRUTH_NOTIFY_PATH "eval/truth/notify"
+#define BIPED_TOPIC_TRUTH_HISTORY 1u
+#define BIPED_TOPIC_TRUTH_BUFFER 4u
+#define BIPED_TOPIC_TRUTH_MAX_PUBLISHERS 4u
+#define BIPED_TOPIC_TRUTH_MAX_SUBSCRIBERS 8u
+#define BIPED_TOPIC_TRUTH_MAX_NODES 16u
+#define BIPED_TOPIC_TRUTH_MAX_BORROWED_SAMPLES 2u
+#define BIPED_TOPIC_TRUTH_NOTIFY_MAX_NOTIFIERS 4u
+#define BIPED_TOPIC_TRUTH_NOTIFY_MAX_LISTENERS 8u
+#define BIPED_TOPIC_TRUTH_NOTIFY_MAX_NODES 16u
+#define BIPED_TOPIC_TRUTH_NOTIFY_EVENT_ID_MAX_VALUE 255u
+#define BIPED_TOPIC_TRUTH_NOTIFY_EVENT_ID 0u
+
+/* Joint arrays follow the support chain: index i (paper joint i + 1) is the joint of `role`, so which physical joint (parent_link -> child_link) it is depends on the supporting foot (`PlantState::support`). At a support switch the legs swap numbers (`leg_swap`: the value at the old index moves to the new one with its sign flipped); every other joint keeps its index and sign. Angles in rad, torques in N*m; the plant clamps each commanded torque to +-torque_limit (and flags TORQUE_CLAMPED); joint 1 is unactuated. */
+#define BIPED_N_JOINTS 17u
+#define BIPED_JOINT_SUPPORT_FOOT_PITCH 0u
+#define BIPED_JOINT_SUPPORT_ANKLE 1u
+#define BIPED_JOINT_SUPPORT_KNEE 2u
+#define BIPED_JOINT_SUPPORT_HIP 3u
+#define BIPED_JOINT_FREE_HIP 4u
+#define BIPED_JOINT_FREE_KNEE 5u
+#define BIPED_JOINT_FREE_ANKLE 6u
+#define BIPED_JOINT_WAIST_TWIST 7u
+#define BIPED_JOINT_LATERAL_BEND 8u
+#define BIPED_JOINT_TRUNK_PITCH 9u
+#define BIPED_JOINT_RIGHT_SHOULDER 10u
+#define BIPED_JOINT_RIGHT_ELBOW 11u
+#define BIPED_JOINT_RIGHT_WRIST 12u
+#define BIPED_JOINT_LEFT_SHOULDER 13u
+#define BIPED_JOINT_LEFT_ELBOW 14u
+#define BIPED_JOINT_LEFT_WRIST 15u
+#define BIPED_JOINT_NECK 16u
+/* right foot supporting: joint i (0-based) moves 0: ground -> r_foot, 1: r_foot -> r_lower_leg, 2: r_lower_leg -> r_upper_leg, 3: r_upper_leg -> waist, 4: waist -> l_upper_leg, 5: l_upper_leg -> l_lower_leg, 6: l_lower_leg -> l_foot, 7: waist -> lower_body, 8: lower_body -> middle_body, 9: middle_body -> upper_body, 10: upper_body -> r_upper_arm, 11: r_upper_arm -> r_lower_arm, 12: r_lower_arm -> r_hand, 13: upper_body -> l_upper_arm, 14: l_upper_arm -> l_lower_arm, 15: l_lower_arm -> l_hand, 16: upper_body -> head */
+static const double biped_lower_right_support[17] = {-1.2, -0.8, 0.0, -2.0, -0.8, -2.4, -0.9, -1.2, -0.6, -1.0, -3.0, 0.0, -1.2, -3.0, 0.0, -1.2, -0.8}; /* rad */
+static const double biped_upper_right_support[17] = {1.2, 0.9, 2.4, 0.8, 2.0, 0.0, 0.8, 1.2, 0.6, 0.6, 3.0, 2.6, 1.2, 3.0, 2.6, 1.2, 0.8}; /* rad */
+static const double biped_torque_limit_right_support[17] = {0.0, 200.0, 300.0, 300.0, 300.0, 300.0, 200.0, 200.0, 200.0, 300.0, 100.0, 50.0, 20.0, 100.0, 50.0, 20.0, 50.0}; /* N*m, the plant clamps to +-this */
+/* left foot supporting: joint i (0-based) moves 0: ground -> l_foot, 1: l_foot -> l_lower_leg, 2: l_lower_leg -> l_upper_leg, 3: l_upper_leg -> waist, 4: waist -> r_upper_leg, 5: r_upper_leg -> r_lower_leg, 6: r_lower_leg -> r_foot, 7: waist -> lower_body, 8: lower_body -> middle_body, 9: middle_body -> upper_body, 10: upper_body -> r_upper_arm, 11: r_upper_arm -> r_lower_arm, 12: r_lower_arm -> r_hand, 13: upper_body -> l_upper_arm, 14: l_upper_arm -> l_lower_arm, 15: l_lower_arm -> l_hand, 16: upper_body -> head */
+static const double biped_lower_left_support[17] = {-1.2, -0.8, -0.0, -2.0, -0.8, -2.4, -0.9, -1.2, -0.6, -1.0, -3.0, 0.0, -1.2, -3.0, 0.0, -1.2, -0.8}; /* rad */
+static const double biped_upper_left_support[17] = {1.2, 0.9, 2.4, 0.8, 2.0, -0.0, 0.8, 1.2, 0.6, 0.6, 3.0, 2.6, 1.2, 3.0, 2.6, 1.2, 0.8}; /* rad */
+static const double biped_torque_limit_left_support[17] = {0.0, 200.0, 300.0, 300.0, 300.0, 300.0, 200.0, 200.0, 200.0, 300.0, 100.0, 50.0, 20.0, 100.0, 50.0, 20.0, 50.0}; /* N*m, the plant clamps to +-this */
 
 /* The header of one camera frame: plant (the simulated head camera) → vision.
 
@@ -130,8 +244,8 @@ typedef struct biped_PlantState {
     double q[17]; /* Joint angles q1..q17, rad, paper numbering (index `i - 1`), support chain from the supporting foot. q1, the support foot's pitch about its contact edge, is the foot IMU's; q2..q17 are the joint encoders'. */
     double qd[17]; /* Joint rates q̇1..q̇17, rad/s, same order and sensors as `q`. */
     double t_switch; /* Simulation time of the last support switch (t2 of Eqs. (8)–(16)), s; from the foot switches. */
-    uint64_t torque_seq_applied; /* `TorqueCmd::seq` of the command applied during the step that produced this state, or `NO_SEQ` if the fallback was applied. */
-    uint64_t stamp_torque_applied_ns; /* When that torque was taken for integration, `CLOCK_MONOTONIC` ns (0 if none). */
+    uint64_t torque_seq_applied; /* `TorqueCmd::seq` of the controller's command applied during the step that produced this state (in real time, the newest one received, kept in force for up to `plant.fallback_after`), or `NO_SEQ` if the plant's fallback drove that step (then `FALLBACK_ACTIVE` is set too): a controller reads here whether its torque, and which one, moved the robot. `NO_SEQ` on the first state of a run. */
+    uint64_t stamp_torque_applied_ns; /* When the plant took that command for integration, `CLOCK_MONOTONIC` ns; 0 with `NO_SEQ`. */
     uint32_t steps; /* Completed steps (support switches) since start; from the foot switches. */
     uint32_t flags; /* Status bits, see `state_flags`. */
     uint8_t support; /* Which physical foot supports: 0 right, 1 left; from the foot switches. */

@@ -241,18 +241,32 @@ class Participant:
         return service
 
     def _event(self, topic: str) -> Any:
-        t = TOPICS[topic]
+        n = TOPICS[topic]["notify"]
         name = event_service_name(self.domain, topic)
-        service = _retry_in_flux(
-            "an event service",
-            name,
-            lambda: self.node.service_builder(iox2.ServiceName.new(name))
-            .event()
-            .max_notifiers(t["max_publishers"])
-            .max_listeners(t["max_subscribers"])
-            .max_nodes(t["max_nodes"])
-            .open_or_create(),
-        )
+
+        def build() -> Any:
+            # Every setting of the contract's `notify`, so that whichever process creates the
+            # event service first creates the same one.
+            b = (
+                self.node.service_builder(iox2.ServiceName.new(name))
+                .event()
+                .max_notifiers(n["max_notifiers"])
+                .max_listeners(n["max_listeners"])
+                .max_nodes(n["max_nodes"])
+                .event_id_max_value(n["event_id_max_value"])
+            )
+            for event in ("notifier_created_event", "notifier_dropped_event", "notifier_dead_event"):
+                if n[event] is None:
+                    b = getattr(b, f"disable_{event}")()
+                else:
+                    b = getattr(b, event)(iox2.EventId.new(n[event]))
+            if n["deadline_ns"] is None:
+                b = b.disable_deadline()
+            else:
+                b = b.deadline(iox2.Duration.from_nanos(n["deadline_ns"]))
+            return b.open_or_create()
+
+        service = _retry_in_flux("an event service", name, build)
         self._services.append(service)
         return service
 
@@ -264,7 +278,10 @@ class Participant:
         """A publisher on a fixed-size `topic` with the notifier of its event service."""
         service = self._pubsub(topic)
         publisher = self._port(service.publisher_builder().create())
-        notifier = self._port(self._event(topic).notifier_builder().create())
+        event_id = iox2.EventId.new(TOPICS[topic]["notify"]["event_id"])
+        notifier = self._port(
+            self._event(topic).notifier_builder().default_event_id(event_id).create()
+        )
         return Publisher(MESSAGE_TYPES[TOPICS[topic]["message"]], publisher, notifier)
 
     def subscriber(self, topic: str) -> Any:
@@ -503,7 +520,7 @@ def contract(domain: str) -> dict[str, Any]:
             topic: {
                 "service": service_name(domain, topic),
                 "event_service": event_service_name(domain, topic),
-                **{k: t[k] for k in ("message", "payload", "history", "buffer", "max_publishers", "max_subscribers", "max_nodes")},
+                **{k: t[k] for k in ("message", "payload", "history", "buffer", "max_publishers", "max_subscribers", "max_nodes", "max_borrowed_samples", "notify")},
             }
             for topic, t in TOPICS.items()
         },

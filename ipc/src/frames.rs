@@ -166,7 +166,7 @@ impl FramePublisher {
 }
 
 /// A received frame, held in shared memory until dropped (a subscriber may hold
-/// [`crate::Qos::max_borrowed`] at once).
+/// [`crate::Qos::max_borrowed_samples`] at once).
 pub struct Frame {
     sample: iceoryx2::sample::Sample<Ipc, [u8], FrameHeader>,
 }

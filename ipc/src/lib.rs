@@ -4,7 +4,7 @@
 //! - the crate root: the thin typed layer over iceoryx2 0.10 that the plant, vision and
 //!   controller share (described below);
 //! - [`service`]: every service name of a run (`--domain`), and the whole wire contract
-//!   ([`service::contract`]) with the topics' service names and settings;
+//!   derived from the topic table of [`common::contract`];
 //! - [`node`]: the small runtime every process loop is built on;
 //! - [`timing`]: per-hop latency histograms and their summaries;
 //! - [`config`]: the run configuration file (TOML) all processes read;
@@ -79,7 +79,8 @@ use iceoryx2::service::builder::publish_subscribe::{
 };
 
 use crate::service::{Domain, Topic};
-use common::msg::{FrameHeader, HeadPose, PlantState, TorqueCmd};
+use common::contract::{OnTopic, Payload};
+use common::msg::FrameHeader;
 
 pub mod cli;
 pub mod config;
@@ -112,87 +113,14 @@ pub fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
-/// The service settings of one topic. Both ends use the same values (creation) or
-/// require at least them (opening), so they live in one table: [`Qos::of`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Qos {
-    /// Samples kept for late-joining subscribers.
-    pub history: usize,
-    /// Largest subscriber buffer the service supports (and the one we request).
-    pub buffer: usize,
-    /// Publishers per service.
-    pub max_publishers: usize,
-    /// Subscribers per service.
-    pub max_subscribers: usize,
-    /// Nodes (processes) per service.
-    pub max_nodes: usize,
-    /// Samples a subscriber may hold at once (camera frames read in place; others are
-    /// copied out at once and need 2).
-    pub max_borrowed: usize,
-}
-
-impl Qos {
-    /// The settings of `topic`; see the module documentation for the reasons.
-    pub const fn of(topic: Topic) -> Qos {
-        let history = match topic {
-            Topic::PlantState | Topic::HeadPose | Topic::CameraImage | Topic::EvalTruth => 1,
-            Topic::Torque => 0,
-        };
-        let (buffer, max_borrowed) = match topic {
-            Topic::CameraImage => (2, 2),
-            _ => (4, 2),
-        };
-        Qos {
-            history,
-            buffer,
-            max_publishers: 4,
-            max_subscribers: 8,
-            max_nodes: 16,
-            max_borrowed,
-        }
-    }
-}
+pub use common::contract::{NotifyQos, Qos};
 
 /// A wire type with its topic: what [`Participant::publisher`] and
-/// [`Participant::subscriber`] accept.
-pub trait Message: Debug + Copy + ZeroCopySend + 'static {
-    /// The topic this type travels on.
-    const TOPIC: Topic;
-    /// The message's sequence number.
-    fn seq(&self) -> u64;
-    /// Writes the publish stamp (`CLOCK_MONOTONIC` ns); called by [`Publisher::publish`].
-    fn set_stamp_publish_ns(&mut self, ns: u64);
-}
+/// [`Participant::subscriber`] accept. Every [`wire_message!`](common::wire_message) declared
+/// with a `#[topic(…)]` is one; a topic's entry of the table says how its services are opened.
+pub trait Message: OnTopic + Debug + Copy + ZeroCopySend + 'static {}
 
-impl Message for PlantState {
-    const TOPIC: Topic = Topic::PlantState;
-    fn seq(&self) -> u64 {
-        self.seq
-    }
-    fn set_stamp_publish_ns(&mut self, ns: u64) {
-        self.stamp_publish_ns = ns;
-    }
-}
-
-impl Message for TorqueCmd {
-    const TOPIC: Topic = Topic::Torque;
-    fn seq(&self) -> u64 {
-        self.seq
-    }
-    fn set_stamp_publish_ns(&mut self, ns: u64) {
-        self.stamp_publish_ns = ns;
-    }
-}
-
-impl Message for HeadPose {
-    const TOPIC: Topic = Topic::HeadPose;
-    fn seq(&self) -> u64 {
-        self.seq
-    }
-    fn set_stamp_publish_ns(&mut self, ns: u64) {
-        self.stamp_publish_ns = ns;
-    }
-}
+impl<M: OnTopic + Debug + Copy + ZeroCopySend + 'static> Message for M {}
 
 /// A port whose connections can be refreshed: iceoryx2 delivers a publisher's history to a
 /// subscriber that joined late only when the publisher sends or updates its connections, so
@@ -364,14 +292,17 @@ pub enum IpcError {
     },
     /// The service exists with settings (buffer, history, port counts, overflow,
     /// deadline…) below what we require: the peer uses another `Qos`.
-    #[error("service {service:?} exists with incompatible settings ({detail}); expected {qos:?}")]
+    #[error(
+        "service {service:?} exists with incompatible settings ({detail}); the contract's are \
+         {expected}"
+    )]
     IncompatibleSettings {
         /// The service.
         service: String,
         /// iceoryx2's reason.
         detail: String,
-        /// The settings we require.
-        qos: Qos,
+        /// The settings the contract requires ([`Qos`] or [`NotifyQos`], as Rust prints them).
+        expected: String,
     },
     /// Opening or creating the service failed for another reason.
     #[error("cannot open or create service {service:?}: {reason}")]
@@ -579,6 +510,7 @@ impl Participant {
     fn notifier(&self, topic: Topic) -> Result<Notifier<Ipc>, IpcError> {
         self.event(topic)?
             .notifier_builder()
+            .default_event_id(EventId::new(topic.spec().notify.event_id))
             .create()
             .map_err(|e| port_error("notifier", &self.domain.event_service_name(topic), e))
     }
@@ -645,13 +577,19 @@ impl Participant {
         &self,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, M, ()>, IpcError>
     {
+        const {
+            assert!(
+                matches!(M::TOPIC.spec().payload, Payload::Fixed),
+                "a byte-slice topic's header is not a fixed-size message: use the frame ports"
+            )
+        };
         self.open_pubsub(M::TOPIC, describe_message::<M>, |name, qos| {
             self.node()
                 .service_builder(name)
                 .publish_subscribe::<M>()
                 .history_size(qos.history)
                 .subscriber_max_buffer_size(qos.buffer)
-                .subscriber_max_borrowed_samples(qos.max_borrowed)
+                .subscriber_max_borrowed_samples(qos.max_borrowed_samples)
                 .max_publishers(qos.max_publishers)
                 .max_subscribers(qos.max_subscribers)
                 .max_nodes(qos.max_nodes)
@@ -673,7 +611,7 @@ impl Participant {
                 .user_header::<FrameHeader>()
                 .history_size(qos.history)
                 .subscriber_max_buffer_size(qos.buffer)
-                .subscriber_max_borrowed_samples(qos.max_borrowed)
+                .subscriber_max_borrowed_samples(qos.max_borrowed_samples)
                 .max_publishers(qos.max_publishers)
                 .max_subscribers(qos.max_subscribers)
                 .max_nodes(qos.max_nodes)
@@ -711,7 +649,7 @@ impl Participant {
             | E::IncompatibleOverflowBehavior => IpcError::IncompatibleSettings {
                 service: name,
                 detail: format!("{e:?}"),
-                qos,
+                expected: format!("{qos:?}"),
             },
             other => IpcError::Service {
                 service: name,
@@ -729,17 +667,34 @@ impl Participant {
             name: name.clone(),
             reason: format!("{e:?}"),
         })?;
-        let qos = Qos::of(topic);
+        let n = topic.spec().notify;
         let mut last = None;
         for _ in 0..20 {
-            let result = self
+            let mut builder = self
                 .node()
                 .service_builder(&service_name)
                 .event()
-                .max_notifiers(qos.max_publishers)
-                .max_listeners(qos.max_subscribers)
-                .max_nodes(qos.max_nodes)
-                .open_or_create();
+                .max_notifiers(n.max_notifiers)
+                .max_listeners(n.max_listeners)
+                .max_nodes(n.max_nodes)
+                .event_id_max_value(n.event_id_max_value);
+            builder = match n.notifier_created_event {
+                Some(id) => builder.notifier_created_event(EventId::new(id)),
+                None => builder.disable_notifier_created_event(),
+            };
+            builder = match n.notifier_dropped_event {
+                Some(id) => builder.notifier_dropped_event(EventId::new(id)),
+                None => builder.disable_notifier_dropped_event(),
+            };
+            builder = match n.notifier_dead_event {
+                Some(id) => builder.notifier_dead_event(EventId::new(id)),
+                None => builder.disable_notifier_dead_event(),
+            };
+            builder = match n.deadline_ns {
+                Some(ns) => builder.deadline(Duration::from_nanos(ns)),
+                None => builder.disable_deadline(),
+            };
+            let result = builder.open_or_create();
             match result {
                 Ok(factory) => return Ok(factory),
                 Err(EventOpenOrCreateError::SystemInFlux) => {
@@ -761,7 +716,7 @@ impl Participant {
                     return Err(IpcError::IncompatibleSettings {
                         service: name,
                         detail: format!("{e:?}"),
-                        qos,
+                        expected: format!("{n:?}"),
                     })
                 }
                 Err(e) => {
@@ -921,6 +876,7 @@ pub fn domain_files(domain: &Domain) -> Vec<std::path::PathBuf> {
 mod tests {
     use super::*;
     use common::contract::Described;
+    use common::msg::{HeadPose, PlantState, TorqueCmd};
 
     #[test]
     fn iceoryx2_type_names_are_the_described_ones() {
@@ -1025,7 +981,7 @@ mod tests {
         struct OldState {
             seq: u64,
         }
-        impl Message for OldState {
+        impl OnTopic for OldState {
             const TOPIC: Topic = Topic::PlantState;
             fn seq(&self) -> u64 {
                 self.seq

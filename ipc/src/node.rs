@@ -232,7 +232,7 @@ impl Node {
             eprintln!(
                 "{}: waiting for the {} on {service}",
                 self.role,
-                topic.publisher_role()
+                topic.spec().publisher
             );
             self.last_note = Instant::now();
         }

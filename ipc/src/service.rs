@@ -1,5 +1,6 @@
 //! Every iceoryx2 service name of the system, built in one place from a run prefix
-//! (the `--domain` flag), so that parallel runs and tests never collide.
+//! (the `--domain` flag) and the topic table ([`Topic`], declared with the wire in
+//! [`common::contract`]), so that parallel runs and tests never collide.
 //!
 //! A [`Domain`] isolates a run by names, within iceoryx2's one default prefix (so that
 //! iceoryx2's own `iox2` command line sees every run with no config of its own):
@@ -15,9 +16,7 @@
 
 use std::fmt;
 
-use common::contract::{Contract, MessageSpec};
-
-use crate::Qos;
+pub use common::contract::Topic;
 
 /// Default run prefix when no `--domain` is given.
 pub const DEFAULT_DOMAIN: &str = "biped";
@@ -131,13 +130,13 @@ impl Domain {
 
     /// The full service name of `topic` in this domain, e.g. `biped/plant/state`.
     pub fn service_name(&self, topic: Topic) -> String {
-        format!("{}/{}", self.0, topic.path())
+        format!("{}/{}", self.0, topic.spec().path)
     }
 
     /// The event service that wakes blocked readers of `topic`: the topic's name plus
     /// `/notify`, e.g. `biped/plant/state/notify`.
     pub fn event_service_name(&self, topic: Topic) -> String {
-        format!("{}/{}/notify", self.0, topic.path())
+        format!("{}/{}", self.0, topic.spec().notify_path)
     }
 }
 
@@ -157,161 +156,6 @@ impl std::str::FromStr for Domain {
     type Err = DomainError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         Self::new(s)
-    }
-}
-
-/// The publish-subscribe topics of the system, named by who publishes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Topic {
-    /// [`common::msg::PlantState`], plant → controller: what the robot senses.
-    PlantState,
-    /// [`common::msg::TorqueCmd`], controller → plant.
-    Torque,
-    /// [`common::msg::HeadPose`] (ψ), vision (or the plant's motion capture) → controller.
-    HeadPose,
-    /// Camera frames ([`common::msg::FrameHeader`] + RGB8 pixels), plant → vision.
-    CameraImage,
-    /// The simulator's ground truth (`plant::eval::Truth`), plant → statistics and reports
-    /// only; never read by the controller or the estimator.
-    EvalTruth,
-}
-
-impl Topic {
-    /// All topics, for listing and cleanup.
-    pub const ALL: [Topic; 5] = [
-        Topic::PlantState,
-        Topic::Torque,
-        Topic::HeadPose,
-        Topic::CameraImage,
-        Topic::EvalTruth,
-    ];
-
-    /// The part of the service name after the domain.
-    pub fn path(self) -> &'static str {
-        match self {
-            Topic::PlantState => "plant/state",
-            Topic::Torque => "controller/torque",
-            Topic::HeadPose => "vision/psi",
-            Topic::CameraImage => "camera/image",
-            Topic::EvalTruth => "eval/truth",
-        }
-    }
-
-    /// A short name, as in the contract's topic table (`state`, `torque`, `psi`, `image`,
-    /// `truth`).
-    pub fn short_name(self) -> &'static str {
-        match self {
-            Topic::PlantState => "state",
-            Topic::Torque => "torque",
-            Topic::HeadPose => "psi",
-            Topic::CameraImage => "image",
-            Topic::EvalTruth => "truth",
-        }
-    }
-
-    /// The name of the message type it carries (for a slice topic, its header's).
-    pub fn message_name(self) -> &'static str {
-        match self {
-            Topic::PlantState => "PlantState",
-            Topic::Torque => "TorqueCmd",
-            Topic::HeadPose => "HeadPose",
-            Topic::CameraImage => "FrameHeader",
-            Topic::EvalTruth => "Truth",
-        }
-    }
-
-    /// Which process publishes it, for "waiting for …" messages.
-    pub fn publisher_role(self) -> &'static str {
-        match self {
-            Topic::PlantState | Topic::CameraImage | Topic::EvalTruth => "plant",
-            Topic::Torque => "controller",
-            Topic::HeadPose => "vision",
-        }
-    }
-}
-
-/// The whole wire contract ([`common::contract`]): the messages of [`common::msg`], every
-/// [`Topic`]'s service name and settings ([`Qos`]) and the constants, with `truth`, the layout of the plant's
-/// evaluation message (a type of the plant crate, on `{domain}/eval/truth`).
-pub fn contract(truth: MessageSpec) -> Contract {
-    use common::contract::{spec, Constant, TopicSpec, WIRE_VERSION};
-    use common::msg::{
-        encoding, frame_flags, state_flags, torque_flags, ContactPhase, FrameHeader, HeadPose,
-        PlantState, PsiInvalid, TorqueCmd,
-    };
-    let mut messages = std::collections::BTreeMap::new();
-    messages.insert("PlantState", spec::<PlantState>());
-    messages.insert("TorqueCmd", spec::<TorqueCmd>());
-    messages.insert("HeadPose", spec::<HeadPose>());
-    messages.insert("FrameHeader", spec::<FrameHeader>());
-    messages.insert("Truth", truth);
-    let topics = Topic::ALL
-        .iter()
-        .map(|&t| {
-            let q = Qos::of(t);
-            (
-                t.short_name(),
-                TopicSpec {
-                    path: t.path(),
-                    notify_path: format!("{}/notify", t.path()),
-                    message: t.message_name(),
-                    payload: if t == Topic::CameraImage {
-                        "u8_slice"
-                    } else {
-                        "fixed"
-                    },
-                    publisher: t.publisher_role(),
-                    history: q.history,
-                    buffer: q.buffer,
-                    max_publishers: q.max_publishers,
-                    max_subscribers: q.max_subscribers,
-                    max_nodes: q.max_nodes,
-                    max_borrowed_samples: q.max_borrowed,
-                },
-            )
-        })
-        .collect();
-    let consts = |all: &[(&'static str, u64)]| {
-        all.iter()
-            .map(|&(name, value)| Constant { name, value })
-            .collect::<Vec<_>>()
-    };
-    let mut constants = std::collections::BTreeMap::new();
-    let widen = |a: &[(&'static str, u32)]| {
-        a.iter()
-            .map(|&(n, v)| (n, u64::from(v)))
-            .collect::<Vec<_>>()
-    };
-    constants.insert("state_flags", consts(&widen(&state_flags::ALL)));
-    constants.insert("torque_flags", consts(&widen(&torque_flags::ALL)));
-    constants.insert("encoding", consts(&widen(&encoding::ALL)));
-    constants.insert("frame_flags", consts(&widen(&frame_flags::ALL)));
-    constants.insert(
-        "psi_invalid",
-        consts(
-            &PsiInvalid::ALL
-                .iter()
-                .map(|&(n, r)| (n, r as u64))
-                .collect::<Vec<_>>(),
-        ),
-    );
-    constants.insert(
-        "contact_phase",
-        consts(
-            &ContactPhase::ALL
-                .iter()
-                .map(|&p| (p.name(), p as u64))
-                .collect::<Vec<_>>(),
-        ),
-    );
-    constants.insert("pose_source", consts(&[("truth", 0), ("vision", 1)]));
-    constants.insert("support", consts(&[("right", 0), ("left", 1)]));
-    Contract {
-        version: WIRE_VERSION,
-        node_name_pattern: "{domain}.{role}-{pid}",
-        messages,
-        topics,
-        constants,
     }
 }
 

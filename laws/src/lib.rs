@@ -13,7 +13,7 @@ pub mod vla;
 pub mod wire;
 
 use common::{ContactPhase, Scene, Side, N_JOINTS};
-use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 
 pub use balance::{Balance, BalanceConfig};
 pub use gait::{Gait, GaitConfig};
@@ -39,35 +39,22 @@ impl Psi {
         scene: &Scene,
     ) -> Self {
         let head = pose(head_position, head_rotation);
-        Self::from_isometry(&(head.inverse() * target_pose(scene)))
+        Self::from_isometry(&(head.inverse() * scene.target_pose()))
     }
 
     /// As an isometry H_T_R.
     pub fn to_isometry(&self) -> Isometry3<f64> {
-        let [w, x, y, z] = self.orientation;
-        Isometry3::from_parts(
-            Translation3::new(self.position[0], self.position[1], self.position[2]),
-            UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
-        )
+        common::msg::pose_from_wire(self.position, self.orientation)
     }
 
     /// From an isometry H_T_R.
     pub fn from_isometry(t: &Isometry3<f64>) -> Self {
-        let q = t.rotation.quaternion();
+        let (position, orientation) = common::msg::pose_to_wire(t);
         Self {
-            position: [t.translation.x, t.translation.y, t.translation.z],
-            orientation: [q.w, q.i, q.j, q.k],
+            position,
+            orientation,
         }
     }
-}
-
-/// The target's pose in the world, W_T_R.
-pub fn target_pose(scene: &Scene) -> Isometry3<f64> {
-    let p = scene.target_position;
-    Isometry3::from_parts(
-        Translation3::new(p[0], p[1], p[2]),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), scene.target_yaw),
-    )
 }
 
 fn pose(p: &Vector3<f64>, r: &Matrix3<f64>) -> Isometry3<f64> {

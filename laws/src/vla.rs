@@ -24,7 +24,7 @@ use std::f64::consts::PI;
 
 use crate::gait::{Gait, GaitConfig};
 use crate::psi_gate::{PsiGate, PsiStats};
-use crate::{target_pose, ControlLaw, Observation};
+use crate::{ControlLaw, Observation};
 
 /// What "point contacting" in Eq. (17) means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -274,7 +274,7 @@ impl Vla {
             humanoid,
             data,
             jac: vec![0.0; 3 * N_JOINTS],
-            target: target_pose(scene),
+            target: scene.target_pose(),
             head0: None,
             start: None,
             terms: Terms::default(),

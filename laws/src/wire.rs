@@ -5,7 +5,6 @@
 
 use common::msg::{HeadPose, PlantState, StateError};
 use common::terms::TermsRecord;
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
 use crate::{Observation, Psi, Terms};
 
@@ -16,13 +15,7 @@ pub fn psi_of(msg: &HeadPose) -> Option<Psi> {
     if msg.valid == 0 || !psi_in_contract(msg) {
         return None;
     }
-    let [w, x, y, z] = msg.orientation;
-    let p = msg.position;
-    let r_t_h = Isometry3::from_parts(
-        Translation3::new(p[0], p[1], p[2]),
-        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
-    );
-    Some(Psi::from_isometry(&r_t_h.inverse()))
+    Some(Psi::from_isometry(&msg.pose().inverse()))
 }
 
 /// Whether a ψ message's pose is usable: finite, its quaternion of norm 1 within 1e-3.

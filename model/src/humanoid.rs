@@ -249,6 +249,47 @@ impl Humanoid {
         &self.fixed[support.index()]
     }
 
+    /// The wire's joint map of this robot (the contract's): for each supporting foot, which
+    /// physical joint (the two links it joins) each index of `q`/`tau` is, its angle limits in
+    /// that support's numbering and the torque limit the plant clamps to (the URDF's effort).
+    pub fn joint_map(&self) -> common::contract::JointMap {
+        let table = |side: Side| {
+            let m = self.fixed(side);
+            m.joints
+                .iter()
+                .take(N_JOINTS)
+                .enumerate()
+                .map(|(i, j)| common::contract::JointSpec {
+                    index: i,
+                    name: common::joints::joint_name(i),
+                    role: common::joints::ROLES[i],
+                    parent_link: j
+                        .parent
+                        .map_or_else(|| "ground".to_owned(), |p| m.links[p].name.clone()),
+                    child_link: m.links[i].name.clone(),
+                    lower: j.lower,
+                    upper: j.upper,
+                    torque_limit: j.effort,
+                })
+                .collect()
+        };
+        common::contract::JointMap {
+            doc: "Joint arrays follow the support chain: index i (paper joint i + 1) is the \
+                  joint of `role`, so which physical joint (parent_link -> child_link) it is \
+                  depends on the supporting foot (`PlantState::support`). At a support switch \
+                  the legs swap numbers (`leg_swap`: the value at the old index moves to the \
+                  new one with its sign flipped); every other joint keeps its index and sign. \
+                  Angles in rad, torques in N*m; the plant clamps each commanded torque to \
+                  +-torque_limit (and flags TORQUE_CLAMPED); joint 1 is unactuated.",
+            leg_swap: common::joints::LEG_SWAP
+                .iter()
+                .map(|&(a, b)| [a, b])
+                .collect(),
+            right_support: table(Side::Right),
+            left_support: table(Side::Left),
+        }
+    }
+
     /// The 19-DOF planar-floating-base model rooted at the `support` foot.
     pub fn floating(&self, support: Side) -> &Model {
         &self.floating[support.index()]

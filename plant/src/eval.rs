@@ -10,10 +10,7 @@
 //! the plant itself publishes the exact ψ on `{domain}/vision/psi`, like a motion-capture
 //! system in a lab, instead of rendering camera frames.
 
-use common::msg::{HeadPose, PoseSource, NO_SEQ};
-use iceoryx2::prelude::ZeroCopySend;
-use ipc::service::Topic;
-use ipc::Message;
+use common::msg::{pose_from_wire, pose_to_wire, HeadPose, PoseSource, NO_SEQ};
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion};
 
 use crate::Plant;
@@ -22,7 +19,7 @@ common::wire_message! {
     /// The simulator's ground truth after one step: plant → statistics and reports only.
     ///
     /// Service `{domain}/eval/truth`. Never read by the controller or the estimator.
-    #[type_name("biped::v2::Truth")]
+    #[topic(EvalTruth)]
     pub struct Truth {
         /// `PlantState::run_id` of the run.
         pub run_id: u64,
@@ -45,44 +42,28 @@ common::wire_message! {
     }
 }
 
-impl Message for Truth {
-    const TOPIC: Topic = Topic::EvalTruth;
-    fn seq(&self) -> u64 {
-        self.seq
-    }
-    fn set_stamp_publish_ns(&mut self, ns: u64) {
-        self.stamp_publish_ns = ns;
-    }
-}
-
 const _: () = assert!(core::mem::size_of::<Truth>() == 120);
 
 impl Truth {
     /// The truth of `plant`'s current state, as state `seq` of run `run_id`.
     pub fn of(plant: &Plant, run_id: u64, seq: u64) -> Self {
         let s = &plant.state;
-        let head = head_in_world(plant);
-        let q = head.rotation.quaternion();
+        let (head_position, head_orientation) = pose_to_wire(&head_in_world(plant));
         Self {
             run_id,
             seq,
             t_sim: s.t,
             base: [s.q[0], s.q[1]],
             base_vel: [s.qd[0], s.qd[1]],
-            head_position: head.translation.vector.into(),
-            head_orientation: [q.w, q.i, q.j, q.k],
+            head_position,
+            head_orientation,
             ..Self::default()
         }
     }
 
     /// The true head pose in the world, W_T_H.
     pub fn head(&self) -> Isometry3<f64> {
-        let [w, x, y, z] = self.head_orientation;
-        let p = self.head_position;
-        Isometry3::from_parts(
-            Translation3::new(p[0], p[1], p[2]),
-            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)),
-        )
+        pose_from_wire(self.head_position, self.head_orientation)
     }
 }
 
@@ -118,18 +99,16 @@ impl Mocap {
     /// `seq`, `run_id` and the stamps).
     pub fn psi(&self, head_in_world: &Isometry3<f64>, state_seq: u64, t_sim: f64) -> HeadPose {
         let r_t_h = self.scene.target_pose().inverse() * head_in_world;
-        let q = r_t_h.rotation.quaternion();
         let mut m = HeadPose {
             frame_seq: NO_SEQ,
             state_seq,
             t_sim_capture: t_sim,
-            position: r_t_h.translation.vector.into(),
-            orientation: [q.w, q.i, q.j, q.k],
             quality: 1.0,
             valid: 1,
             source: PoseSource::Truth as u8,
             ..HeadPose::default()
         };
+        m.set_pose(&r_t_h);
         if let Some((sigma, seed)) = self.noise {
             let mut r =
                 common::SplitMix64::new(seed ^ state_seq.wrapping_mul(0x9E37_79B9_7F4A_7C15));

@@ -7,7 +7,6 @@ use common::N_JOINTS;
 
 use crate::Plant;
 use common::ContactPhase;
-use iceoryx2::prelude::ZeroCopySend;
 
 /// What the robot's sensors read in `plant`'s current state, as message number `seq` of run
 /// `run_id`: encoders, the support foot's IMU pitch, foot switches (stamps left 0 for the
@@ -38,7 +37,7 @@ common::wire_message! {
     /// One period of the plant's log: the state after a period and the torque applied in the
     /// next one, with the contact forces (in `run.mcap` as the state and its [`SimRecord`];
     /// exported as `log.csv`). The simulator's view, truth included: evaluation only.
-    #[type_name("biped::v2::PlantLog")]
+    #[wire_name(PlantLog)]
     pub struct LogRecord {
         /// Simulation time, s.
         pub t: f64,
@@ -78,7 +77,7 @@ common::wire_message! {
     /// state it published ([`PlantState`], logged beside it) does not already hold: the
     /// `/plant/sim` channel of `run.mcap`. With the state of the same `seq` it makes the
     /// period's [`LogRecord`] again ([`LogRecord::join`]).
-    #[type_name("biped::v2::PlantSim")]
+    #[wire_name(PlantSim)]
     pub struct SimRecord {
         /// `PlantState::seq` of the state this period starts at.
         pub seq: u64,

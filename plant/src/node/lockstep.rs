@@ -16,6 +16,7 @@ use std::time::Duration;
 use anyhow::Result;
 use common::msg::{torque_flags, PlantState, TorqueCmd};
 use ipc::monotonic_ns;
+use ipc::node::Node;
 use ipc::service::Topic;
 
 use super::realtime::Schedule;
@@ -92,18 +93,24 @@ pub(super) fn answer(
 impl Session {
     /// The hops of an answer that arrived in time for its state.
     pub(super) fn record_answer(&mut self, c: &TorqueCmd, state: &PlantState) {
-        if c.state_seq != state.seq || c.validate().is_err() {
-            return;
-        }
-        let now = monotonic_ns();
-        let n = &mut self.node;
-        n.hop(
-            "state_to_controller",
-            state.stamp_publish_ns,
-            c.stamp_state_received_ns,
-        );
-        n.hop("round_trip", state.stamp_publish_ns, now);
-        n.record("controller_compute", c.compute_ns as i64);
-        n.hop("torque_to_plant", c.stamp_publish_ns, now);
+        record_answer(&mut self.node, c, state);
     }
+}
+
+/// The hops of `c`, a valid answer to `state`, as the plant receives it (now): one sample of
+/// each per answered period, in either mode. Anything else (an answer to another state, an
+/// invalid one) records nothing.
+pub(super) fn record_answer(n: &mut Node, c: &TorqueCmd, state: &PlantState) {
+    if c.state_seq != state.seq || c.validate().is_err() {
+        return;
+    }
+    let now = monotonic_ns();
+    n.hop(
+        "state_to_controller",
+        state.stamp_publish_ns,
+        c.stamp_state_received_ns,
+    );
+    n.hop("round_trip", state.stamp_publish_ns, now);
+    n.record("controller_compute", c.compute_ns as i64);
+    n.hop("torque_to_plant", c.stamp_publish_ns, now);
 }

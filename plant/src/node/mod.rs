@@ -209,6 +209,9 @@ struct Session {
     last_note: Instant,
     /// This period's command was rejected.
     rejected_now: bool,
+    /// The controller's command applied in the step that produces the next state, and when
+    /// it was taken (`CLOCK_MONOTONIC` ns); `None` when the fallback drove the step.
+    applied: Option<(u64, u64)>,
 }
 
 /// Run the plant process until the run's end, a fall, an error or a signal.
@@ -319,6 +322,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         stop_reason: None,
         last_note: Instant::now(),
         rejected_now: false,
+        applied: None,
     };
     session.summary.run_id = session.run_id;
     eprintln!(
@@ -406,8 +410,9 @@ impl Session {
         if self.args.mode == Mode::Lockstep {
             msg.flags |= state_flags::LOCKSTEP;
         }
-        if let Some(r) = &self.last {
-            msg.torque_seq_applied = r.cmd.seq;
+        if let Some((seq, at)) = self.applied.take() {
+            msg.torque_seq_applied = seq;
+            msg.stamp_torque_applied_ns = at;
         }
         self.ports.state.publish_stamped(&mut msg)?;
         self.log.state(&msg)?;
@@ -515,14 +520,14 @@ impl Session {
             }
             Some(c) => {
                 self.last = Some(Received { cmd: c, at: now });
-                tau = Some(c.tau);
+                tau = Some(c);
             }
             None => {
                 // Real time: the newest torque stays in force until it is older than
                 // `fallback_after`.
                 if let Some(r) = &self.last {
                     if self.args.mode == Mode::Realtime && r.at.elapsed() < self.silence {
-                        tau = Some(r.cmd.tau);
+                        tau = Some(r.cmd);
                     }
                 }
             }
@@ -531,12 +536,14 @@ impl Session {
         let t_sim = self.plant.state.t;
         let tau = tau.filter(|_| self.fallback.may_leave(t_sim));
         match tau {
-            Some(t) => {
+            Some(c) => {
                 self.rejected_now = false;
+                self.applied = Some((c.seq, monotonic_ns()));
                 self.fallback.leave(self.plant.state.t);
-                (self.fallback.controller(state, &t), false)
+                (self.fallback.controller(state, &c.tau), false)
             }
             None => {
+                self.applied = None;
                 let cause = if std::mem::take(&mut self.rejected_now) {
                     Cause::Rejected
                 } else {

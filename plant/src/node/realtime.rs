@@ -17,8 +17,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use common::msg::{PlantState, TorqueCmd};
-use ipc::monotonic_ns;
 
+use super::lockstep::record_answer;
 use super::{RunArgs, Session};
 
 /// An absolute schedule of periods of `dt`.
@@ -128,22 +128,17 @@ pub(super) fn answer(
                 continue;
             }
             if c.state_seq == k {
-                // The answer to this period's state. The plant sleeps until just before the
-                // deadline, so it sees the torque late by design: the control latency is the
+                // The answer to this period's state: its hops, as in lockstep (one sample per
+                // answered period), and when it was published. The plant sleeps until just
+                // before the deadline, so it sees the torque late by design (`round_trip` and
+                // `torque_to_plant` include that sleep): the control latency is the
                 // controller's publish stamp minus the state's.
-                let now = monotonic_ns();
+                record_answer(node, &c, state);
                 node.hop(
                     "state_to_torque_published",
                     state.stamp_publish_ns,
                     c.stamp_publish_ns,
                 );
-                node.hop(
-                    "state_to_controller",
-                    state.stamp_publish_ns,
-                    c.stamp_state_received_ns,
-                );
-                node.hop("torque_age_at_deadline", c.stamp_publish_ns, now);
-                node.record("controller_compute", c.compute_ns as i64);
             }
             if newest.is_none_or(|o| c.state_seq >= o.state_seq) {
                 newest = Some(c);
@@ -152,6 +147,10 @@ pub(super) fn answer(
         Ok(())
     })?;
     s.node.record("period_error", late.as_nanos() as i64);
+    if let Some(c) = newest.filter(|c| c.state_seq == k) {
+        s.node
+            .hop_to_now("torque_age_at_deadline", c.stamp_publish_ns);
+    }
     Ok(match newest {
         Some(c) => s.accept(c),
         None => None,
