@@ -3,20 +3,14 @@
 //! outputs, wait for the newest input, stop on a signal, time each hop, and say what the
 //! process waits for.
 //!
-//! A node loop is then a handful of lines:
+//! A node loop is then a handful of lines. This one is a whole controller that fills every
+//! field of the wire contract (`run_id` and `state_seq` from the state, its own `seq`,
+//! `controller_id`, the stamps, τ1 = 0; `publish_stamped` notifies after sending), leaves the
+//! run's last state unanswered and says goodbye (`ipc/examples/controller_loop.rs`, which a
+//! test runs against a real-time plant):
 //!
 //! ```no_run
-//! # use common::msg::{PlantState, TorqueCmd};
-//! # use ipc::{node::{Node, Next}, service::Domain};
-//! # fn main() -> Result<(), ipc::IpcError> {
-//! let mut node = Node::join(&Domain::unique("doc"), "controller")?;
-//! let states = node.input::<PlantState>()?;
-//! let torques = node.output::<TorqueCmd>()?;
-//! while let Next::Input(state) = node.next(&states)? {
-//!     node.hop("state_to_controller", state.stamp_publish_ns, ipc::monotonic_ns());
-//!     torques.publish(&TorqueCmd { state_seq: state.seq, ..Default::default() })?;
-//! }
-//! # Ok(()) }
+#![doc = include_str!("../examples/controller_loop.rs")]
 //! ```
 //!
 //! Waiting is in slices of [`Node::SLICE`], so SIGINT/SIGTERM (caught by iceoryx2, see the

@@ -15,12 +15,7 @@ pub fn workspace_root() -> PathBuf {
 /// binary is found next to the running test: tests run from `target/<profile>/deps/`, binaries
 /// live in `target/<profile>/`. Panics with the command to run when it has not been built.
 pub fn bin(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().expect("cannot find the running test executable");
-    let mut dir = exe.parent().map(PathBuf::from).unwrap_or_default();
-    if dir.ends_with("deps") {
-        dir.pop();
-    }
-    let path = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    let path = bin_dir().join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
     assert!(
         path.is_file(),
         "the `{name}` binary is missing at {}: build it first with the same profile, e.g. \
@@ -28,6 +23,32 @@ pub fn bin(name: &str) -> PathBuf {
         path.display()
     );
     path
+}
+
+/// An example program built by this workspace, e.g. `example("controller_loop")`: examples
+/// live in `target/<profile>/examples/` (built by `cargo build --all-targets`). Panics with
+/// the command to run when it has not been built.
+pub fn example(name: &str) -> PathBuf {
+    let bin = bin_dir()
+        .join("examples")
+        .join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        bin.is_file(),
+        "the example `{name}` is missing at {}: build it first with the same profile, e.g. \
+         `cargo build --release --workspace --all-targets` (or run `bash scripts/test.sh`)",
+        bin.display()
+    );
+    bin
+}
+
+/// Where the binaries of the running test's profile are (`target/<profile>/`).
+fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("cannot find the running test executable");
+    let mut dir = exe.parent().map(PathBuf::from).unwrap_or_default();
+    if dir.ends_with("deps") {
+        dir.pop();
+    }
+    dir
 }
 
 /// The Python interpreter with Pinocchio, from `BIPED_PYTHON`. Panics (a test failure, never a
