@@ -1002,6 +1002,100 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_topic_table_names_each_service_once_with_its_notify_service() {
+        let mut paths: Vec<_> = Topic::ALL.iter().map(|t| t.spec().path).collect();
+        let mut shorts: Vec<_> = Topic::ALL.iter().map(|t| t.spec().short).collect();
+        paths.sort();
+        paths.dedup();
+        shorts.sort();
+        shorts.dedup();
+        assert_eq!(
+            (paths.len(), shorts.len()),
+            (Topic::ALL.len(), Topic::ALL.len())
+        );
+        for t in Topic::ALL {
+            let s = t.spec();
+            assert_eq!(s.notify_path, format!("{}/notify", s.path), "{t:?}");
+            assert!(s.qos.history <= s.qos.buffer, "{t:?}");
+            assert!(
+                s.qos.max_publishers >= 2,
+                "{t:?}: a replacement publisher must fit"
+            );
+            assert_eq!(
+                (
+                    s.notify.max_notifiers,
+                    s.notify.max_listeners,
+                    s.notify.max_nodes
+                ),
+                (s.qos.max_publishers, s.qos.max_subscribers, s.qos.max_nodes),
+                "{t:?}: every publisher notifies, every subscriber may listen"
+            );
+            assert!(s.notify.event_id <= s.notify.event_id_max_value);
+            assert_eq!(Qos::of(t), s.qos);
+        }
+        assert_eq!(Topic::CameraImage.spec().payload, Payload::U8Slice);
+    }
+
+    #[test]
+    fn a_contract_missing_a_topics_message_or_a_joint_is_refused() {
+        let joints = |n: usize| JointMap {
+            doc: "",
+            leg_swap: vec![],
+            right_support: (0..n)
+                .map(|index| JointSpec {
+                    index,
+                    name: crate::joints::joint_name(index),
+                    role: crate::joints::ROLES[index],
+                    parent_link: String::new(),
+                    child_link: String::new(),
+                    lower: 0.0,
+                    upper: 0.0,
+                    torque_limit: 0.0,
+                })
+                .collect(),
+            left_support: vec![],
+        };
+        assert_eq!(
+            contract([], joints(17)).expect_err("no Truth"),
+            ContractError::MissingMessage {
+                topic: "truth",
+                message: "Truth"
+            }
+        );
+        let truth = MessageSpec {
+            type_name: "biped::v2::Truth",
+            size: 0,
+            align: 8,
+            doc: String::new(),
+            fields: vec![],
+        };
+        let err = contract([truth], joints(17)).expect_err("no left table");
+        assert_eq!(
+            err,
+            ContractError::Joints {
+                side: "left",
+                len: 0
+            }
+        );
+        assert!(err.to_string().contains("left-support"), "{err}");
+    }
+
+    #[test]
+    fn type_names_are_matched_to_message_names_whole() {
+        assert!(names_message("biped::v2::PlantState", "PlantState"));
+        assert!(!names_message("biped::v2::PlantState", "State"));
+        assert!(!names_message("State", "State"));
+        assert_eq!(
+            crate::msg::PlantState::TYPE_NAME,
+            format!("biped::v{WIRE_VERSION}::PlantState")
+        );
+        assert_eq!(
+            crate::terms::TermsRecord::TYPE_NAME,
+            format!("biped::v{WIRE_VERSION}::ControllerTerms")
+        );
+    }
+
+    #[test]
     fn doc_lines_join_into_paragraphs() {
         assert_eq!(clean_doc(" a\n b\n\n c\n"), "a b\n\nc");
         assert_eq!(clean_doc(""), "");

@@ -692,6 +692,19 @@ mod tests {
     }
 
     #[test]
+    fn each_message_doc_names_its_topics_service() {
+        use crate::contract::OnTopic;
+        fn check<M: Described + OnTopic>() {
+            let service = format!("`{{domain}}/{}`", M::TOPIC.spec().path);
+            assert!(M::DOC.contains(&service), "{} doc: {service}", M::TYPE_NAME);
+        }
+        check::<PlantState>();
+        check::<TorqueCmd>();
+        check::<HeadPose>();
+        check::<FrameHeader>();
+    }
+
+    #[test]
     fn torque_validation_names_the_joint() {
         let mut cmd = TorqueCmd::default();
         assert_eq!(cmd.validate(), Ok(()));

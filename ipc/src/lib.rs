@@ -17,6 +17,10 @@
 //!
 //! # Service settings ([`Qos`]) and why
 //!
+//! The values are each topic's entry of the table [`common::contract::Topic::spec`] (with the
+//! settings of its notify service, [`NotifyQos`]), which the contract (`wire.json`, the C
+//! header) is made from; the reasons:
+//!
 //! - **Safe overflow on, every topic**: a full subscriber buffer drops its *oldest*
 //!   sample instead of blocking the publisher. A frozen or dead controller can therefore
 //!   never block the plant's `publish`, and a slow vision process never blocks anyone.
@@ -742,8 +746,8 @@ fn port_error(port: &'static str, service: &str, e: impl Debug) -> IpcError {
     }
 }
 
-/// How our side of a fixed-size topic is named in errors: "`biped::v2::PlantState` (344
-/// bytes)".
+/// How our side of a fixed-size topic is named in errors: its type name and size, e.g.
+/// "`biped::v2::PlantState` (352 bytes)".
 fn describe_message<M: Message>() -> String {
     // SAFETY: reading the derive-generated constant name.
     let name = unsafe { <M as ZeroCopySend>::type_name() };
@@ -996,7 +1000,7 @@ mod tests {
             .expect_err("refused");
         let text = err.to_string();
         assert!(text.contains("biped::v1::PlantState"), "{text}");
-        assert!(text.contains("biped::v2::PlantState"), "{text}");
+        assert!(text.contains(PlantState::TYPE_NAME), "{text}");
         assert!(
             text.contains("8 bytes") && text.contains("352 bytes"),
             "{text}"

@@ -5,10 +5,10 @@
 //!
 //! | topic | content | rate |
 //! |---|---|---|
-//! | `/plant/state` | `biped::v2::PlantState`, as published | every period |
-//! | `/controller/torque` | `biped::v2::TorqueCmd`, each command received | every period |
+//! | `/plant/state` | `PlantState`, as published | every period |
+//! | `/controller/torque` | `TorqueCmd`, each command received | every period |
 //! | `/plant/sim` | [`SimRecord`]: what only the simulator knows (base, applied torque, head, contact forces); with the state of the same seq, a [`LogRecord`] (→ `log.csv`, [`log_records`]) | every `run.log_every` periods |
-//! | `/vision/psi` | `biped::v2::HeadPose`, each ψ (camera or motion capture) | the camera rate |
+//! | `/vision/psi` | `HeadPose`, each ψ (camera or motion capture) | the camera rate |
 //! | `/eval/truth` | [`Truth`] at each frame's state (replay re-renders frames from it) | the camera rate |
 //! | `/events` | `foxglove.Log`: support switches, fallbacks, rejections, the end | as they happen |
 //! | `/tf` | `foxglove.FrameTransforms`, world → every link (the URDF's names) | `run.frame_rate` |

@@ -12,7 +12,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use biped_tests::{assert_no_leftovers, bin, config_with, domain, read_json, test_dir, Proc};
-use common::msg::{state_flags as f, torque_flags, PlantState, TorqueCmd};
+use common::msg::{state_flags as f, torque_flags, PlantState, TorqueCmd, NO_SEQ};
 use ipc::{Participant, WaitStrategy};
 
 fn plant(cfg: &str, dom: &str, dir: &Path, mode: &str) -> Proc {
@@ -285,6 +285,23 @@ fn every_state_flag_is_set_when_it_should_be_and_only_then() {
     assert_eq!(carrying(&states, f::FALLEN), vec![last.seq]);
     assert_eq!(carrying(&states, f::SHUTDOWN), vec![last.seq]);
     assert!(carrying(&states, f::DIVERGED).is_empty());
+    // torque_seq_applied: NO_SEQ (and no stamp) exactly on the states of a step the fallback
+    // drove, and on the first; otherwise the seq of a command the plant took, stamped when it
+    // took it.
+    assert_eq!(states[0].torque_seq_applied, NO_SEQ);
+    for s in &states[1..] {
+        let fallback = has(s, f::FALLBACK_ACTIVE);
+        assert_eq!(s.torque_seq_applied == NO_SEQ, fallback, "state {}", s.seq);
+        assert_eq!(s.stamp_torque_applied_ns == 0, fallback, "state {}", s.seq);
+        if !fallback {
+            assert!(
+                cmds.iter().any(|c| c.seq == s.torque_seq_applied),
+                "state {} says command {} was applied, which the plant never took",
+                s.seq,
+                s.torque_seq_applied
+            );
+        }
+    }
     assert_no_leftovers(&dom);
 }
 

@@ -626,6 +626,10 @@ impl Session {
         self.summary.fallback_entries = self.fallback.entries;
         let mut last = state_message(&self.plant, self.run_id, self.summary.periods);
         last.flags |= state_flags::SHUTDOWN | self.step_flags;
+        if let Some((seq, at)) = self.applied.take() {
+            last.torque_seq_applied = seq;
+            last.stamp_torque_applied_ns = at;
+        }
         if self.args.mode == Mode::Lockstep {
             last.flags |= state_flags::LOCKSTEP;
         }
