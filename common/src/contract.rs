@@ -921,17 +921,28 @@ pub fn markdown(contract: &Contract) -> String {
     }
     m += "\n## Constants\n\n";
     for (group, consts) in &contract.constants {
+        let value = |c: &Constant| {
+            if c.value > 0xffff && c.value != u64::MAX {
+                format!("{:#x}", c.value)
+            } else {
+                c.value.to_string()
+            }
+        };
+        if consts.iter().all(|c| c.doc.is_empty()) {
+            // Enum codes: their meaning is the field's (see Messages).
+            let codes: Vec<_> = consts
+                .iter()
+                .map(|c| format!("`{}` = {}", c.name, value(c)))
+                .collect();
+            let _ = writeln!(m, "**{group}**: {}.\n", codes.join(", "));
+            continue;
+        }
         let _ = writeln!(
             m,
             "**{group}**\n\n| name | value | meaning |\n|---|---|---|"
         );
         for c in consts {
-            let value = if c.value > 0xffff && c.value != u64::MAX {
-                format!("{:#x}", c.value)
-            } else {
-                c.value.to_string()
-            };
-            let _ = writeln!(m, "| `{}` | {value} | {} |", c.name, cell(&c.doc));
+            let _ = writeln!(m, "| `{}` | {} | {} |", c.name, value(c), cell(&c.doc));
         }
         m += "\n";
     }
