@@ -39,7 +39,7 @@ fn assert_current(path: &str, emitted: &str) {
             .lines()
             .zip(emitted.lines())
             .position(|(a, b)| a != b)
-            .map_or_else(|| file.lines().count().min(emitted.lines().count()), |i| i);
+            .unwrap_or_else(|| file.lines().count().min(emitted.lines().count()));
         panic!(
             "{path} is not what `biped contract` emits (first difference at line {}): run \
              `{REGENERATE}`",
@@ -92,9 +92,9 @@ fn each_supports_joint_map_is_the_others_with_the_legs_swapped() {
         })
         .collect();
     assert_eq!(swap, common::joints::LEG_SWAP.to_vec());
-    for i in 1..17 {
+    for (i, r) in right.iter().enumerate().skip(1) {
         let to = swap.iter().find(|(f, _)| *f == i).map_or(i, |&(_, t)| t);
-        let (r, l) = (&right[i], &left[to]);
+        let l = &left[to];
         assert_eq!(joint(r), joint(l), "joint{} ↔ joint{}", i + 1, to + 1);
         assert_eq!(num(r, "torque_limit"), num(l, "torque_limit"));
         assert!(num(r, "torque_limit") > 0.0, "joint{} is actuated", i + 1);
