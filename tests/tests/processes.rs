@@ -335,11 +335,7 @@ fn a_vision_process_started_far_along_the_course_resumes_at_the_saved_psi() {
         .filter(|p| p.valid != 0 && p.t_sim_capture > kill_t + 0.2)
         .filter_map(|p| {
             let t = truth.get(&p.state_seq)?;
-            let h = vision::pose_of(&common::msg::HeadPose {
-                position: t.head_position,
-                orientation: t.head_orientation,
-                ..p
-            });
+            let h = common::msg::pose_from_wire(t.head_position, t.head_orientation);
             Some(vision::psi_error(&p, &(w_t_r.inverse() * h)).0)
         })
         .collect();

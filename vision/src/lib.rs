@@ -42,9 +42,7 @@ pub use camera::{
 pub use config::{EstimatorKind, EstimatorSection};
 pub use estimate::{Estimate, Estimator, EstimatorConfig, GaSettings, InvalidReason, Work};
 pub use estimator::PoseEstimator;
-pub use pipeline::{
-    pose_of, psi_error, InProcessCamera, PsiErrorStats, PsiRecord, Tracker, TrackerWork,
-};
+pub use pipeline::{psi_error, InProcessCamera, PsiErrorStats, PsiRecord, Tracker, TrackerWork};
 
 /// A head pose estimate as it goes on the wire: position in m and orientation as a unit
 /// quaternion (w, x, y, z), both of the target frame Σ_R seen from the head camera frame.

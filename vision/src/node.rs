@@ -28,7 +28,7 @@ use ipc::node::{Next, Node};
 use ipc::service::{Domain, Topic};
 use serde::Serialize;
 
-use crate::pipeline::{pose_of, Tracker};
+use crate::pipeline::Tracker;
 use crate::resume::{PoseFile, PoseSaver};
 
 /// `vision run`.
@@ -82,7 +82,7 @@ pub struct Summary {
 fn resume(tracker: &mut Tracker, file: &PoseFile, h: &FrameHeader, summary: &mut Summary) {
     match file.load(h.run_id) {
         Ok(Some(p)) => {
-            tracker.start_from(pose_of(&p.as_head_pose()));
+            tracker.start_from(p.as_head_pose().pose());
             summary.resumed += 1;
             eprintln!(
                 "vision: joining the run at t = {:.3} s: the search starts at the ψ saved at t = {:.3} s ({})",

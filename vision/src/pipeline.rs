@@ -469,20 +469,10 @@ impl InProcessCamera {
     }
 }
 
-/// ψ of a message as an isometry R_T_H (the head's pose in Σ_R).
-pub fn pose_of(msg: &HeadPose) -> Isometry3<f64> {
-    let [w, x, y, z] = msg.orientation;
-    let p = msg.position;
-    Isometry3::from_parts(
-        Translation3::new(p[0], p[1], p[2]),
-        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)),
-    )
-}
-
 /// Position error (m) and rotation error (rad) of a message's estimate against the true head
 /// pose in Σ_R, `truth` = R_T_H (evaluation only).
 pub fn psi_error(msg: &HeadPose, truth: &Isometry3<f64>) -> (f64, f64) {
-    let est = pose_of(msg);
+    let est = msg.pose();
     (
         (est.translation.vector - truth.translation.vector).norm(),
         est.rotation.angle_to(&truth.rotation),

@@ -215,6 +215,9 @@ struct Session {
     /// The link is back after `--cut-link`: wait for every answer until a controller has the
     /// robot again.
     rejoin: bool,
+    /// The controller's command applied in the step that produces the next state, and when
+    /// it was taken (`CLOCK_MONOTONIC` ns); `None` when the fallback drove the step.
+    applied: Option<(u64, u64)>,
 }
 
 /// Run the plant process until the run's end, a fall, an error or a signal.
@@ -342,6 +345,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         rejected_now: false,
         cut,
         rejoin: false,
+        applied: None,
     };
     session.summary.run_id = session.run_id;
     eprintln!(
@@ -491,8 +495,9 @@ impl Session {
         if self.args.mode == Mode::Lockstep {
             msg.flags |= state_flags::LOCKSTEP;
         }
-        if let Some(r) = &self.last {
-            msg.torque_seq_applied = r.cmd.seq;
+        if let Some((seq, at)) = self.applied.take() {
+            msg.torque_seq_applied = seq;
+            msg.stamp_torque_applied_ns = at;
         }
         self.ports.state.publish_stamped(msg)?;
         log.state(msg)?;
@@ -587,6 +592,7 @@ impl Session {
     /// The torque of this period, the controller's or the fallback's, as the supervisor
     /// decides from what arrived; its changes said and logged.
     fn decide(&mut self, cmd: Option<TorqueCmd>, state: &PlantState, log: &Recorder) -> Drive {
+        let mut offered = None;
         let answer = match cmd {
             Some(c) if c.flags & torque_flags::SHUTDOWN != 0 => {
                 eprintln!("plant: controller {} shut down", c.controller_id);
@@ -598,12 +604,14 @@ impl Session {
                     cmd: c,
                     at: Instant::now(),
                 });
+                offered = Some(c.seq);
                 Answer::Torque(c.tau)
             }
             // Real time: the newest torque stays in force until it is older than
             // `fallback_after`.
             None => match &self.last {
                 Some(r) if self.args.mode == Mode::Realtime && r.at.elapsed() < self.silence => {
+                    offered = Some(r.cmd.seq);
                     Answer::Torque(r.cmd.tau)
                 }
                 _ if self.rejected_now => Answer::Rejected,
@@ -612,6 +620,9 @@ impl Session {
         };
         self.rejected_now = false;
         let d = self.fallback.decide(answer, state);
+        self.applied = offered
+            .filter(|_| !d.fallback)
+            .map(|seq| (seq, monotonic_ns()));
         let t = state.t_sim;
         match d.change {
             Some(Change::Entered(cause)) => {
@@ -667,6 +678,10 @@ impl Session {
         };
         let mut last = plant.state_message(self.run_id, self.summary.periods);
         last.flags |= state_flags::SHUTDOWN | self.step_flags;
+        if let Some((seq, at)) = self.applied.take() {
+            last.torque_seq_applied = seq;
+            last.stamp_torque_applied_ns = at;
+        }
         if self.args.mode == Mode::Lockstep {
             last.flags |= state_flags::LOCKSTEP;
         }
