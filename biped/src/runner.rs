@@ -225,9 +225,8 @@ impl Runner {
     /// The same on another body (plant and controller alike; `biped identify` varies it).
     pub fn with_humanoid(cfg: &RunConfig, humanoid: Humanoid) -> Result<Self> {
         let plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
-        let built =
-            controller::registry::build(&cfg.controller, &humanoid, &cfg.scene, cfg.plant.dt)
-                .context("controller")?;
+        let built = controller::registry::build(&cfg.controller, &humanoid, &cfg.scene)
+            .context("controller")?;
         let law = (built.make)().context("controller")?;
         let link_order = link_orders(&humanoid);
         let psi_source = PsiFeed::new(&cfg.camera, &cfg.course, &cfg.estimator, &cfg.scene)?;
@@ -416,6 +415,9 @@ impl sim::Driver for InProcess<'_> {
     ) -> Result<Option<sim::Drive>> {
         let truth_msg = Truth::of(plant, 0, k);
         let truth = truth_msg.head();
+        if k.is_multiple_of(self.every) {
+            state.flags |= common::msg::state_flags::PSI_DUE;
+        }
         self.log.state(state)?;
         if k.is_multiple_of(self.every) {
             let psi = self.psi_source.capture(&truth, k, state.t_sim);

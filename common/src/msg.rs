@@ -93,6 +93,11 @@ wire_constants! {
         TORQUE_CLAMPED = 1 << 4;
         /// The plant runs in lockstep mode (waits for the torque answering each state).
         LOCKSTEP = 1 << 5;
+        /// A ψ of this state is coming: the plant captures a camera frame (or the motion
+        /// capture's ψ) at it — every state at `camera.rate_hz = 0`, else every
+        /// 1/(rate·dt)-th. A controller that waits for the ψ of the states it is due for
+        /// waits at these.
+        PSI_DUE = 1 << 6;
         /// The plant ends its run; this is the run's last state (published after the last
         /// period, not integrated further). Do not answer it: a peer that outlives the run
         /// waits for a state of a new `run_id`, where every `seq` starts again at 0.

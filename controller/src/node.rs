@@ -4,8 +4,8 @@
 //!
 //! Waiting: inputs spin 20 µs, then sleep on their iceoryx2 event, so an idle controller frees
 //! the core (three processes share 2 cores here) while a lockstep answer still goes out within
-//! microseconds. With `--psi-wait-ms N`, a state for which a ψ is due (every state with
-//! `camera.rate_hz = 0`, else every 1/(rate·dt)-th) waits up to N ms for the ψ of that very
+//! microseconds. With `--psi-wait-ms N`, a state for which a ψ is due (flagged `PSI_DUE` by
+//! the plant) waits up to N ms for the ψ of that very
 //! state (lockstep: deterministic); the first ψ is waited for without limit. Otherwise the
 //! newest ψ received is used.
 //!
@@ -127,9 +127,8 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     }
     cfg.validate(None)
         .with_context(|| format!("config {}", file.origin))?;
-    let dt = file.control_period()?;
     let humanoid = model::Humanoid::default_model()?;
-    let built = crate::registry::build(&cfg, &humanoid, &file.scene, dt)?;
+    let built = crate::registry::build(&cfg, &humanoid, &file.scene)?;
     serve(
         &args.host,
         &file,
@@ -162,13 +161,6 @@ pub fn serve(
     stand_after: f64,
     psi_max_age: f64,
 ) -> Result<Summary> {
-    let dt = file.control_period()?;
-    let rate: f64 = file
-        .camera
-        .get("rate_hz")
-        .and_then(|v| v.as_float())
-        .unwrap_or(0.0);
-    let every = common::config::frame_every(rate, dt);
     let domain =
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
     let mut law = make_law()?;
@@ -228,6 +220,7 @@ pub fn serve(
                 law = make_law()?;
             }
             standby.reset();
+            standby.at_least(state.dt);
             run = Some(state.run_id);
             newest_psi = None;
             summary.runs += 1;
@@ -259,7 +252,7 @@ pub fn serve(
             }
         }
         if args.psi_wait_ms > 0
-            && state.seq.is_multiple_of(every)
+            && state.flags & state_flags::PSI_DUE != 0
             && newest_psi.is_none_or(|p| p.state_seq < state.seq)
         {
             let first = newest_psi.is_none();

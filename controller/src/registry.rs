@@ -19,7 +19,8 @@ pub struct Built {
     /// Makes a fresh instance.
     pub make: MakeLaw,
     /// Hand the joints to the balance law when the newest valid ψ is older than this, s of
-    /// simulated time (0: never): the host's default for `--stand-after`.
+    /// simulated time (0: never; the host makes it at least one control period): the host's
+    /// default for `--stand-after`.
     pub stand_after: f64,
     /// How old a ψ still counts as fresh for the host's standby, s.
     pub psi_max_age: f64,
@@ -31,9 +32,8 @@ pub struct Law {
     pub name: &'static str,
     /// What it does, in a line.
     pub about: &'static str,
-    /// Builds it from `[controller]`, on the robot `humanoid` in the world `scene`, with the
-    /// control period `dt` s.
-    pub build: fn(&ControllerConfig, &Humanoid, &Scene, f64) -> Result<Built>,
+    /// Builds it from `[controller]`, on the robot `humanoid` in the world `scene`.
+    pub build: fn(&ControllerConfig, &Humanoid, &Scene) -> Result<Built>,
 }
 
 /// Every law the controller process knows.
@@ -41,12 +41,12 @@ pub const LAWS: &[Law] = &[
     Law {
         name: "vla",
         about: "the paper's Visual Lifting Approach with our gait terms ([controller.vla])",
-        build: |c, h, scene, dt| {
+        build: |c, h, scene| {
             let cfg = c.vla.clone();
             let (h, scene) = (h.clone(), scene.clone());
             Vla::new(h.clone(), cfg.clone(), &scene)?;
             Ok(Built {
-                stand_after: crate::standby::default_stand_after(cfg.psi_max_age, dt),
+                stand_after: cfg.psi_max_age,
                 psi_max_age: cfg.psi_max_age,
                 make: Box::new(move || Ok(Box::new(Vla::new(h.clone(), cfg.clone(), &scene)?))),
             })
@@ -55,7 +55,7 @@ pub const LAWS: &[Law] = &[
     Law {
         name: "stand",
         about: "stand: the balance law lands a free foot, settles and stands ([controller.stand])",
-        build: |c, h, _, _| {
+        build: |c, h, _| {
             let (cfg, h) = (c.stand.clone(), h.clone());
             Balance::new(h.clone(), cfg.clone())?;
             Ok(Built {
@@ -69,7 +69,7 @@ pub const LAWS: &[Law] = &[
         name: "posture",
         about: "hold the first observed posture with a PD (falls within seconds: no balance; \
                 for comparison) ([controller.posture])",
-        build: |c, _, _, _| {
+        build: |c, _, _| {
             let gain = c.posture.gain;
             Ok(Built {
                 stand_after: 0.0,
@@ -94,6 +94,6 @@ pub fn names() -> String {
 }
 
 /// The law `[controller] law` names, built from its section.
-pub fn build(cfg: &ControllerConfig, humanoid: &Humanoid, scene: &Scene, dt: f64) -> Result<Built> {
-    (find(&cfg.law)?.build)(cfg, humanoid, scene, dt)
+pub fn build(cfg: &ControllerConfig, humanoid: &Humanoid, scene: &Scene) -> Result<Built> {
+    (find(&cfg.law)?.build)(cfg, humanoid, scene)
 }

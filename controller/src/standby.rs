@@ -107,6 +107,14 @@ impl Standby {
         self.stand.is_some()
     }
 
+    /// Makes `stand_after` at least the control period `dt` s (unless 0: never): a ψ one
+    /// period old is never lost.
+    pub fn at_least(&mut self, dt: f64) {
+        if self.stand_after > 0.0 && dt.is_finite() {
+            self.stand_after = self.stand_after.max(dt);
+        }
+    }
+
     /// Forget the run (a new plant run starts).
     pub fn reset(&mut self) {
         self.stand = None;

@@ -13,7 +13,6 @@
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use common::config::DEFAULT_DT;
 use common::Scene;
 
 /// Built-in configurations, by name (`--config paper`).
@@ -115,25 +114,6 @@ pub struct ConfigFile {
 }
 
 impl ConfigFile {
-    /// The control period `plant.dt`, s: what every process paces itself by. The plant owns
-    /// the key; the controller and the vision process read it from the same file.
-    pub fn control_period(&self) -> Result<f64, ConfigError> {
-        let dt = match self.plant.get("dt") {
-            None => DEFAULT_DT,
-            Some(v) => v.as_float().ok_or_else(|| ConfigError {
-                origin: self.origin.clone(),
-                message: format!("`plant.dt` = {v}: must be a number of seconds"),
-            })?,
-        };
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(ConfigError {
-                origin: self.origin.clone(),
-                message: format!("`plant.dt` = {dt}: must be a finite period > 0 s"),
-            });
-        }
-        Ok(dt)
-    }
-
     /// Parse TOML text; `origin` names the source in messages.
     pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
         let mut f: ConfigFile = toml::from_str(text).map_err(|e| ConfigError {

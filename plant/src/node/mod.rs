@@ -495,6 +495,9 @@ impl Session {
         if self.args.mode == Mode::Lockstep {
             msg.flags |= state_flags::LOCKSTEP;
         }
+        if k.is_multiple_of(self.every) {
+            msg.flags |= state_flags::PSI_DUE;
+        }
         if let Some((seq, at)) = self.applied.take() {
             msg.torque_seq_applied = seq;
             msg.stamp_torque_applied_ns = at;
