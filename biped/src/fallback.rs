@@ -147,7 +147,12 @@ pub fn run_gap_probed(
     let walk = || Vla::new(humanoid.clone(), cfg.controller.vla.clone(), &cfg.scene);
     let mut before = walk().context("controller")?;
     let mut after: Option<Vla> = None;
-    let mut sup = Supervisor::new(humanoid.clone(), cfg.plant.fallback.clone(), gap.ramp)?;
+    let mut sup = Supervisor::new(
+        humanoid.clone(),
+        cfg.plant.fallback.clone(),
+        gap.ramp,
+        cfg.plant.settle_limit,
+    )?;
     Handover::new(gap.ramp_out)?; // checked before the run
     let dt = plant.config().dt;
     let periods = |t: f64| (t / dt).round() as u64;

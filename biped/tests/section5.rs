@@ -3,10 +3,10 @@
 
 use biped::body::{Body, Param, PARAMS};
 use biped::report::{cycles, mean_period, range};
-use measure::bench::median;
 use biped::runner::Series;
 use biped::RunConfig;
 use common::Side;
+use measure::bench::median;
 
 /// A sinusoid of amplitude `a` and period `p` whose mean jumps by `jump` at t = 5 s.
 fn series(a: f64, p: f64, jump: f64) -> Series {

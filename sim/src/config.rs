@@ -81,6 +81,11 @@ pub struct PlantConfig {
     /// torque applied is continuous, the offset fades to zero over this time; 0 switches at
     /// once).
     pub fallback_ramp: f64,
+    /// Plant process: the longest the fallback's balance law keeps the robot from a
+    /// controller that answers while it is still settling, s of simulated time from the
+    /// takeover; then the controller takes the robot back anyway (counted,
+    /// `settle_limit_handbacks` in `summary.json`). `inf`: only once the law is at rest.
+    pub settle_limit: f64,
     /// The fallback's balance law (`[plant.fallback]`, [`laws::BalanceConfig`]): the gains it
     /// lands a free foot, settles and stands with.
     pub fallback: laws::BalanceConfig,
@@ -116,6 +121,7 @@ impl Default for PlantConfig {
             fallback_pace: FallbackPace::Realtime,
             max_catch_up: 0.05,
             fallback_ramp: 0.1,
+            settle_limit: 5.0,
             fallback: laws::BalanceConfig::default(),
         }
     }
@@ -169,6 +175,13 @@ impl PlantConfig {
                 "fallback_ramp",
                 self.fallback_ramp,
                 "must be a finite duration >= 0 s",
+            );
+        }
+        if self.settle_limit.is_nan() || self.settle_limit <= 0.0 {
+            return bad(
+                "settle_limit",
+                self.settle_limit,
+                "must be a duration > 0 s (inf: no limit)",
             );
         }
         if self.solver_iterations == 0 {

@@ -58,6 +58,10 @@ pub enum Change {
     HeldBack,
     /// A controller took the robot back.
     Left,
+    /// A controller took the robot back although the balance law was still settling: it had
+    /// held the robot for `plant.settle_limit` (counted,
+    /// [`Supervisor::settle_limit_handbacks`]).
+    LeftAtSettleLimit,
 }
 
 /// Why the fallback took over.
@@ -83,6 +87,16 @@ impl Cause {
     }
 }
 
+/// Whether a controller that answers may take the robot back.
+enum Leave {
+    /// Yes: the balance law is at rest (or only covered a rejected command).
+    Now,
+    /// Yes, though the balance law is still settling: the settle limit is up.
+    AtLimit,
+    /// No: the balance law is settling.
+    NotYet,
+}
+
 /// The fallback supervisor's state across periods.
 pub struct Supervisor {
     /// The controller's model of the robot (the nominal one, not the simulator's).
@@ -102,12 +116,29 @@ pub struct Supervisor {
     pub periods: u64,
     /// A controller's answer has been held back since it last took over (said once).
     held_back: bool,
+    /// Simulated time (s) after a takeover from which a controller that answers takes the
+    /// robot back even while the balance law is settling (`plant.settle_limit`; +∞: never).
+    settle_limit: f64,
+    /// Simulated time of the last takeover, s.
+    entered_at: f64,
+    /// Hand-backs at `settle_limit`, the balance law still settling.
+    pub settle_limit_handbacks: u64,
 }
 
 impl Supervisor {
     /// The balance fallback for `humanoid` with `gains` (`[plant.fallback]`), handing torques
-    /// over in `ramp` seconds (`plant.fallback_ramp`).
-    pub fn new(humanoid: Humanoid, gains: BalanceConfig, ramp: f64) -> Result<Self> {
+    /// over in `ramp` seconds (`plant.fallback_ramp`) and handing the robot back to a
+    /// controller that answers at the latest `settle_limit` seconds of simulated time after a
+    /// takeover, settled or not (`plant.settle_limit`; +∞: only once settled).
+    pub fn new(
+        humanoid: Humanoid,
+        gains: BalanceConfig,
+        ramp: f64,
+        settle_limit: f64,
+    ) -> Result<Self> {
+        if settle_limit.is_nan() || settle_limit <= 0.0 {
+            anyhow::bail!("settle limit {settle_limit} s: must be a duration > 0 s (or inf)");
+        }
         Balance::new(humanoid.clone(), gains.clone())?;
         Ok(Self {
             humanoid,
@@ -119,6 +150,9 @@ impl Supervisor {
             entries: 0,
             periods: 0,
             held_back: false,
+            settle_limit,
+            entered_at: 0.0,
+            settle_limit_handbacks: 0,
         })
     }
 
@@ -148,8 +182,8 @@ impl Supervisor {
     /// it has just taken the robot back), or the balance law's when the controller shut down,
     /// was rejected or is silent, or while the balance law, in charge, is still settling
     /// ([`Balance::settling`]: a controller that answers then is held back and answers again
-    /// next period; a new controller starts a fresh law at every state flagged
-    /// `FALLBACK_ACTIVE`).
+    /// next period, up to the settle limit after the takeover; a new controller starts a fresh
+    /// law at every state flagged `FALLBACK_ACTIVE`).
     pub fn decide(&mut self, answer: Answer, state: &PlantState) -> Decision {
         let mut change = None;
         let offered = match answer {
@@ -160,18 +194,30 @@ impl Supervisor {
             }
             Answer::Rejected | Answer::Silent => None,
         };
-        let taken = offered.filter(|_| {
-            let may = self.may_leave();
-            if !may && !self.held_back {
-                self.held_back = true;
-                change = Some(Change::HeldBack);
+        let mut at_limit = false;
+        let taken = offered.filter(|_| match self.may_leave(state.t_sim) {
+            Leave::Now => true,
+            Leave::AtLimit => {
+                at_limit = true;
+                true
             }
-            may
+            Leave::NotYet => {
+                if !self.held_back {
+                    self.held_back = true;
+                    change = Some(Change::HeldBack);
+                }
+                false
+            }
         });
         match taken {
             Some(tau) => {
                 if self.leave(state.t_sim) {
-                    change = Some(Change::Left);
+                    change = Some(if at_limit {
+                        self.settle_limit_handbacks += 1;
+                        Change::LeftAtSettleLimit
+                    } else {
+                        Change::Left
+                    });
                 }
                 Decision {
                     tau: self.controller(state, &tau),
@@ -214,6 +260,7 @@ impl Supervisor {
         // Checked by `new`: the gains are valid.
         self.law = Balance::new(self.humanoid.clone(), self.gains.clone()).ok();
         self.held_back = false;
+        self.entered_at = state.t_sim;
         self.hand.begin(state.t_sim);
         if cause == Cause::Rejected {
             return None;
@@ -223,10 +270,17 @@ impl Supervisor {
         Some(Change::Entered(cause))
     }
 
-    /// Whether a controller that answers may take the robot back now: not while the balance
-    /// law is settling.
-    fn may_leave(&self) -> bool {
-        self.cause == Some(Cause::Rejected) || !self.law.as_ref().is_some_and(Balance::settling)
+    /// Whether a controller that answers may take the robot back at `t_sim` (s): not while
+    /// the balance law is settling, unless it has held the robot for the settle limit.
+    fn may_leave(&self, t_sim: f64) -> Leave {
+        if self.cause == Some(Cause::Rejected) || !self.law.as_ref().is_some_and(Balance::settling)
+        {
+            Leave::Now
+        } else if t_sim - self.entered_at >= self.settle_limit {
+            Leave::AtLimit
+        } else {
+            Leave::NotYet
+        }
     }
 
     /// Hands back to a controller at time `t_sim` (s): its next torque starts from the one

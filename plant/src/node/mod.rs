@@ -138,6 +138,9 @@ pub struct Summary {
     pub fallback_periods: u64,
     /// Times the fallback took over (silence or a controller's SHUTDOWN).
     pub fallback_entries: u64,
+    /// Times a controller took the robot back at `plant.settle_limit`, the fallback's balance
+    /// law still settling.
+    pub settle_limit_handbacks: u64,
     /// Torque messages rejected, all reasons.
     pub rejected_torques: u64,
     /// Rejected: an entry NaN or ±Inf.
@@ -318,6 +321,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             Humanoid::default_model()?,
             cfg.fallback.clone(),
             cfg.fallback_ramp,
+            cfg.settle_limit,
         )?,
         summary: Summary {
             mode: Some(args.mode),
@@ -632,6 +636,19 @@ impl Session {
                 log.event(t, Level::Info, "a controller answers again; fallback ends");
                 self.rejoin = false;
             }
+            Some(Change::LeftAtSettleLimit) => {
+                let limit = self.cfg.settle_limit;
+                eprintln!(
+                    "plant: the balance law still settles at t = {t:.3} s, {limit} s after it \
+                     took over (plant.settle_limit): the controller takes the robot back anyway"
+                );
+                log.event(
+                    t,
+                    Level::Warning,
+                    "settle limit: a controller takes the robot back from a settling balance law",
+                );
+                self.rejoin = false;
+            }
             None => {}
         }
         Drive {
@@ -652,6 +669,7 @@ impl Session {
         self.summary.sim_time_s = plant.state.t;
         self.summary.fallback_periods = self.fallback.periods;
         self.summary.fallback_entries = self.fallback.entries;
+        self.summary.settle_limit_handbacks = self.fallback.settle_limit_handbacks;
         self.summary.steps = tally.steps;
         self.summary.switches = tally.switches;
         self.summary.step_lengths.clone_from(&tally.step_lengths);
