@@ -254,6 +254,7 @@ impl Runner {
         let (log, terms_log) = match dir.filter(|_| self.cfg.run.log) {
             Some(d) => (
                 Recorder::create(
+                    "runner",
                     &d.join("run.mcap"),
                     &self.plant,
                     self.cfg.run.frame_rate,
@@ -261,7 +262,7 @@ impl Runner {
                 )
                 .context("cannot create run.mcap")?,
                 Some(
-                    controller::log::create(&d.join("controller.mcap"))
+                    controller::log::create("runner", &d.join("controller.mcap"))
                         .context("cannot create controller.mcap")?,
                 ),
             ),

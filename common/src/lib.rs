@@ -13,6 +13,7 @@ pub mod contract;
 pub mod csvlog;
 pub mod joints;
 pub mod msg;
+pub mod outfile;
 pub mod rng;
 pub mod scene;
 pub mod terms;

@@ -10,12 +10,13 @@ use logbook::{LogError, Logbook, LogbookSpec, RawTopic};
 /// The topic of the terms.
 pub const TERMS: &str = "/controller/terms";
 
-/// Creates `path`.
-pub fn create(path: &Path) -> Result<Logbook, LogError> {
+/// Creates `path`, written by process `name` (as its stderr lines begin).
+pub fn create(name: &str, path: &Path) -> Result<Logbook, LogError> {
     Logbook::create(
         path,
         LogbookSpec {
             raw: vec![RawTopic::of::<TermsRecord>(TERMS)],
+            name: name.to_owned(),
             ..LogbookSpec::default()
         },
     )

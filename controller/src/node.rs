@@ -182,10 +182,19 @@ pub fn serve(
     let log = match &args.out {
         Some(d) => {
             std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
+            // The end-of-run files take their space now (a full disk does not take them).
+            for (f, bytes) in [
+                ("summary_controller.json", common::outfile::SUMMARY_BYTES),
+                ("psi_controller.json", common::outfile::TIMING_BYTES),
+                ("timing_controller.json", common::outfile::TIMING_BYTES),
+            ] {
+                common::outfile::reserve(&d.join(f), bytes)
+                    .with_context(|| format!("cannot reserve {}", d.join(f).display()))?;
+            }
             args.peer
                 .logs(file)
                 .then(|| {
-                    crate::log::create(&d.join("controller.mcap"))
+                    crate::log::create("controller", &d.join("controller.mcap"))
                         .context("cannot create controller.mcap")
                 })
                 .transpose()?
@@ -359,16 +368,21 @@ pub fn serve(
         summary.answered, summary.without_fresh_psi
     );
     if let Some(d) = &args.out {
-        std::fs::write(
-            d.join("summary_controller.json"),
+        common::outfile::write(
+            &d.join("summary_controller.json"),
             serde_json::to_string_pretty(&summary)? + "\n",
         )?;
     }
-    if let Some(u) = law.psi_stats() {
+    let psi = law.psi_stats();
+    if let (None, Some(d)) = (&psi, &args.out) {
+        // Its space was reserved at the start; nothing to write.
+        let _ = std::fs::remove_file(d.join("psi_controller.json"));
+    }
+    if let Some(u) = psi {
         eprintln!("controller {id}: ψ used (simulated time): {}", u.line());
         if let Some(d) = &args.out {
-            std::fs::write(
-                d.join("psi_controller.json"),
+            common::outfile::write(
+                &d.join("psi_controller.json"),
                 serde_json::to_string_pretty(&u)? + "\n",
             )?;
         }

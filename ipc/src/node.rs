@@ -275,7 +275,7 @@ impl Node {
     pub fn write_timings(&self, path: Option<&std::path::Path>) -> std::io::Result<()> {
         let sums = self.timings.summaries();
         if let Some(p) = path {
-            std::fs::write(
+            common::outfile::write(
                 p,
                 serde_json::to_string_pretty(&sums).map_err(std::io::Error::other)? + "\n",
             )?;

@@ -18,9 +18,17 @@
 //!   model (the URDF, attached to the file and on `/robot_description`) moves in Foxglove's 3-D
 //!   panel.
 //!
+//! **A full disk** (or any failed write) stops the log, not the loop: the writer stops
+//! appending and ends the file at its last finished chunk, in space reserved for that end
+//! (`sink`), so the file is valid MCAP with every message of the chunks finished before;
+//! it says so once on stderr (the process's name, the simulated time, the reason) and
+//! [`LogStats::stopped`] reports it. The loop's messages after the stop are not logged.
+//!
 //! Message log times are simulated time (ns since the plant started), so a lockstep run logs
 //! the same messages at the same times whatever the machine does. [`Recording`] reads a file
 //! back.
+
+mod sink;
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -107,6 +115,9 @@ pub struct LogbookSpec {
     /// [`Logbook::realtime`], drops the message ([`LogStats::dropped`]).
     /// [`QUEUE_DEFAULT`] by default.
     pub queue: usize,
+    /// The process that writes the log, as its stderr lines begin (`plant`, `controller`):
+    /// the name of the events and of the line that says the log stopped.
+    pub name: String,
 }
 
 impl Default for LogbookSpec {
@@ -117,6 +128,7 @@ impl Default for LogbookSpec {
             urdf: None,
             metadata: BTreeMap::new(),
             queue: QUEUE_DEFAULT,
+            name: "logbook".into(),
         }
     }
 }
@@ -173,6 +185,29 @@ pub struct LogStats {
     pub waits: u64,
     /// Messages not logged, the queue being full in a real-time loop ([`Logbook::realtime`]).
     pub dropped: u64,
+    /// The log stopped before the end of the run (a write failed: a full disk), if it did.
+    pub stopped: Option<Stopped>,
+}
+
+/// A log stopped by a failed write ([`LogStats::stopped`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stopped {
+    /// Log time (simulated ns) of the last message handed to the file when the write failed.
+    pub at_ns: u64,
+    /// Log time (simulated ns) of the last message the finished file keeps.
+    pub kept_ns: u64,
+    /// The OS error of the failed write (`libc::ENOSPC` for a full disk), if it was one.
+    pub errno: Option<i32>,
+}
+
+impl Stopped {
+    /// Why, in words (`No space left on device (os error 28)`).
+    pub fn reason(&self) -> String {
+        match self.errno {
+            Some(e) => std::io::Error::from_raw_os_error(e).to_string(),
+            None => "a write failed".into(),
+        }
+    }
 }
 
 /// An MCAP log written by a thread of its own.
@@ -225,6 +260,13 @@ const BATCH_EVERY: std::time::Duration = std::time::Duration::from_millis(20);
 /// process with the run's length: chunks every 250 ms grew each process of a 10-minute soak
 /// by 0.8-1 MB, every 2 s by 180-300 kB (docs/fallback.md, soak).
 const FLUSH_AFTER: std::time::Duration = std::time::Duration::from_secs(2);
+/// A finished chunk is also committed (the point a full disk ends the file at, `sink`) once
+/// this many bytes reached the file since the last commit, or once the log time (simulated)
+/// moved on by [`COMMIT_SIM_NS`]: a lockstep run faster than the wall clock loses at most
+/// that much of its log to a full disk. In real time both come after [`FLUSH_AFTER`].
+const COMMIT_BYTES: u64 = 1 << 20;
+/// See [`COMMIT_BYTES`]: 2 s of simulated time, ns.
+const COMMIT_SIM_NS: u64 = 2_000_000_000;
 /// A chunk ends when its uncompressed messages pass this size: above what the plant logs in
 /// [`FLUSH_AFTER`] in real time (1 MB/s), so that chunks end by time there.
 const CHUNK_BYTES: u64 = 4 << 20;
@@ -246,10 +288,12 @@ impl Logbook {
             ));
         // A rerun into the same directory replaces its log (the SDK's own file constructor
         // refuses a file that exists).
-        let file = std::io::BufWriter::new(std::fs::File::create(path).map_err(|e| io(path, e))?);
+        let file = std::fs::File::create(path).map_err(|e| io(path, e))?;
+        let mut tail = sink::Tail::new(file.try_clone().map_err(|e| io(path, e))?);
+        let shared = Arc::new(sink::Shared::default());
         let writer = ctx
             .mcap_writer_with_options(options)
-            .create(file)
+            .create(sink::Sink::new(file, shared.clone()))
             .map_err(|e| io(path, e))?;
         let raw: Vec<_> = spec
             .raw
@@ -289,6 +333,7 @@ impl Logbook {
         }
         let topics = spec.raw.iter().map(|t| t.topic.clone()).collect();
         let links = spec.links.clone();
+        let name = spec.name.clone();
         let (tx, rx) = bounded::<Entry>(spec.queue.max(1));
         let file = path.to_path_buf();
         let (tid_tx, tid_rx) = bounded::<libc::pid_t>(1);
@@ -325,7 +370,7 @@ impl Logbook {
                                 Level::Error => LogLevel::Error,
                             } as i32,
                             message: text,
-                            name: "plant".into(),
+                            name: name.clone(),
                             ..Default::default()
                         },
                         PartialMetadata::with_log_time(time_ns),
@@ -337,7 +382,18 @@ impl Logbook {
                 };
                 let (mut messages, mut max_backlog) = (0u64, 0u64);
                 let (mut pending, mut flushed) = (0u64, std::time::Instant::now());
-                let mut open = true;
+                // Log times (ns) of the newest message handed to the file, and of the newest
+                // in a committed chunk.
+                let (mut t_last, mut t_kept) = (0u64, 0u64);
+                let mut stopped = None;
+                // What was written before the first message (header, attachment, metadata)
+                // is the first commit.
+                let mut no_room = writer
+                    .flush()
+                    .map_err(|e| io(&file, e))
+                    .and_then(|()| tail.commit(shared.pos()).map_err(|e| io(&file, e.0)))
+                    .err();
+                let mut open = no_room.is_none() && shared.failure().is_none();
                 while open {
                     std::thread::sleep(BATCH_EVERY);
                     max_backlog = max_backlog.max(rx.len() as u64);
@@ -352,21 +408,76 @@ impl Logbook {
                         };
                         messages += 1;
                         pending += 1;
+                        t_last = t_last.max(entry_time(&e));
                         write(e);
                     }
                     // What was logged reaches the file (a finished chunk) every FLUSH_AFTER,
                     // so a killed process leaves a readable log.
-                    if open && pending > 0 && flushed.elapsed() >= FLUSH_AFTER {
+                    let due = flushed.elapsed() >= FLUSH_AFTER
+                        || shared.pos().saturating_sub(tail.committed) >= COMMIT_BYTES
+                        || t_last.saturating_sub(t_kept) >= COMMIT_SIM_NS;
+                    if open && pending > 0 && due {
                         writer.flush().map_err(|e| io(&file, e))?;
+                        if shared.failure().is_none() {
+                            match tail.commit(shared.pos()) {
+                                Ok(()) => t_kept = t_last,
+                                Err(e) => no_room = Some(io(&file, e.0)),
+                            }
+                        }
                         (pending, flushed) = (0, std::time::Instant::now());
                     }
+                    if shared.failure().is_some() || no_room.is_some() {
+                        break;
+                    }
                 }
-                writer.close().map_err(|e| io(&file, e))?;
+                // The loop's messages from now on are not logged (a closed queue).
+                drop(rx);
+                if shared.failure().is_none() && no_room.is_none() {
+                    writer.close().map_err(|e| io(&file, e))?;
+                }
+                let failure = shared
+                    .failure()
+                    .map(|(text, errno)| (text, errno))
+                    .or_else(|| {
+                        no_room.as_ref().map(|e| {
+                            let errno = match e {
+                                LogError::Io { reason, .. } if reason.contains("os error 28") => {
+                                    Some(libc::ENOSPC)
+                                }
+                                _ => None,
+                            };
+                            (e.to_string(), errno)
+                        })
+                    });
+                if let Some((text, errno)) = failure {
+                    let kept = match tail.finish_at_commit() {
+                        Ok(end) => format!(
+                            "the file keeps what was logged up to t = {:.3} s ({end} bytes, \
+                             a valid MCAP file)",
+                            t_kept as f64 * 1e-9
+                        ),
+                        Err(e) => format!("its end could not be written ({e}): it may not read"),
+                    };
+                    eprintln!(
+                        "{name}: log {} stopped at t = {:.3} s: {text}; {kept}; the run goes on \
+                         without it",
+                        file.display(),
+                        t_last as f64 * 1e-9
+                    );
+                    stopped = Some(Stopped {
+                        at_ns: t_last,
+                        kept_ns: t_kept,
+                        errno,
+                    });
+                } else {
+                    tail.release(shared.pos());
+                }
                 let bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
                 Ok(LogStats {
                     messages,
                     bytes,
                     max_backlog,
+                    stopped,
                     ..LogStats::default()
                 })
             })
@@ -516,6 +627,15 @@ impl Drop for Logbook {
     }
 }
 
+/// The log time of a queued message, ns.
+fn entry_time(e: &Entry) -> u64 {
+    match e {
+        Entry::Raw { time_ns, .. }
+        | Entry::Event { time_ns, .. }
+        | Entry::Poses { time_ns, .. } => *time_ns,
+    }
+}
+
 /// The `/robot_description` channel of `ctx`: JSON `{"urdf": "<robot>…"}`, the robot model
 /// Foxglove's 3-D panel draws the `/tf` frames with.
 pub fn robot_description_channel(
@@ -618,10 +738,28 @@ impl Recording {
             messages.push((topic, m.log_time, m.data.into_owned()));
         }
         let mut metadata = BTreeMap::new();
-        if let Ok(Some(summary)) = mcap::Summary::read(&bytes) {
-            for idx in &summary.metadata_indexes {
-                if let Ok(md) = mcap::read::metadata(&bytes, idx) {
-                    metadata.extend(md.metadata);
+        match mcap::Summary::read(&bytes) {
+            Ok(Some(summary)) => {
+                for idx in &summary.metadata_indexes {
+                    if let Ok(md) = mcap::read::metadata(&bytes, idx) {
+                        metadata.extend(md.metadata);
+                    }
+                }
+            }
+            // No summary (a file cut short, or ended by a full disk): the metadata records
+            // are found by reading the file's records in order.
+            _ => {
+                if let Ok(records) = mcap::read::LinearReader::new_with_options(
+                    &bytes,
+                    mcap::read::Options::IgnoreEndMagic.into(),
+                ) {
+                    for r in records {
+                        match r {
+                            Ok(mcap::records::Record::Metadata(md)) => metadata.extend(md.metadata),
+                            Ok(_) => {}
+                            Err(_) => break,
+                        }
+                    }
                 }
             }
         }

@@ -159,8 +159,9 @@ pub struct Recorder {
 
 impl Recorder {
     /// Creates `path` for `plant`, with poses `frame_rate` times per simulated second and the
-    /// run's `metadata`.
+    /// run's `metadata`; `name` is the process writing it (as its stderr lines begin).
     pub fn create(
+        name: &str,
         path: &Path,
         plant: &Plant,
         frame_rate: f64,
@@ -179,6 +180,7 @@ impl Recorder {
             urdf: Some(model::DEFAULT_URDF.to_owned()),
             metadata,
             queue: QUEUE_PERIODS * MESSAGES_PER_PERIOD,
+            name: name.to_owned(),
         };
         Ok(Self {
             book: Logbook::create(path, spec)?,

@@ -124,8 +124,17 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     let log = match &args.out {
         Some(d) => {
             std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
+            // The end-of-run files take their space now (a full disk does not take them).
+            for (f, bytes) in [
+                ("summary_vision.json", common::outfile::SUMMARY_BYTES),
+                ("timing_vision.json", common::outfile::TIMING_BYTES),
+            ] {
+                common::outfile::reserve(&d.join(f), bytes)
+                    .with_context(|| format!("cannot reserve {}", d.join(f).display()))?;
+            }
             let spec = logbook::LogbookSpec {
                 raw: vec![logbook::RawTopic::of::<HeadPose>("/vision/psi")],
+                name: "vision".into(),
                 ..Default::default()
             };
             args.peer
@@ -278,8 +287,8 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         summary.refused_frames
     );
     if let Some(d) = &args.out {
-        std::fs::write(
-            d.join("summary_vision.json"),
+        common::outfile::write(
+            &d.join("summary_vision.json"),
             serde_json::to_string_pretty(&summary)? + "\n",
         )?;
     }

@@ -243,6 +243,15 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
+    // The end-of-run files take their space now: a log that fills the disk does not take it.
+    for (f, bytes) in [
+        ("summary.json", common::outfile::SUMMARY_BYTES),
+        ("timing_plant.json", common::outfile::TIMING_BYTES),
+    ] {
+        let p = args.out.join(f);
+        common::outfile::reserve(&p, bytes)
+            .with_context(|| format!("cannot reserve {}", p.display()))?;
+    }
     let plant = Plant::new(Humanoid::default_model()?, cfg.clone())?;
     let metadata = [
         ("config".to_owned(), file.name.clone()),
@@ -264,8 +273,14 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     .into_iter()
     .collect();
     let log = if args.peer.logs(&file) {
-        Recorder::create(&args.out.join("run.mcap"), &plant, run.frame_rate, metadata)
-            .context("cannot create run.mcap")?
+        Recorder::create(
+            "plant",
+            &args.out.join("run.mcap"),
+            &plant,
+            run.frame_rate,
+            metadata,
+        )
+        .context("cannot create run.mcap")?
     } else {
         Recorder::off(&plant)
     };
@@ -697,8 +712,8 @@ impl Session {
             Err(e) => eprintln!("plant: the camera failed: {e:#}"),
         }
         let out = &self.args.out;
-        std::fs::write(
-            out.join("summary.json"),
+        common::outfile::write(
+            &out.join("summary.json"),
             serde_json::to_string_pretty(&self.summary)? + "\n",
         )?;
         self.node
