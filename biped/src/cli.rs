@@ -1017,6 +1017,10 @@ pub fn walk_one(cfg: &RunConfig, d: f64, dir: &Path) -> Result<(Outcome, Report)
     cfg.controller.vla.d = d;
     cfg.validate()?;
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    // The report takes its space now: a log that fills the disk does not take it.
+    let path = dir.join("report.json");
+    common::outfile::reserve(&path, common::outfile::SUMMARY_BYTES)
+        .with_context(|| format!("cannot reserve {}", path.display()))?;
     let mut runner = Runner::new(&cfg)?;
     let outcome = runner.run(Some(dir), |s, steps| {
         eprint!(
@@ -1032,32 +1036,51 @@ pub fn walk_one(cfg: &RunConfig, d: f64, dir: &Path) -> Result<(Outcome, Report)
         vision::Source::Truth => "truth",
     }
     .into();
-    let path = dir.join("report.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    write_pictures(
+    common::outfile::write(&path, serde_json::to_string_pretty(&report)? + "\n")?;
+    let pictures = write_pictures(
         dir,
         &[(d, &outcome)],
         cfg.run.frame_rate,
         report.steady_from_s,
-    )?;
-    std::fs::write(
-        dir.join("gait.svg"),
-        svg::strobe(
-            &outcome.frames,
-            (cfg.run.frame_rate / 4.0).max(1.0) as usize,
-        ),
-    )?;
-    std::fs::write(
-        dir.join("gait.html"),
-        svg::animation(
-            &format!("{} D = {d}", cfg.name),
-            &outcome.frames,
-            &crate::runner::box_sizes(runner.plant.humanoid()),
-            cfg.run.frame_rate,
-        ),
-    )?;
+    )
+    .and_then(|()| {
+        std::fs::write(
+            dir.join("gait.svg"),
+            svg::strobe(
+                &outcome.frames,
+                (cfg.run.frame_rate / 4.0).max(1.0) as usize,
+            ),
+        )?;
+        std::fs::write(
+            dir.join("gait.html"),
+            svg::animation(
+                &format!("{} D = {d}", cfg.name),
+                &outcome.frames,
+                &crate::runner::box_sizes(runner.plant.humanoid()),
+                cfg.run.frame_rate,
+            ),
+        )?;
+        Ok(())
+    });
+    pictures_written(pictures)?;
     Ok((outcome, report))
+}
+
+/// The pictures of a run are its last output: a full disk leaves them out (said, and the run
+/// still succeeds: its report and logs are written); any other failure is an error.
+pub fn pictures_written(r: Result<()>) -> Result<()> {
+    match r {
+        Err(e)
+            if e.chain().any(|c| {
+                c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|io| io.raw_os_error() == Some(28))
+            }) =>
+        {
+            eprintln!("biped: pictures not written (the disk is full): {e:#}");
+            Ok(())
+        }
+        r => r,
+    }
 }
 
 const COLORS: [&str; 4] = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd"];

@@ -116,6 +116,8 @@ impl Drop for Child2 {
 
 fn spawn(name: &'static str, args: &[String], dir: &Path) -> Result<Child2> {
     let err = std::fs::File::create(dir.join(format!("{name}.log")))?;
+    // Its lines find their space on a disk that a log fills up later.
+    common::outfile::preallocate(&err, common::outfile::STDERR_BYTES);
     let child = Command::new(sibling(name)?)
         .args(args)
         .stdin(Stdio::null())
@@ -280,6 +282,15 @@ pub fn run(a: &RunArgs) -> Result<Report> {
     cfg.validate()?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
+    // The end-of-run files take their space now: a log that fills the disk does not take it.
+    for (f, bytes) in [
+        ("report.json", common::outfile::SUMMARY_BYTES),
+        ("timing.json", common::outfile::TIMING_BYTES),
+    ] {
+        let p = a.out.join(f);
+        common::outfile::reserve(&p, bytes)
+            .with_context(|| format!("cannot reserve {}", p.display()))?;
+    }
     let cfg_path = a.out.join("config.toml");
     std::fs::write(&cfg_path, cfg.to_toml()?)?;
     let c = cfg_path.to_string_lossy().to_string();
@@ -439,8 +450,8 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         "fallback_periods": summary["fallback_periods"],
         "rejected_torques": summary["rejected_torques"],
     });
-    std::fs::write(
-        a.out.join("timing.json"),
+    common::outfile::write(
+        &a.out.join("timing.json"),
         serde_json::to_string_pretty(&timing)? + "\n",
     )?;
     // Report and pictures from the plant's log.
@@ -458,33 +469,37 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         .to_owned();
     report.camera_frames = summary["camera_frames"].as_u64();
     report.drift_s = summary["drift_s"].as_f64();
-    std::fs::write(
-        a.out.join("report.json"),
+    common::outfile::write(
+        &a.out.join("report.json"),
         serde_json::to_string_pretty(&report)? + "\n",
     )?;
     if logged {
-        write_pictures(
+        let pictures = write_pictures(
             &a.out,
             &[(cfg.controller.vla.d, &o)],
             cfg.run.frame_rate,
             report.steady_from_s,
-        )?;
-        std::fs::write(
-            a.out.join("gait.svg"),
-            svg::strobe(&o.frames, (cfg.run.frame_rate / 4.0).max(1.0) as usize),
-        )?;
-        std::fs::write(
-            a.out.join("gait.html"),
-            svg::animation(
-                &format!(
-                    "{} D = {} (three processes)",
-                    cfg.name, cfg.controller.vla.d
+        )
+        .and_then(|()| {
+            std::fs::write(
+                a.out.join("gait.svg"),
+                svg::strobe(&o.frames, (cfg.run.frame_rate / 4.0).max(1.0) as usize),
+            )?;
+            std::fs::write(
+                a.out.join("gait.html"),
+                svg::animation(
+                    &format!(
+                        "{} D = {} (three processes)",
+                        cfg.name, cfg.controller.vla.d
+                    ),
+                    &o.frames,
+                    &crate::runner::box_sizes(&Humanoid::default_model()?),
+                    cfg.run.frame_rate,
                 ),
-                &o.frames,
-                &crate::runner::box_sizes(&Humanoid::default_model()?),
-                cfg.run.frame_rate,
-            ),
-        )?;
+            )?;
+            Ok(())
+        });
+        crate::cli::pictures_written(pictures)?;
     }
 
     println!("plant timing (µs):\n{}", table(&tp));

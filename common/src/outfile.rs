@@ -22,6 +22,25 @@ pub fn reserve(path: &Path, bytes: usize) -> io::Result<()> {
     f.sync_data().or(Ok(()))
 }
 
+/// Allocates `bytes` past the end of `file` without changing its size (`fallocate`,
+/// `FALLOC_FL_KEEP_SIZE`), so that appends up to that much (a process's stderr log) find their
+/// space on a disk that filled up since. A file system without `fallocate` is left as it is.
+pub fn preallocate(file: &std::fs::File, bytes: u64) {
+    use std::os::unix::io::AsRawFd;
+    // SAFETY: fallocate on a file the caller owns; no memory is involved.
+    let _ = unsafe {
+        libc::fallocate(
+            file.as_raw_fd(),
+            libc::FALLOC_FL_KEEP_SIZE,
+            0,
+            bytes as libc::off_t,
+        )
+    };
+}
+
+/// Bytes preallocated for a process's stderr log.
+pub const STDERR_BYTES: u64 = 256 << 10;
+
 /// Writes `contents` to `path`: over its reserved space if [`reserve`]d (the file is then cut
 /// to `contents`), as a new file otherwise. Contents longer than the reservation need the
 /// difference from the disk. The error names the file.
