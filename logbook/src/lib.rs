@@ -388,11 +388,9 @@ impl Logbook {
                 let mut stopped = None;
                 // What was written before the first message (header, attachment, metadata)
                 // is the first commit.
-                let mut no_room = writer
-                    .flush()
-                    .map_err(|e| io(&file, e))
-                    .and_then(|()| tail.commit(shared.pos()).map_err(|e| io(&file, e.0)))
-                    .err();
+                writer.flush().map_err(|e| io(&file, e))?;
+                // A commit the disk has no room to reserve the end of.
+                let mut no_room = tail.commit(shared.pos()).err().map(|e| e.0);
                 let mut open = no_room.is_none() && shared.failure().is_none();
                 while open {
                     std::thread::sleep(BATCH_EVERY);
@@ -421,7 +419,7 @@ impl Logbook {
                         if shared.failure().is_none() {
                             match tail.commit(shared.pos()) {
                                 Ok(()) => t_kept = t_last,
-                                Err(e) => no_room = Some(io(&file, e.0)),
+                                Err(e) => no_room = Some(e.0),
                             }
                         }
                         (pending, flushed) = (0, std::time::Instant::now());
@@ -437,18 +435,7 @@ impl Logbook {
                 }
                 let failure = shared
                     .failure()
-                    .map(|(text, errno)| (text, errno))
-                    .or_else(|| {
-                        no_room.as_ref().map(|e| {
-                            let errno = match e {
-                                LogError::Io { reason, .. } if reason.contains("os error 28") => {
-                                    Some(libc::ENOSPC)
-                                }
-                                _ => None,
-                            };
-                            (e.to_string(), errno)
-                        })
-                    });
+                    .or_else(|| no_room.map(|e| (e.to_string(), e.raw_os_error())));
                 if let Some((text, errno)) = failure {
                     let kept = match tail.finish_at_commit() {
                         Ok(end) => format!(
@@ -707,8 +694,9 @@ pub struct Recording {
 
 impl Recording {
     /// Reads `path`. A file cut short (its writer killed, or still writing) is read up to its
-    /// last complete chunk and marked [`truncated`](Self::truncated); a file that is damaged
-    /// elsewhere is an error.
+    /// last complete chunk and marked [`truncated`](Self::truncated); a file ended early by a
+    /// full disk (a footer without summary section) is complete, its metadata read from its
+    /// records in order; a file that is damaged elsewhere is an error.
     pub fn read(path: &Path) -> Result<Self, LogError> {
         let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
         let mut messages = Vec::new();

@@ -114,6 +114,10 @@ fn a_full_disk_stops_the_log_not_the_run_and_keeps_what_was_written() {
     let summary = read_json(&disk.0.join("summary.json"));
     assert_eq!(u64_of(&summary, "periods"), 20_000, "{summary}");
     read_json(&disk.0.join("timing_plant.json"));
+    let at = summary["log_stopped_at_s"]
+        .as_f64()
+        .expect("log_stopped_at_s");
+    assert!((at - t_stop).abs() < 1e-3, "{summary}");
 
     let rec = logbook::Recording::read(&disk.0.join("run.mcap")).expect("run.mcap reads back");
     assert!(!rec.truncated, "run.mcap is not finished");

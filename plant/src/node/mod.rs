@@ -164,6 +164,11 @@ pub struct Summary {
     pub dead_nodes_cleaned: u64,
     /// Stopped by SIGINT/SIGTERM.
     pub interrupted: bool,
+    /// `run.mcap` stopped at this simulated time (s), a write having failed (a full disk);
+    /// the file keeps what was logged up to `log_kept_to_s`.
+    pub log_stopped_at_s: Option<f64>,
+    /// See `log_stopped_at_s`, s.
+    pub log_kept_to_s: Option<f64>,
     /// Scheduling the plant got (real time).
     pub scheduling: String,
     /// The sensors' counts (camera frames published and dropped, motion-capture poses).
@@ -710,6 +715,10 @@ impl Session {
                 self.summary.sensors = *counts;
             }
             Err(e) => eprintln!("plant: the camera failed: {e:#}"),
+        }
+        if let Ok(Some(s)) = rows.as_ref().map(|r| r.stopped) {
+            self.summary.log_stopped_at_s = Some(s.at_ns as f64 * 1e-9);
+            self.summary.log_kept_to_s = Some(s.kept_ns as f64 * 1e-9);
         }
         let out = &self.args.out;
         common::outfile::write(
