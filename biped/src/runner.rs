@@ -418,7 +418,7 @@ impl sim::Driver for InProcess<'_> {
         let truth_msg = Truth::of(plant, 0, k);
         let truth = truth_msg.head();
         self.log.state(state)?;
-        if k % self.every == 0 {
+        if k.is_multiple_of(self.every) {
             let psi = self.psi_source.capture(&truth, k, state.t_sim);
             self.errors.add(&psi, &(self.target_inv * truth));
             self.log.truth(&truth_msg)?;
@@ -447,7 +447,7 @@ impl sim::Driver for InProcess<'_> {
             ..Default::default()
         };
         self.log.torque(obs.t, &cmd)?;
-        if k % self.log_every == 0 {
+        if k.is_multiple_of(self.log_every) {
             if let Some(l) = self.terms_log {
                 let stale = valid.is_none_or(|p| p.state_seq != k);
                 let r = terms_record(obs.t, &self.law.terms().unwrap_or_default(), stale);
@@ -480,7 +480,7 @@ impl<P: FnMut(&SimState, u32)> sim::Probe for Watch<'_, P> {
         _: &common::msg::PlantState,
         _: &sim::Drive,
     ) -> Result<()> {
-        if k % self.frame_every == 0 {
+        if k.is_multiple_of(self.frame_every) {
             let order = &self.link_order[plant.state.support.index()];
             let m = plant.humanoid().floating(plant.state.support);
             self.frames.push(Frame {
