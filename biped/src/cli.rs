@@ -1213,7 +1213,7 @@ fn walk(w: &WalkArgs) -> Result<()> {
     }
     if !single {
         let refs: Vec<(f64, &Outcome)> = runs.iter().map(|(d, o)| (*d, o)).collect();
-        write_pictures(&w.out, &refs, cfg.run.frame_rate, 0.0)?;
+        pictures_written(write_pictures(&w.out, &refs, cfg.run.frame_rate, 0.0))?;
         println!("overlaid pictures: {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths}}.svg", w.out.display());
     }
     Ok(())

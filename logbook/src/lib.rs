@@ -334,7 +334,8 @@ impl Logbook {
         let topics = spec.raw.iter().map(|t| t.topic.clone()).collect();
         let links = spec.links.clone();
         let name = spec.name.clone();
-        let (tx, rx) = bounded::<Entry>(spec.queue.max(1));
+        let queue = spec.queue.max(1);
+        let (tx, rx) = bounded::<Entry>(queue);
         let file = path.to_path_buf();
         let (tid_tx, tid_rx) = bounded::<libc::pid_t>(1);
         let handle = std::thread::Builder::new()
@@ -392,10 +393,23 @@ impl Logbook {
                 // A commit the disk has no room to reserve the end of.
                 let mut no_room = tail.commit(shared.pos()).err().map(|e| e.0);
                 let mut open = no_room.is_none() && shared.failure().is_none();
+                // A batch is at most a queue's worth: a loop that refills the queue as fast as
+                // it is written (in-process, faster than real time) still gets its chunks
+                // committed. A batch cut short is followed by the next at once.
+                let (batch, mut cut) = (queue, false);
                 while open {
-                    std::thread::sleep(BATCH_EVERY);
+                    if !cut {
+                        std::thread::sleep(BATCH_EVERY);
+                    }
+                    cut = false;
                     max_backlog = max_backlog.max(rx.len() as u64);
+                    let mut taken = 0;
                     loop {
+                        if taken == batch {
+                            cut = true;
+                            break;
+                        }
+                        taken += 1;
                         let e = match rx.try_recv() {
                             Ok(e) => e,
                             Err(TryRecvError::Empty) => break,
