@@ -140,10 +140,12 @@ fn a_full_disk_stops_the_log_not_the_run_and_keeps_what_was_written() {
         t_last <= t_stop && t_last >= t_stop - 3.0,
         "states up to t = {t_last} s, the log stopped at t = {t_stop} s"
     );
-    assert_eq!(
-        plant::record::log_records(&rec).len() as f64,
-        (t_last * 1000.0).round(),
-        "a per-period record for every state but the last"
+    // The file ends between two messages, maybe between a state and its period's record.
+    let records = plant::record::log_records(&rec).len();
+    assert!(
+        records <= states.len() && states.len() - records <= 1,
+        "{records} per-period records for {} states: one for every state but at most the last",
+        states.len()
     );
     drop((plant, ctl));
     assert_no_leftovers(&dom);
