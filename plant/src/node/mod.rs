@@ -138,6 +138,9 @@ pub struct Summary {
     pub fallback_periods: u64,
     /// Times the fallback took over (silence or a controller's SHUTDOWN).
     pub fallback_entries: u64,
+    /// Times a controller took the robot back at `plant.settle_limit`, the fallback's balance
+    /// law still settling.
+    pub settle_limit_handbacks: u64,
     /// Torque messages rejected, all reasons.
     pub rejected_torques: u64,
     /// Rejected: an entry NaN or ±Inf.
@@ -161,6 +164,11 @@ pub struct Summary {
     pub dead_nodes_cleaned: u64,
     /// Stopped by SIGINT/SIGTERM.
     pub interrupted: bool,
+    /// `run.mcap` stopped at this simulated time (s), a write having failed (a full disk);
+    /// the file keeps what was logged up to `log_kept_to_s`.
+    pub log_stopped_at_s: Option<f64>,
+    /// See `log_stopped_at_s`, s.
+    pub log_kept_to_s: Option<f64>,
     /// Scheduling the plant got (real time).
     pub scheduling: String,
     /// The sensors' counts (camera frames published and dropped, motion-capture poses).
@@ -245,6 +253,15 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
+    // The end-of-run files take their space now: a log that fills the disk does not take it.
+    for (f, bytes) in [
+        ("summary.json", common::outfile::SUMMARY_BYTES),
+        ("timing_plant.json", common::outfile::TIMING_BYTES),
+    ] {
+        let p = args.out.join(f);
+        common::outfile::reserve(&p, bytes)
+            .with_context(|| format!("cannot reserve {}", p.display()))?;
+    }
     let plant = Plant::new(Humanoid::default_model()?, cfg.clone())?;
     let metadata = [
         ("config".to_owned(), file.name.clone()),
@@ -266,8 +283,14 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     .into_iter()
     .collect();
     let log = if args.peer.logs(&file) {
-        Recorder::create(&args.out.join("run.mcap"), &plant, run.frame_rate, metadata)
-            .context("cannot create run.mcap")?
+        Recorder::create(
+            "plant",
+            &args.out.join("run.mcap"),
+            &plant,
+            run.frame_rate,
+            metadata,
+        )
+        .context("cannot create run.mcap")?
     } else {
         Recorder::off(&plant)
     };
@@ -324,6 +347,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             Humanoid::default_model()?,
             cfg.fallback.clone(),
             cfg.fallback_ramp,
+            cfg.settle_limit,
         )?,
         summary: Summary {
             mode: Some(args.mode),
@@ -649,6 +673,19 @@ impl Session {
                 log.event(t, Level::Info, "a controller answers again; fallback ends");
                 self.rejoin = false;
             }
+            Some(Change::LeftAtSettleLimit) => {
+                let limit = self.cfg.settle_limit;
+                eprintln!(
+                    "plant: the balance law still settles at t = {t:.3} s, {limit} s after it \
+                     took over (plant.settle_limit): the controller takes the robot back anyway"
+                );
+                log.event(
+                    t,
+                    Level::Warning,
+                    "settle limit: a controller takes the robot back from a settling balance law",
+                );
+                self.rejoin = false;
+            }
             None => {}
         }
         Drive {
@@ -669,6 +706,7 @@ impl Session {
         self.summary.sim_time_s = plant.state.t;
         self.summary.fallback_periods = self.fallback.periods;
         self.summary.fallback_entries = self.fallback.entries;
+        self.summary.settle_limit_handbacks = self.fallback.settle_limit_handbacks;
         self.summary.steps = tally.steps;
         self.summary.switches = tally.switches;
         self.summary.step_lengths.clone_from(&tally.step_lengths);
@@ -699,9 +737,13 @@ impl Session {
             }
             Err(e) => eprintln!("plant: the camera failed: {e:#}"),
         }
+        if let Ok(Some(s)) = rows.as_ref().map(|r| r.stopped) {
+            self.summary.log_stopped_at_s = Some(s.at_ns as f64 * 1e-9);
+            self.summary.log_kept_to_s = Some(s.kept_ns as f64 * 1e-9);
+        }
         let out = &self.args.out;
-        std::fs::write(
-            out.join("summary.json"),
+        common::outfile::write(
+            &out.join("summary.json"),
             serde_json::to_string_pretty(&self.summary)? + "\n",
         )?;
         self.node
