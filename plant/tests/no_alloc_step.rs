@@ -18,7 +18,9 @@ static GLOBAL: Counting = Counting;
 fn a_walking_control_period_with_contact_does_not_allocate() {
     let file = ConfigFile::load("walk").expect("preset");
     let cfg: PlantConfig = file.section("plant").expect("plant");
-    let vla: VlaConfig = file.section("controller").expect("controller");
+    let vla: VlaConfig = controller::config::ControllerConfig::from_table(&file.controller)
+        .expect("controller")
+        .vla;
     let vision: camera::CameraConfig = file.section("camera").expect("camera");
     let humanoid = Humanoid::default_model().expect("model");
     let mut plant = Plant::new(humanoid.clone(), cfg).expect("plant");

@@ -43,22 +43,3 @@ pub use config::{EstimatorKind, EstimatorSection};
 pub use estimate::{Estimate, Estimator, EstimatorConfig, GaSettings, InvalidReason, Work};
 pub use estimator::PoseEstimator;
 pub use pipeline::{psi_error, InProcessCamera, PsiErrorStats, PsiRecord, Tracker, TrackerWork};
-
-/// A head pose estimate as it goes on the wire: position in m and orientation as a unit
-/// quaternion (w, x, y, z), both of the target frame Σ_R seen from the head camera frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PoseEstimate {
-    /// Target position in the camera frame, m.
-    pub position: [f64; 3],
-    /// Target orientation in the camera frame, unit quaternion (w, x, y, z).
-    pub orientation: [f64; 4],
-}
-
-impl From<&Estimate> for PoseEstimate {
-    fn from(e: &Estimate) -> Self {
-        Self {
-            position: e.position(),
-            orientation: e.quaternion_wxyz(),
-        }
-    }
-}
