@@ -179,7 +179,8 @@ pub fn run_gap_probed(
         periods(gap.window.unwrap_or(gap.ramp_out + 0.05)),
     ];
     let part = Cell::new(Part::Before);
-    let mut k_after: Option<u64> = None;
+    // The period the new walk took over at.
+    let k_after: Cell<Option<u64>> = Cell::new(None);
     let mut prev: Option<([f64; N_JOINTS], Side)> = None;
     let mut held = [0.0; N_JOINTS];
     let mut driver = DriveFn(|plant: &Plant, k: u64, state: &mut PlantState| {
@@ -213,13 +214,13 @@ pub fn run_gap_probed(
             b.state.com_velocity[0].hypot(b.state.com_velocity[1])
         });
         let d = sup.decide(answer, state);
-        if k >= k_back && !d.fallback && k_after.is_none() {
-            k_after = Some(k);
+        if k >= k_back && !d.fallback && k_after.get().is_none() {
+            k_after.set(Some(k));
             o.com_speed_at_end = speed;
         }
         part.set(if k < k_silent {
             Part::Before
-        } else if k_after.is_some() {
+        } else if k_after.get().is_some() {
             Part::After
         } else {
             Part::Fallback
@@ -227,7 +228,7 @@ pub fn run_gap_probed(
         let (applied, _) = plant.clamp_torque(&d.tau);
         let in_window = [
             k >= k_fallback && k < k_fallback + windows[0],
-            k_after.is_some_and(|a| k >= a && k < a + windows[1]),
+            k_after.get().is_some_and(|a| k >= a && k < a + windows[1]),
         ];
         if let Some((mut p, side)) = prev {
             if side != obs.support {
@@ -260,7 +261,7 @@ pub fn run_gap_probed(
     let mut watch = GapWatch {
         out: &out,
         part: &part,
-        k_after: 0,
+        k_after: &k_after,
         dt,
     };
     let limits = Limits {
@@ -289,19 +290,12 @@ pub fn run_gap_probed(
 struct GapWatch<'a> {
     out: &'a RefCell<GapOutcome>,
     part: &'a Cell<Part>,
-    /// The period the new walk took over at (set at its first period).
-    k_after: u64,
+    /// The period the new walk took over at, once it has.
+    k_after: &'a Cell<Option<u64>>,
     dt: f64,
 }
 
 impl Probe for GapWatch<'_> {
-    fn period(&mut self, _: &Plant, k: u64, _: &PlantState, _: &Drive) -> Result<()> {
-        if self.part.get() != Part::After {
-            self.k_after = k + 1;
-        }
-        Ok(())
-    }
-
     fn switched(&mut self, plant: &Plant, _: u64, info: &StepInfo) -> Result<()> {
         let mut o = self.out.borrow_mut();
         match self.part.get() {
@@ -310,8 +304,10 @@ impl Probe for GapWatch<'_> {
             Part::After if info.step_length > 0.0 => o.steps_after += 1,
             _ => {}
         }
-        if self.part.get() == Part::After && o.first_switch_after.is_none() {
-            o.first_switch_after = Some(plant.state.t - (self.k_after as f64) * self.dt);
+        if let (Part::After, None, Some(k)) =
+            (self.part.get(), o.first_switch_after, self.k_after.get())
+        {
+            o.first_switch_after = Some(plant.state.t - (k as f64) * self.dt);
         }
         Ok(())
     }

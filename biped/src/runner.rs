@@ -270,8 +270,8 @@ impl Runner {
         let dt = self.plant.config().dt;
         let run = self.cfg.run.clone();
         let mut out = Outcome::empty();
-        out.head_start = self.plant.head_pose().0.z;
-        out.head_min = out.head_start;
+        let head_start = self.plant.head_pose().0.z;
+        out.head_start = head_start;
         let every = common::config::frame_every(self.cfg.camera.rate_hz, dt);
         let start = Instant::now();
         let mut driver = InProcess {
@@ -296,7 +296,7 @@ impl Runner {
             frames: Vec::new(),
             frame_every: ((1.0 / run.frame_rate) / dt).round().max(1.0) as u64,
             link_order: &self.link_order,
-            head_min: out_head(&self.plant),
+            head_min: head_start,
             max_penetration: 0.0,
             steps: 0,
             next_progress: 1.0,
@@ -382,10 +382,6 @@ impl Runner {
         .map(|(k, v)| (k.to_owned(), v))
         .collect()
     }
-}
-
-fn out_head(plant: &Plant) -> f64 {
-    plant.head_pose().0.z
 }
 
 /// The in-process runner as the simulation loop's driver: ψ from its feed at the frame rate,
@@ -496,7 +492,7 @@ impl<P: FnMut(&SimState, u32)> sim::Probe for Watch<'_, P> {
     }
 
     fn stepped(&mut self, plant: &Plant, _: u64, _: &StepInfo) -> Result<()> {
-        self.head_min = self.head_min.min(out_head(plant));
+        self.head_min = self.head_min.min(plant.head_pose().0.z);
         for c in &plant.state.contact {
             if c.phase.touching() {
                 self.max_penetration = self.max_penetration.max(-c.lowest);

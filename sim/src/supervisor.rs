@@ -162,11 +162,6 @@ impl Supervisor {
         self.law.is_some() && self.cause != Some(Cause::Rejected)
     }
 
-    /// Whether its balance law is in charge (for any cause).
-    pub fn active(&self) -> bool {
-        self.law.is_some()
-    }
-
     /// The balance law in charge, if any (for experiments that look at its estimates).
     pub fn law(&self) -> Option<&Balance> {
         self.law.as_ref()

@@ -38,7 +38,7 @@ pub(super) fn first_answer(
         })?;
         if let Some(c) = got {
             s.record_answer(&c, state);
-            return Ok(s.accept(c, log));
+            return Ok(s.accept(c, state, log));
         }
         if s.node.stop_requested() {
             return Ok(None);
@@ -73,7 +73,7 @@ pub(super) fn answer(
             if c.run_id == run_id && c.state_seq >= since {
                 if c.state_seq == state.seq {
                     s.record_answer(&c, state);
-                    return Ok(s.accept(c, log));
+                    return Ok(s.accept(c, state, log));
                 }
                 answering = true;
             }
@@ -90,7 +90,7 @@ pub(super) fn answer(
     match got {
         Some(c) => {
             s.record_answer(&c, state);
-            Ok(s.accept(c, log))
+            Ok(s.accept(c, state, log))
         }
         None => {
             // Silence (or a returning controller silent again): the fallback takes this

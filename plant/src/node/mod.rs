@@ -209,8 +209,6 @@ struct Session {
     fallback: Supervisor,
     silence: Duration,
     run_id: u64,
-    /// Simulated time of the state being answered, s.
-    t: f64,
     /// Flags the driver adds to the next state (`TORQUE_REJECTED`).
     step_flags: u32,
     /// The newest valid torque and when it arrived (real time keeps it in force).
@@ -362,7 +360,6 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         sensors,
         every,
         run_id: monotonic_ns(),
-        t: 0.0,
         step_flags: 0,
         last: None,
         started: None,
@@ -433,7 +430,6 @@ struct Process<'a> {
 impl sim::Driver for Process<'_> {
     fn drive(&mut self, plant: &Plant, k: u64, state: &mut PlantState) -> Result<Option<Drive>> {
         let s = &mut *self.s;
-        s.t = state.t_sim;
         s.publish(plant, k, state, self.log)?;
         let cmd = if s.started.is_none() {
             match lockstep::first_answer(s, state, self.log)? {
@@ -566,19 +562,21 @@ impl Session {
         }
     }
 
-    /// Validates and accounts a received command; returns it if it may be applied.
-    fn accept(&mut self, cmd: TorqueCmd, log: &Recorder) -> Option<TorqueCmd> {
+    /// Validates and accounts a received command answering `state`; returns it if it may
+    /// be applied.
+    fn accept(&mut self, cmd: TorqueCmd, state: &PlantState, log: &Recorder) -> Option<TorqueCmd> {
+        let t = state.t_sim;
         if cmd.run_id != self.run_id {
             self.summary.foreign_torques += 1;
             return None;
         }
-        let _ = log.torque(self.t, &cmd);
+        let _ = log.torque(t, &cmd);
         if !self.summary.controllers.contains(&cmd.controller_id) {
             self.summary.controllers.push(cmd.controller_id);
             if self.summary.controllers.len() > 1 {
                 eprintln!(
                     "plant: controller {} took over at t = {:.3} s",
-                    cmd.controller_id, self.t
+                    cmd.controller_id, t
                 );
             }
         }
@@ -598,7 +596,7 @@ impl Session {
                 self.step_flags |= state_flags::TORQUE_REJECTED;
                 self.rejected_now = true;
                 log.event(
-                    self.t,
+                    t,
                     Level::Warning,
                     format!(
                         "rejected torque {} from controller {}: {e}",

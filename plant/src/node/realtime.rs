@@ -154,7 +154,7 @@ pub(super) fn answer(
             .hop_to_now("torque_age_at_deadline", c.stamp_publish_ns);
     }
     Ok(match newest {
-        Some(c) => s.accept(c, log),
+        Some(c) => s.accept(c, state, log),
         None => None,
     })
 }
