@@ -14,8 +14,9 @@
 //! ```
 //!
 //! Waiting is in slices of [`Node::SLICE`], so SIGINT/SIGTERM (caught by iceoryx2, see the
-//! [crate docs](crate)) ends any wait within that time, and a wait longer than [`Node::NOTE_EVERY`]
-//! prints, once per that interval, which service it waits on and which process publishes it.
+//! [crate docs](crate)) ends any wait within that time, and a node that waits a whole slice
+//! prints which service it waits on and which process publishes it: at its first wait, then
+//! at most once per [`Node::NOTE_EVERY`].
 
 use std::cell::RefCell;
 use std::rc::Weak;
@@ -86,7 +87,8 @@ pub struct Node {
     part: Participant,
     role: String,
     timings: Timings,
-    last_note: Instant,
+    /// When it last said it waits (`None`: not yet, so the first wait says so at once).
+    last_note: Option<Instant>,
     strategy: WaitStrategy,
     /// The outputs, refreshed while the node waits so that late joiners get their history.
     outputs: RefCell<Vec<Weak<dyn Refresh>>>,
@@ -122,7 +124,7 @@ impl Node {
             part,
             role: role.to_owned(),
             timings: Timings::new(),
-            last_note: Instant::now(),
+            last_note: None,
             strategy: WaitStrategy::Hybrid {
                 spin: Duration::from_micros(20),
             },
@@ -220,21 +222,25 @@ impl Node {
         input.newest_within(timeout)
     }
 
-    /// Says, at most once per [`Node::NOTE_EVERY`], that this node waits on `service`.
+    /// Says that this node waits on `service`: at the first wait, then at most once per
+    /// [`Node::NOTE_EVERY`].
     pub fn note_waiting(&mut self, service: &str, topic: Topic) {
-        if self.last_note.elapsed() >= Self::NOTE_EVERY {
+        if self
+            .last_note
+            .is_none_or(|t| t.elapsed() >= Self::NOTE_EVERY)
+        {
             eprintln!(
                 "{}: waiting for the {} on {service}",
                 self.role,
                 topic.spec().publisher
             );
-            self.last_note = Instant::now();
+            self.last_note = Some(Instant::now());
         }
     }
 
     /// Restarts the waiting-note interval (after progress).
     pub fn made_progress(&mut self) {
-        self.last_note = Instant::now();
+        self.last_note = Some(Instant::now());
     }
 
     /// Records the hop from stamp `from_ns` to stamp `to_ns` (`CLOCK_MONOTONIC` ns) under

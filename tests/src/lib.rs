@@ -140,6 +140,37 @@ impl Proc {
         self.child.wait().ok()
     }
 
+    /// What its threads are doing, from `/proc` (state, kernel wait channel, CPU ticks
+    /// user+system), one line per thread: for the message of a test that timed out on it.
+    pub fn threads(&self) -> String {
+        let task = format!("/proc/{}/task", self.pid());
+        let Ok(entries) = std::fs::read_dir(&task) else {
+            return format!("{task}: gone");
+        };
+        let mut lines: Vec<String> = entries
+            .flatten()
+            .map(|e| {
+                let p = e.path();
+                let read = |f: &str| std::fs::read_to_string(p.join(f)).unwrap_or_default();
+                let stat = read("stat");
+                // Fields after the parenthesised name: state is the 1st, utime/stime the 12th/13th.
+                let after = stat.rsplit_once(") ").map_or("", |(_, a)| a);
+                let f: Vec<&str> = after.split_whitespace().collect();
+                format!(
+                    "thread {} {:?}: state {} wchan {} ticks {}+{}",
+                    e.file_name().to_string_lossy(),
+                    read("comm").trim(),
+                    f.first().unwrap_or(&"?"),
+                    read("wchan"),
+                    f.get(11).unwrap_or(&"?"),
+                    f.get(12).unwrap_or(&"?"),
+                )
+            })
+            .collect();
+        lines.sort();
+        lines.join("\n")
+    }
+
     /// Its stderr so far.
     pub fn stderr(&self) -> String {
         std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
@@ -221,8 +252,9 @@ pub fn wait_for_stderr(proc: &mut Proc, needle: &str, timeout: std::time::Durati
         }
         assert!(
             t0.elapsed() < timeout,
-            "{} did not say {needle:?} within {timeout:?}; stderr:\n{err}",
-            proc.name
+            "{} did not say {needle:?} within {timeout:?}; stderr:\n{err}\nits threads:\n{}",
+            proc.name,
+            proc.threads()
         );
         std::thread::sleep(std::time::Duration::from_millis(10));
     }

@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use biped_tests::{
     bin, camera, config_with, domain, leftovers, plant_log, plant_log_bytes, read_json, test_dir,
-    Proc,
+    wait_for_stderr, Proc,
 };
 
 /// The walking config with a shorter run.
@@ -554,16 +554,8 @@ fn every_process_stops_cleanly_on_sigterm_while_it_waits_for_its_peers() {
     for which in ["plant", "vision", "controller"] {
         let dom = domain(&format!("term-{which}"));
         let mut p = start(which, &cfg, &dom, &dir, &[]);
-        // Each says what it waits for (its peers are not there).
-        let t0 = std::time::Instant::now();
-        while !p.stderr().contains("waiting for") && t0.elapsed() < Duration::from_secs(20) {
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        assert!(
-            p.stderr().contains("waiting for"),
-            "{which}: {}",
-            p.stderr()
-        );
+        // Each says what it waits for (its peers are not there), at its first wait.
+        wait_for_stderr(&mut p, "waiting for", Duration::from_secs(20));
         p.signal(libc::SIGTERM);
         let st = p
             .wait_timeout(Duration::from_secs(5))
