@@ -229,7 +229,9 @@ fn lockstep_across_two_bridges_gives_the_one_domain_and_in_process_log() {
 #[test]
 fn a_bridge_killed_in_real_time_is_covered_by_the_fallback_and_the_run_goes_on() {
     let dir = test_dir("bridge-realtime");
-    let cfg = config_with(&dir, 6.0, |_| {});
+    // The plant's fallback hands the robot back once it stands at rest, or after 2 s of
+    // settling: the controller drives again within the run whatever the gait did at the cut.
+    let cfg = config_with(&dir, 6.0, |c| c.plant.settle_limit = 2.0);
     let (dir_a, dir_b) = (dir.join("a"), dir.join("b"));
     for d in [&dir_a, &dir_b] {
         std::fs::create_dir_all(d).expect("dir");
@@ -261,16 +263,13 @@ fn a_bridge_killed_in_real_time_is_covered_by_the_fallback_and_the_run_goes_on()
         &dir_a,
         &["--mode", "realtime"],
     );
-    // Let it walk 1.5 s of the 6 s, then cut the link: kill bridge B, start it again as soon
-    // as bridge A has seen the link go.
+    // Let it walk 1.5 s of the 6 s (real time: wall time is simulated time), then cut the
+    // link: kill bridge B, start it again as soon as bridge A has seen the link go. (The log
+    // on disk grows by chunks, so it cannot time the cut; it tells where the cut fell.)
     wait_for_stderr(&mut plant, "controller answered", Duration::from_secs(60));
-    let rows = || plant_log(&dir_a).len();
-    let t0 = std::time::Instant::now();
-    while rows() < 1500 && t0.elapsed() < Duration::from_secs(20) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let cut_at = rows() as u64;
+    std::thread::sleep(Duration::from_millis(1500));
     bridge_b.signal(libc::SIGKILL);
+    let cut_at = plant_log(&dir_a).len() as u64;
     let _ = bridge_b.wait_timeout(Duration::from_secs(5));
     wait_for_stderr(&mut bridge_a, "the link is down", Duration::from_secs(5));
     let dir_b2 = dir_b.join("again");
@@ -300,9 +299,18 @@ fn a_bridge_killed_in_real_time_is_covered_by_the_fallback_and_the_run_goes_on()
     // The run goes on: the controller drives again once the link is back, for at least half
     // a second (a fall after the cut ends the walk: reported, and a failure if it comes
     // sooner).
+    let log = plant_log(&dir_a);
+    assert_eq!(log.len() as u64, periods, "every period logged: {s}");
+    let last_fallback = log.iter().rposition(|r| r.fallback != 0).unwrap_or(0);
     assert!(
-        periods >= cut_at + covered + 500,
-        "the controller did not drive again after the cut at period {cut_at}: {s}"
+        last_fallback as u64 >= cut_at,
+        "the fallback drove before the cut at period {cut_at} only: {s}"
+    );
+    let after = log.len() - 1 - last_fallback;
+    assert!(
+        after >= 500,
+        "the controller drove {after} periods after the fallback handed back (cut at period \
+         {cut_at}): {s}"
     );
     assert!(s["error"].is_null() && s["interrupted"] == false, "{s}");
     assert_eq!(

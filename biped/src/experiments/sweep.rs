@@ -5,7 +5,7 @@
 //! prediction, [`controller::PsiStats::implausible`]), with the control periods spent on a
 //! held ψ or with τh = 0.
 //!
-//! Conditions ([`Condition`]) make the seeing harder, each on top of the config: more sensor
+//! Conditions ([`conditions`], [`Variant`]s) make the seeing harder, each on top of the config: more sensor
 //! noise, a camera mount error the estimator is not told about (rendered side only), markers
 //! knocked over (absent from the rendered world, still in the estimator's map).
 //!
@@ -19,6 +19,7 @@ use std::sync::Mutex;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 
+use super::{check_d, try_parallel_map, Common, Variant};
 use crate::config::RunConfig;
 use crate::runner::Runner;
 use crate::svg;
@@ -38,16 +39,13 @@ pub struct SweepArgs {
     /// `vision` (the head camera; the camera rate is `camera.rate_hz`, 200 Hz if 0) or
     /// `truth`.
     #[arg(long, value_enum, default_value = "vision")]
-    pub source: crate::cli::SourceArg,
+    pub source: crate::walk::SourceArg,
     /// Conditions to run, each a table: `nominal`, `noise6`, `mount`, `missing`, or `all`.
     #[arg(long, value_delimiter = ',', default_value = "nominal")]
     pub condition: Vec<String>,
-    /// A preset name or a TOML config.
-    #[arg(long, default_value = "walk")]
-    pub config: String,
-    /// Runs at once (threads).
-    #[arg(long, default_value_t = 1)]
-    pub jobs: usize,
+    /// `--config` (default `walk`), `--set`, `--threads` (runs at once).
+    #[command(flatten)]
+    pub common: Common,
     /// Output directory: `<condition>.md`, `<condition>.json` and `<condition>.svg` per
     /// condition.
     #[arg(long, default_value = "out/sweep")]
@@ -58,85 +56,35 @@ pub struct SweepArgs {
     pub redraw: Vec<PathBuf>,
 }
 
-/// A way of making the seeing harder, applied on top of the config.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Condition {
-    /// The config as it is.
-    Nominal,
-    /// Sensor noise σ = 6 grey levels.
-    Noise6,
-    /// The camera mount off by 5 mm (along y_H) and 0.5° (pitch), unknown to the estimator.
-    Mount,
-    /// Two markers of the course knocked over (rendered world without them, map with them).
-    Missing,
+/// The ways of making the seeing harder, each applied on top of the config (the sweep's
+/// conditions, by name: `nominal`, `noise6`, `mount`, `missing`).
+pub fn conditions() -> Vec<Variant> {
+    vec![
+        Variant::new("nominal", |_| {}).described("the config as it is"),
+        Variant::new("noise6", |c| c.camera.noise_sigma = 6.0)
+            .described("camera noise σ = 6 grey levels"),
+        Variant::new("mount", |c| {
+            c.camera.mount_error_offset = [0.0, 0.005, 0.0];
+            c.camera.mount_error_deg = [0.0, 0.5, 0.0];
+        })
+        .described("camera mount off by 5 mm (y_H) and 0.5° (pitch), not known to the estimator"),
+        Variant::new("missing", |c| c.course.missing = MISSING_MARKERS.to_vec())
+            .described("markers 4 and 13 knocked over (not rendered, still in the map)"),
+    ]
 }
 
-/// Markers knocked over by [`Condition::Missing`]: the left one of the third station and the
+/// What the condition `name` changes, in words (the name itself if it is not one of
+/// [`conditions`]).
+pub fn describe(name: &str) -> String {
+    conditions()
+        .into_iter()
+        .find(|v| v.name == name)
+        .map_or_else(|| name.to_owned(), |v| v.describe)
+}
+
+/// Markers knocked over by the condition `missing`: the left one of the third station and the
 /// right one of the seventh, both passed early in a 100-step walk.
 pub const MISSING_MARKERS: [usize; 2] = [4, 13];
-
-impl Condition {
-    /// All conditions, in table order.
-    pub const ALL: [Condition; 4] = [
-        Condition::Nominal,
-        Condition::Noise6,
-        Condition::Mount,
-        Condition::Missing,
-    ];
-
-    /// The name used on the command line and for the output files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Condition::Nominal => "nominal",
-            Condition::Noise6 => "noise6",
-            Condition::Mount => "mount",
-            Condition::Missing => "missing",
-        }
-    }
-
-    /// What it changes, for the table's title.
-    pub fn describe(self) -> &'static str {
-        match self {
-            Condition::Nominal => "the config as it is",
-            Condition::Noise6 => "camera noise σ = 6 grey levels",
-            Condition::Mount => {
-                "camera mount off by 5 mm (y_H) and 0.5° (pitch), not known to the estimator"
-            }
-            Condition::Missing => "markers 4 and 13 knocked over (not rendered, still in the map)",
-        }
-    }
-
-    /// `cfg` with this condition.
-    pub fn apply(self, cfg: &mut RunConfig) {
-        match self {
-            Condition::Nominal => {}
-            Condition::Noise6 => cfg.camera.noise_sigma = 6.0,
-            Condition::Mount => {
-                cfg.camera.mount_error_offset = [0.0, 0.005, 0.0];
-                cfg.camera.mount_error_deg = [0.0, 0.5, 0.0];
-            }
-            Condition::Missing => cfg.course.missing = MISSING_MARKERS.to_vec(),
-        }
-    }
-
-    /// Parse a command-line list (`all` for every condition).
-    pub fn parse_list(names: &[String]) -> Result<Vec<Condition>> {
-        let mut out = Vec::new();
-        for n in names {
-            if n == "all" {
-                out.extend(Self::ALL);
-                continue;
-            }
-            match Self::ALL.iter().find(|c| c.name() == n) {
-                Some(c) => out.push(*c),
-                None => bail!("--condition {n}: must be nominal, noise6, mount, missing or all"),
-            }
-        }
-        out.dedup();
-        Ok(out)
-    }
-}
 
 /// Parse `1-12`, `1,3,5`, `1-6,101-106` into the seeds, in order, without repeats.
 pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
@@ -252,7 +200,7 @@ impl SweepRun {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SweepTable {
     /// The condition.
-    pub condition: Condition,
+    pub condition: String,
     /// The config's name.
     pub config: String,
     /// Steps asked for.
@@ -286,7 +234,7 @@ impl SweepTable {
         let (ok, all) = self.reached();
         let mut md = format!(
             "## Sweep: {} ({}, ψ from {}{}, {} steps)\n\n{ok} of {all} runs reach {} steps. Per run: steps reached; frames with a valid ψ; frames lost by the estimator (not visible / occluded / not converged); frames marked implausible; carried motions the controller refused; control periods on a held ψ and with τh = 0; ψ position error mean / p95 of the valid frames.\n\n| D | seed | steps | stopped | valid ψ | lost (nv / occ / nc) | implausible | refused | held / τh = 0 | error mean / p95 mm |\n|---|---|---|---|---|---|---|---|---|---|\n",
-            self.condition.describe(),
+            describe(&self.condition),
             self.config,
             self.source,
             if self.rate_hz > 0.0 {
@@ -371,7 +319,7 @@ impl SweepTable {
         svg::bars(
             &format!(
                 "{}: {ok} of {all} runs reach {} steps (groups: D / seed)",
-                self.condition.describe(),
+                describe(&self.condition),
                 self.steps
             ),
             "ψ position error, mm",
@@ -413,86 +361,57 @@ fn run_one(cfg: &RunConfig, d: f64, seed: u64) -> Result<SweepRun> {
     })
 }
 
-/// Run every seed at every D of `a` under `condition`, `a.jobs` at a time, with a progress
+/// Run every seed at every D of `a` under `condition`, `--threads` at a time, with a progress
 /// bar; the runs in (D, seed) order.
-pub fn sweep_condition(a: &SweepArgs, condition: Condition) -> Result<SweepTable> {
-    let mut base = RunConfig::load(&a.config)?;
+pub fn sweep_condition(a: &SweepArgs, condition: &Variant) -> Result<SweepTable> {
+    let mut base = a.common.config("walk")?;
     base.run.steps = a.steps;
     base.camera.source = a.source.into();
     base.camera.fill_camera_rate();
     condition.apply(&mut base);
-    for d in &a.d {
-        if !d.is_finite() {
-            bail!("--d {d}: must be finite");
-        }
-    }
+    check_d(&a.d)?;
     let seeds = parse_seeds(&a.seeds)?;
     let jobs: Vec<(f64, u64)> =
         a.d.iter()
             .flat_map(|&d| seeds.iter().map(move |&s| (d, s)))
             .collect();
-    let bar = measure::progress::runs(jobs.len() as u64, condition.name());
+    let name = condition.name.as_str();
+    let bar = measure::progress::runs(jobs.len() as u64, name.to_owned());
     // Each finished run goes to `<out>/<condition>.runs.jsonl` as it ends (and a line to
     // stderr), so a sweep cut short keeps the runs it finished.
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
-    let runs_path = a.out.join(format!("{}.runs.jsonl", condition.name()));
+    let runs_path = a.out.join(format!("{name}.runs.jsonl"));
     let runs_file = Mutex::new(
         std::fs::File::create(&runs_path)
             .with_context(|| format!("cannot create {}", runs_path.display()))?,
     );
-    let next = Mutex::new(0usize);
-    let results: Mutex<Vec<Option<Result<SweepRun>>>> =
-        Mutex::new((0..jobs.len()).map(|_| None).collect());
-    let lock_err = || anyhow::anyhow!("a sweep thread panicked");
-    std::thread::scope(|scope| {
-        for _ in 0..a.jobs.clamp(1, jobs.len().max(1)) {
-            scope.spawn(|| loop {
-                let k = {
-                    let Ok(mut n) = next.lock() else { return };
-                    let k = *n;
-                    *n += 1;
-                    k
-                };
-                let Some(&(d, seed)) = jobs.get(k) else {
-                    return;
-                };
-                let r = run_one(&base, d, seed);
-                if let Ok(r) = &r {
-                    bar.set_message(format!("D = {d} seed {seed}: {} steps", r.steps));
-                    if let (Ok(mut f), Ok(line)) = (runs_file.lock(), serde_json::to_string(r)) {
-                        use std::io::Write;
-                        // A line lost to a full disk costs only the early copy; the table
-                        // is written at the end.
-                        let _ = writeln!(f, "{line}");
-                    }
-                    bar.suspend(|| {
-                        eprintln!(
-                            "{}: D = {d}, seed {seed}: {} steps{}",
-                            condition.name(),
-                            r.steps,
-                            r.stopped
-                                .as_ref()
-                                .map_or(String::new(), |s| format!(", {s}; {}", r.why()))
-                        )
-                    });
-                }
-                bar.inc(1);
-                if let Ok(mut out) = results.lock() {
-                    out[k] = Some(r);
-                }
+    let runs = try_parallel_map(&jobs, a.common.threads, |&(d, seed)| {
+        let r = run_one(&base, d, seed);
+        if let Ok(r) = &r {
+            bar.set_message(format!("D = {d} seed {seed}: {} steps", r.steps));
+            if let (Ok(mut f), Ok(line)) = (runs_file.lock(), serde_json::to_string(r)) {
+                use std::io::Write;
+                // A line lost to a full disk costs only the early copy; the table is
+                // written at the end.
+                let _ = writeln!(f, "{line}");
+            }
+            bar.suspend(|| {
+                eprintln!(
+                    "{name}: D = {d}, seed {seed}: {} steps{}",
+                    r.steps,
+                    r.stopped
+                        .as_ref()
+                        .map_or(String::new(), |s| format!(", {s}; {}", r.why()))
+                )
             });
         }
-    });
+        bar.inc(1);
+        r
+    })?;
     bar.finish_and_clear();
-    let runs = results
-        .into_inner()
-        .map_err(|_| lock_err())?
-        .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(lock_err())))
-        .collect::<Result<Vec<_>>>()?;
     Ok(SweepTable {
-        condition,
+        condition: name.to_owned(),
         config: base.name.clone(),
         steps: a.steps,
         source: format!("{:?}", base.camera.source).to_lowercase(),
@@ -503,15 +422,15 @@ pub fn sweep_condition(a: &SweepArgs, condition: Condition) -> Result<SweepTable
 
 /// `biped sweep`: each condition's table written as `<out>/<condition>.md` and `.json`, and
 /// printed.
-pub fn sweep(a: &SweepArgs) -> Result<Vec<SweepTable>> {
+pub fn run(a: &SweepArgs) -> Result<Vec<SweepTable>> {
     if !a.redraw.is_empty() {
         return a.redraw.iter().map(|p| redraw(p)).collect();
     }
-    let conditions = Condition::parse_list(&a.condition)?;
+    let conditions = Variant::select(&conditions(), &a.condition, "--condition")?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     let mut tables = Vec::new();
-    for c in conditions {
+    for c in &conditions {
         let t = sweep_condition(a, c)?;
         write(&a.out, &t)?;
         println!("{}", t.markdown());
@@ -533,12 +452,12 @@ fn redraw(json: &Path) -> Result<SweepTable> {
 }
 
 fn write(dir: &Path, t: &SweepTable) -> Result<()> {
-    let md = dir.join(format!("{}.md", t.condition.name()));
+    let md = dir.join(format!("{}.md", t.condition));
     std::fs::write(&md, t.markdown()).with_context(|| format!("cannot write {}", md.display()))?;
-    let json = dir.join(format!("{}.json", t.condition.name()));
+    let json = dir.join(format!("{}.json", t.condition));
     std::fs::write(&json, serde_json::to_string_pretty(t)? + "\n")
         .with_context(|| format!("cannot write {}", json.display()))?;
-    let svg = dir.join(format!("{}.svg", t.condition.name()));
+    let svg = dir.join(format!("{}.svg", t.condition));
     std::fs::write(&svg, t.figure()).with_context(|| format!("cannot write {}", svg.display()))?;
     Ok(())
 }
@@ -562,24 +481,25 @@ mod tests {
     #[test]
     fn conditions_change_only_what_they_say() {
         let base = RunConfig::load("walk").expect("walk preset");
-        for c in Condition::ALL {
-            let mut cfg = base.clone();
-            c.apply(&mut cfg);
+        for c in conditions() {
+            let cfg = c.applied(&base);
             assert_eq!(
                 cfg.camera.noise_sigma != base.camera.noise_sigma,
-                c == Condition::Noise6
+                c.name == "noise6"
             );
             assert_eq!(
                 cfg.camera.true_mount() != cfg.camera.nominal_mount(),
-                c == Condition::Mount
+                c.name == "mount"
             );
-            assert_eq!(!cfg.course.missing.is_empty(), c == Condition::Missing);
+            assert_eq!(!cfg.course.missing.is_empty(), c.name == "missing");
             assert_eq!(cfg.controller, base.controller);
         }
-        assert!(Condition::parse_list(&["bogus".into()]).is_err());
+        assert!(Variant::select(&conditions(), &["bogus".into()], "--condition").is_err());
         assert_eq!(
-            Condition::parse_list(&["all".into()]).expect("all"),
-            Condition::ALL.to_vec()
+            Variant::select(&conditions(), &["all".into()], "--condition")
+                .expect("all")
+                .len(),
+            4
         );
     }
 }

@@ -5,14 +5,16 @@
 
 use std::fmt::Write as _;
 
-use anyhow::Result;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
 use indicatif::ProgressBar;
 use serde::Serialize;
 
 use crate::body::{Body, Param};
 use crate::config::RunConfig;
 
-use crate::section5::{joint_range, rel, run_d, PAPER, PAPER_D, PAPER_STEP_PERIOD};
+use super::section5::{joint_range, rel, run_d, PAPER, PAPER_D, PAPER_STEP_PERIOD};
 
 /// The Section 5 readings of one body: per D (25, 50), per joint (waist, right, left
 /// shoulder), (δq, δq̇) per cycle, averaged over the runs; the step period and step length.
@@ -307,4 +309,95 @@ pub fn fit(
         }
     }
     Ok((body, best, last))
+}
+
+/// `biped identify`.
+#[derive(Debug, clap::Args)]
+pub struct IdentifyArgs {
+    /// `--config` (default `walk`), `--set`, `--threads`.
+    #[command(flatten)]
+    pub common: super::Common,
+    /// The parameters (comma-separated): trunk_yaw, trunk_transverse, arms, arm_com, legs,
+    /// head, foot_length, heel; all of them when not given.
+    #[arg(long, value_delimiter = ',')]
+    pub params: Vec<String>,
+    /// Values per parameter, evenly over its plausible range.
+    #[arg(long, default_value_t = 5)]
+    pub points: usize,
+    /// Runs per D and value (initial speeds 0, ±0.02 m/s, … off the config's).
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Fit: coordinate descent over the parameters this many passes (0: sweep each about the
+    /// shipped body only).
+    #[arg(long, default_value_t = 0)]
+    pub passes: usize,
+    /// Output directory (`identify.md`, `identify.json`).
+    #[arg(long, default_value = "out/identify")]
+    pub out: PathBuf,
+}
+
+/// `biped identify`: the sweeps (or the fit), printed and written.
+pub fn run(a: &IdentifyArgs) -> Result<()> {
+    let cfg = a.common.config("walk")?;
+    cfg.validate()?;
+    let params: Vec<crate::body::Param> = if a.params.is_empty() {
+        crate::body::PARAMS.to_vec()
+    } else {
+        a.params
+            .iter()
+            .map(|p| crate::body::Param::from_name(p.trim()))
+            .collect::<Result<_>>()?
+    };
+    let steps = cfg.run.steps;
+    // Runs: both D, `runs` each, per reading; a reading per grid point (and the fit's start).
+    let per_reading = 2 * a.runs.max(1) as u64;
+    let per_sweep = a.points as u64 * per_reading;
+    let (md, json) = if a.passes == 0 {
+        let base = crate::body::Body::default();
+        let bar = measure::progress::runs(params.len() as u64 * per_sweep, "identify");
+        let sweeps: Vec<_> = params
+            .iter()
+            .map(|p| sweep(&cfg, &base, *p, a.points, a.runs, a.common.threads, &bar))
+            .collect::<Result<_>>()?;
+        bar.finish_and_clear();
+        (
+            format!(
+                "Each parameter swept alone about the shipped body ({}, {} runs per D and value):\n\n{}",
+                cfg.name,
+                a.runs,
+                markdown(&sweeps, steps)
+            ),
+            serde_json::to_string_pretty(&sweeps)?,
+        )
+    } else {
+        let total = per_reading + a.passes as u64 * params.len() as u64 * per_sweep;
+        let bar = measure::progress::runs(total, "identify");
+        let (body, err, sweeps) = fit(
+            &cfg,
+            &params,
+            a.points,
+            a.runs,
+            a.passes,
+            a.common.threads,
+            &bar,
+        )?;
+        bar.finish_and_clear();
+        (
+            format!(
+                "Fit ({}, {} passes, {} runs per D and value): {} (error {err:.3})\n\nThe last pass, each parameter about the fitted body:\n\n{}",
+                cfg.name,
+                a.passes,
+                a.runs,
+                body.label(),
+                markdown(&sweeps, steps)
+            ),
+            serde_json::to_string_pretty(&(body, err, sweeps))?,
+        )
+    };
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    std::fs::write(a.out.join("identify.md"), &md)?;
+    std::fs::write(a.out.join("identify.json"), json + "\n")?;
+    println!("{md}");
+    Ok(())
 }

@@ -15,7 +15,7 @@
 //! single run per D, over batches of consecutive steps of each run.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use serde::Serialize;
@@ -270,16 +270,15 @@ pub fn run_d(
     for c in &configs {
         c.validate()?;
     }
-    let results = parallel_map(&configs, threads, |c| -> Result<(Walk, Outcome)> {
+    let results = super::try_parallel_map(&configs, threads, |c| -> Result<(Walk, Outcome)> {
         let o = Runner::with_humanoid(c, body.humanoid()?)?.run(None, |_, _| {})?;
         progress.inc(1);
         let report = Report::new(&c.name, d, &o, c.run.steady_after_switches);
         Ok((Walk::new(c, report, &o), o))
-    });
+    })?;
     let mut walks = Vec::new();
     let mut nominal = None;
-    for r in results {
-        let (w, o) = r?;
+    for (w, o) in results {
         walks.push(w);
         nominal.get_or_insert(o);
     }
@@ -299,40 +298,6 @@ impl DSet {
             walks,
         }
     }
-}
-
-/// `f` over `items` on up to `threads` scoped threads (a machine shared by others: keep it
-/// small), results in the order of `items`.
-pub fn parallel_map<T: Sync, R: Send>(
-    items: &[T],
-    threads: usize,
-    f: impl Fn(&T) -> R + Sync,
-) -> Vec<R> {
-    let threads = threads.clamp(1, items.len().max(1));
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let mut out: Vec<(usize, R)> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..threads)
-            .map(|_| {
-                s.spawn(|| {
-                    let mut mine = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        if i >= items.len() {
-                            break;
-                        }
-                        mine.push((i, f(&items[i])));
-                    }
-                    mine
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_default())
-            .collect()
-    });
-    out.sort_by_key(|(i, _)| *i);
-    out.into_iter().map(|(_, r)| r).collect()
 }
 
 /// The ranges of joint `j` (index into [`JOINTS`]) in a report.
@@ -554,7 +519,12 @@ impl Comparison {
     /// (1 δq q8, 2 δq̇ q8, 3 δq q11, 4 δq̇ q11, 5 δq q14, 6 δq̇ q14) at both D, peak-to-peak and
     /// per cycle, over the ±[`TOLERANCE`] band.
     pub fn ratio_plot(&self) -> String {
-        let colors = ["#d62728", "#ff9896", "#1f77b4", "#aec7e8"];
+        let colors = [
+            svg::RUN_COLORS[0],
+            svg::RUN_COLORS_LIGHT[0],
+            svg::RUN_COLORS[1],
+            svg::RUN_COLORS_LIGHT[1],
+        ];
         let mut lines = Vec::new();
         for (k, d) in PAPER_D.iter().enumerate() {
             for (c, per_cycle) in [false, true].into_iter().enumerate() {
@@ -587,7 +557,7 @@ impl Comparison {
         }
         let band = [svg::Rect {
             name: format!("within {:.0} % of the paper", 100.0 * TOLERANCE),
-            color: "#2ca02c",
+            color: svg::PAPER_COLOR,
             x: (0.5, 6.5),
             y: (1.0 - TOLERANCE, 1.0 + TOLERANCE),
             dashed: true,
@@ -717,11 +687,6 @@ impl Comparison {
         }
         s
     }
-
-    /// Whether every target held.
-    pub fn all_ok(&self) -> bool {
-        self.checks.iter().all(|c| c.ok)
-    }
 }
 
 /// The twelve values of two comparisons side by side (true ψ and the camera): paper, then each
@@ -780,8 +745,6 @@ pub fn side_by_side(a: &Comparison, b: &Comparison) -> String {
     s
 }
 
-const COLORS: [&str; 2] = ["#d62728", "#1f77b4"];
-
 /// Figs. 4–6 (one picture per joint: D = 25 and 50 side by side, the steady phase of the
 /// nominal run, our peak-to-peak box solid and the paper's δq × δq̇ box dashed about the same
 /// centre) and Fig. 7 (the nominal runs' step lengths, and every run's mean with the mean ± 2
@@ -793,25 +756,9 @@ pub fn write_figures(dir: &Path, sets: &[DSet], nominal: &[Outcome], label: &str
         for (k, (set, o)) in sets.iter().zip(nominal).enumerate() {
             let r = &set.walks[0].report;
             let from = r.steady_from_s;
-            let s = [&o.waist, &o.shoulder_right, &o.shoulder_left][j];
-            let points: Vec<(f64, f64)> =
-                s.t.iter()
-                    .zip(s.q.iter().zip(&s.qd))
-                    .filter(|(t, _)| **t >= from)
-                    .map(|(_, (q, v))| (*q, *v))
-                    .collect();
-            let (mut qlo, mut qhi, mut vlo, mut vhi) = (
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-            );
-            for &(q, v) in &points {
-                qlo = qlo.min(q);
-                qhi = qhi.max(q);
-                vlo = vlo.min(v);
-                vhi = vhi.max(v);
-            }
+            let points: Vec<(f64, f64)> = o.portraits()[j].portrait(from, f64::INFINITY).collect();
+            let ((qlo, qhi), (vlo, vhi)) = crate::runner::bounds(points.iter().copied())
+                .unwrap_or(((f64::NAN, f64::NAN), (f64::NAN, f64::NAN)));
             let (cq, cv) = (0.5 * (qlo + qhi), 0.5 * (vlo + vhi));
             let pi = PAPER_D.iter().position(|d| *d == set.d);
             let mut rects = vec![svg::Rect {
@@ -825,7 +772,7 @@ pub fn write_figures(dir: &Path, sets: &[DSet], nominal: &[Outcome], label: &str
                 let (pq, pv) = PAPER[j][pi];
                 rects.push(svg::Rect {
                     name: format!("paper: δq {pq}, δq̇ {pv}"),
-                    color: "#2ca02c",
+                    color: svg::PAPER_COLOR,
                     x: (cq - pq / 2.0, cq + pq / 2.0),
                     y: (cv - pv / 2.0, cv + pv / 2.0),
                     dashed: true,
@@ -837,7 +784,7 @@ pub fn write_figures(dir: &Path, sets: &[DSet], nominal: &[Outcome], label: &str
                 "angular velocity [rad/s]",
                 &[svg::Line {
                     name: format!("D = {} N·m, after switch 11", set.d),
-                    color: COLORS[k % 2],
+                    color: svg::RUN_COLORS[k % 2],
                     points,
                     markers: false,
                 }],
@@ -854,7 +801,7 @@ pub fn write_figures(dir: &Path, sets: &[DSet], nominal: &[Outcome], label: &str
         .enumerate()
         .map(|(k, (set, o))| svg::Line {
             name: format!("D = {} N·m", set.d),
-            color: COLORS[k % 2],
+            color: svg::RUN_COLORS[k % 2],
             points: o
                 .step_lengths
                 .iter()
@@ -879,13 +826,13 @@ pub fn write_figures(dir: &Path, sets: &[DSet], nominal: &[Outcome], label: &str
             let se2 = 2.0 * (var / n as f64).sqrt();
             run_lines.push(svg::Line {
                 name: format!("D = {}: each sample ({})", set.d, diff.samples_are),
-                color: COLORS[k % 2],
+                color: svg::RUN_COLORS[k % 2],
                 points: diff.samples[k].iter().map(|l| (set.d, *l)).collect(),
                 markers: true,
             });
             rects.push(svg::Rect {
                 name: format!("D = {}: {m:.4} ± 2 SE ({se2:.4}) m", set.d),
-                color: COLORS[k % 2],
+                color: svg::RUN_COLORS[k % 2],
                 x: (set.d - 3.0, set.d + 3.0),
                 y: (m - se2, m + se2),
                 dashed: false,
@@ -902,5 +849,88 @@ pub fn write_figures(dir: &Path, sets: &[DSet], nominal: &[Outcome], label: &str
     let path = dir.join("step_lengths.svg");
     std::fs::write(&path, svg::row(&[per_step, means]))
         .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// `biped section5`.
+#[derive(Debug, clap::Args)]
+pub struct Section5Args {
+    /// `--config` (default `walk`), `--set`, `--threads`.
+    #[command(flatten)]
+    pub common: super::Common,
+    /// Runs per D; the first is the nominal run of the table and the pictures. With ψ from
+    /// the camera they differ by the seed (`camera.seed` = `estimator.seed`) (the config's, +1, +2, …: independent samples);
+    /// with true ψ by the initial speed (0, −s, +s, −2s, … off the config's).
+    #[arg(long, default_value_t = 10)]
+    pub runs: usize,
+    /// s: the initial-speed step between runs with true ψ, m/s.
+    #[arg(long, default_value_t = 0.02)]
+    pub speed_step: f64,
+    /// Where ψ comes from; give it twice (`--source truth --source vision`) for both.
+    #[arg(long, value_enum, default_values_t = vec![crate::walk::SourceArg::Truth])]
+    pub source: Vec<crate::walk::SourceArg>,
+    /// Output directory: `section5_<source>.md` / `.json` and the pictures in `<source>/`.
+    #[arg(long, default_value = "out/section5")]
+    pub out: PathBuf,
+    /// Set a body parameter, `name=value` (`biped identify` lists them); repeatable.
+    #[arg(long = "body")]
+    pub body: Vec<String>,
+}
+
+/// `biped section5`: the comparison per ψ source, printed and written with its pictures.
+pub fn run(a: &Section5Args) -> Result<()> {
+    let base = a.common.config("walk")?;
+    let limit = twist_limit()?;
+    let body = crate::body::parse_body(&a.body)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let mut done = Vec::new();
+    for src in &a.source {
+        let mut cfg = base.clone();
+        cfg.camera.source = (*src).into();
+        cfg.camera.fill_camera_rate();
+        let name = match src {
+            crate::walk::SourceArg::Truth => "truth",
+            crate::walk::SourceArg::Vision => "vision",
+        };
+        let mut sets = Vec::new();
+        let mut nominal = Vec::new();
+        let bar = measure::progress::runs(
+            (PAPER_D.len() * a.runs.max(1)) as u64,
+            format!("section5, ψ from {name}"),
+        );
+        for d in PAPER_D {
+            bar.set_message(format!("D = {d}"));
+            let (set, o) = run_d(&cfg, &body, d, a.runs, a.speed_step, a.common.threads, &bar)?;
+            sets.push(set);
+            nominal.push(o);
+        }
+        bar.finish_and_clear();
+        write_figures(&a.out.join(name), &sets, &nominal, name)?;
+        let c = Comparison::new(name, &cfg.name, sets, limit, cfg.run.steps);
+        let md = c.markdown();
+        println!("{md}");
+        std::fs::write(a.out.join(format!("section5_{name}.md")), &md)?;
+        std::fs::write(a.out.join(format!("section5_{name}.svg")), c.ratio_plot())?;
+        std::fs::write(
+            a.out.join(format!("section5_{name}.json")),
+            serde_json::to_string_pretty(&c)? + "\n",
+        )?;
+        println!(
+            "pictures: {}/{{phase_waist,phase_shoulder_right,phase_shoulder_left,step_lengths}}.svg, the table: {}\n",
+            a.out.join(name).display(),
+            a.out.join(format!("section5_{name}.svg")).display()
+        );
+        done.push(c);
+    }
+    if let [t, v] = done.as_slice() {
+        let md = side_by_side(t, v);
+        println!("Side by side (peak-to-peak / per cycle, the nominal runs):\n\n{md}");
+        std::fs::write(
+            a.out
+                .join(format!("section5_{}_vs_{}.md", t.source, v.source)),
+            md,
+        )?;
+    }
     Ok(())
 }

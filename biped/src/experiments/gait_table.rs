@@ -1,25 +1,52 @@
-//! The gait's experiments: each added term switched off in turn (its measured effect), and the
-//! robustness variations (±10 % K_p, friction and trunk mass; trunk pushes).
+//! `biped gait-table`: each term the gait adds switched off in turn (its measured effect), and
+//! the robustness variations (±10 % K_p, friction and trunk mass; trunk pushes).
 
-use anyhow::Result;
+use anyhow::{bail, Result};
 use sim::Push;
 
+use super::{check_d, try_parallel_map, Common, Variant};
 use crate::config::RunConfig;
 use crate::runner::Runner;
 
-/// A named change to a configuration.
-pub struct Variant {
-    /// What was changed, as a table row label.
-    pub name: String,
-    /// The change.
-    pub apply: Box<dyn Fn(&mut RunConfig)>,
+/// `biped gait-table`.
+#[derive(Debug, clap::Args)]
+pub struct GaitTableArgs {
+    /// `--config` (default `walk`), `--set`, `--threads`.
+    #[command(flatten)]
+    pub common: Common,
+    /// Which table: `ablation`, `robustness` or `both`.
+    #[arg(long, default_value = "both")]
+    pub table: String,
+    /// D values, N·m.
+    #[arg(long = "d", default_values_t = vec![25.0, 50.0])]
+    pub d: Vec<f64>,
+    /// Steps per run.
+    #[arg(long, default_value_t = 100)]
+    pub steps: u32,
 }
 
-fn v(name: &str, f: impl Fn(&mut RunConfig) + 'static) -> Variant {
-    Variant {
-        name: name.to_string(),
-        apply: Box::new(f),
+/// `biped gait-table`: the tables, printed as Markdown.
+pub fn run(a: &GaitTableArgs) -> Result<()> {
+    if !["ablation", "robustness", "both"].contains(&a.table.as_str()) {
+        bail!("--table {}: must be ablation, robustness or both", a.table);
     }
+    check_d(&a.d)?;
+    let name = a.common.config_name("walk");
+    let base = a.common.config("walk")?;
+    if a.table == "ablation" || a.table == "both" {
+        println!("Each term switched off ({name}, {} steps):\n", a.steps);
+        table(&base, &ablations(), &a.d, a.steps, a.common.threads)?;
+        println!();
+    }
+    if a.table == "robustness" || a.table == "both" {
+        println!("Robustness ({name}, {} steps):\n", a.steps);
+        table(&base, &robustness(), &a.d, a.steps, a.common.threads)?;
+    }
+    Ok(())
+}
+
+fn v(name: &str, f: impl Fn(&mut RunConfig) + Send + Sync + 'static) -> Variant {
+    Variant::new(name, f)
 }
 
 /// Each gait term of [`laws::gait`] switched off in turn (and the printed law itself).
@@ -145,7 +172,7 @@ pub fn run_variant(base: &RunConfig, variant: &Variant, d: f64, steps: u32) -> R
     let mut cfg = base.clone();
     cfg.controller.vla.d = d;
     cfg.run.steps = steps;
-    (variant.apply)(&mut cfg);
+    variant.apply(&mut cfg);
     cfg.validate()?;
     let o = Runner::new(&cfg)?.run(None, |_, _| {})?;
     let n = o.step_lengths.len().max(1) as f64;
@@ -159,8 +186,14 @@ pub fn run_variant(base: &RunConfig, variant: &Variant, d: f64, steps: u32) -> R
     })
 }
 
-/// Print a Markdown table of `variants` at each D.
-pub fn table(base: &RunConfig, variants: &[Variant], ds: &[f64], steps: u32) -> Result<()> {
+/// Print a Markdown table of `variants` at each D, `threads` runs at once.
+pub fn table(
+    base: &RunConfig,
+    variants: &[Variant],
+    ds: &[f64],
+    steps: u32,
+    threads: usize,
+) -> Result<()> {
     let mut head = "| variant |".to_string();
     let mut rule = "|---|".to_string();
     for d in ds {
@@ -168,12 +201,20 @@ pub fn table(base: &RunConfig, variants: &[Variant], ds: &[f64], steps: u32) -> 
         rule += "---|---|";
     }
     println!("{head}\n{rule}");
-    let bar = measure::progress::runs((variants.len() * ds.len()) as u64, "gait-table");
-    for var in variants {
+    let jobs: Vec<(&Variant, f64)> = variants
+        .iter()
+        .flat_map(|v| ds.iter().map(move |&d| (v, d)))
+        .collect();
+    let bar = measure::progress::runs(jobs.len() as u64, "gait-table");
+    let rows = try_parallel_map(&jobs, threads, |(var, d)| {
+        let r = run_variant(base, var, *d, steps);
+        bar.inc(1);
+        r
+    })?;
+    bar.finish_and_clear();
+    for (var, rows) in variants.iter().zip(rows.chunks(ds.len().max(1))) {
         let mut line = format!("| {} |", var.name);
-        for &d in ds {
-            let r = run_variant(base, var, d, steps)?;
-            bar.inc(1);
+        for r in rows {
             let what = match &r.fall {
                 Some(f) => format!("fell at {:.1} s: {f}", r.sim_time),
                 None => format!(
@@ -185,6 +226,5 @@ pub fn table(base: &RunConfig, variants: &[Variant], ds: &[f64], steps: u32) -> 
         }
         println!("{line}");
     }
-    bar.finish_and_clear();
     Ok(())
 }
