@@ -40,7 +40,7 @@ if [[ $assemble == 0 ]]; then
     mkdir -p "out/sweep/$n"
     git rev-parse --short HEAD > "out/sweep/$n/.commit"
     # shellcheck disable=SC2086
-    nice -n 10 target/release/biped sweep ${ARGS[$n]} --jobs 2 --out "out/sweep/$n"
+    nice -n 10 target/release/biped sweep ${ARGS[$n]} --threads 2 --out "out/sweep/$n"
   done
 fi
 
@@ -52,7 +52,7 @@ readme=$doc/README.md
   echo
   echo "Written by \`bash scripts/vision-sweep.sh\` from the tables \`biped sweep\` wrote (the"
   echo "\`walk\` preset, ψ from the camera at 200 Hz, 100 steps), each under its command, run at"
-  echo "\`nice -n 10\` with \`--jobs 2\`. \`camera.seed\` and \`estimator.seed\`, set together, seed the camera noise and the estimator;"
+  echo "\`nice -n 10\` with \`--threads 2\`. \`camera.seed\` and \`estimator.seed\`, set together, seed the camera noise and the estimator;"
   echo "seeds 1–12 are the ones tried before, 101–112 were never tuned on. The per-run files are"
   echo "beside this one (\`<sweep>-<condition>.md\`, \`.json\`). The speed line under each table is"
   echo "wall-clock of two runs at once at nice 10 on a shared machine: not a speed measurement"
@@ -61,7 +61,7 @@ readme=$doc/README.md
   for n in "${NAMES[@]}"; do
     out=out/sweep/$n
     echo
-    echo "## \`biped sweep ${ARGS[$n]} --jobs 2 --out $out\`"
+    echo "## \`biped sweep ${ARGS[$n]} --threads 2 --out $out\`"
     echo
     found=0
     # Every condition a sweep started has its runs.jsonl; a finished one also its table.

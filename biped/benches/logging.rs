@@ -96,11 +96,11 @@ fn main() -> anyhow::Result<()> {
     let sources = [
         (
             "three processes, ψ from the camera",
-            biped::cli::SourceArg::Vision,
+            biped::walk::SourceArg::Vision,
         ),
         (
             "plant + controller, ψ from the motion capture",
-            biped::cli::SourceArg::Truth,
+            biped::walk::SourceArg::Truth,
         ),
     ];
     let mut inproc = Case::default();

@@ -63,7 +63,7 @@ fn one(
         max_time: Some(seconds),
         mode,
         law: None,
-        source: biped::cli::SourceArg::Vision,
+        source: biped::walk::SourceArg::Vision,
         out: out.join(tag),
         domain: Some(domain.clone()),
         set: vec![],

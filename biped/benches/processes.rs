@@ -10,14 +10,10 @@
 //! `cargo build --release --workspace && cargo bench -p biped --bench processes`
 //! (`-- --quick`: 10 steps and 10 s).
 //!
-//! The estimator scores each pose on `estimator.threads` threads (2 in lockstep, 1 in real time).
-//! On this 2-core machine the lockstep runs reach 2× when the second core is free: at commit
-//! 391187d, seven `biped run`s with the lockstep arguments below gave a median of 2.97×
-//! (2.46–3.48×), main's executables 2.63× (2.49–2.72×) in turn with them, this commit's with
-//! `--set estimator.threads=1` 2.68×; this bench (30 steps) 2.77× and 2.86× (docs/results.md). Not under the load of other jobs: in five `--quick`
-//! runs (commit 4af364c) with other builds and tests on both cores the ten lockstep runs gave
-//! 1.37–2.02× (median 1.78×), main's executables 1.41–2.20× (median 1.88×) in turn with them.
-//! docs/vision-profile.md, section "Three processes in lockstep", has the details.
+//! The estimator scores each pose on `estimator.threads` threads (2 in lockstep, 1 in real time),
+//! so the lockstep speed depends on a second core being free: on a machine shared with other
+//! jobs it varies from run to run (docs/vision-profile.md, section "Three processes in
+//! lockstep"; the figures of this bench are in docs/results.md, section `processes`).
 
 use biped::launch::{run, RunArgs};
 use biped::{RunConfig, Runner};
@@ -35,7 +31,7 @@ fn main() -> anyhow::Result<()> {
         max_time,
         mode,
         law: None,
-        source: biped::cli::SourceArg::Vision,
+        source: biped::walk::SourceArg::Vision,
         out: out.join(dir),
         domain: None,
         set: vec![],

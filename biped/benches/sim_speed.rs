@@ -7,7 +7,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use biped::cli::stand_config;
+use biped::experiments::stand::stand_config;
 use biped::{RunConfig, Runner};
 use common::Side;
 use measure::bench::median;

@@ -345,3 +345,20 @@ fn apply(text: &str, mut edits: Edits) -> String {
     }
     out
 }
+
+/// `name=value` body parameters.
+pub fn parse_body(items: &[String]) -> Result<Body> {
+    let mut b = Body::default();
+    for kv in items {
+        let (k, v) = kv
+            .split_once('=')
+            .with_context(|| format!("--body `{kv}`: expected NAME=VALUE"))?;
+        let v: f64 = v
+            .trim()
+            .parse()
+            .with_context(|| format!("--body `{kv}`: not a number"))?;
+        b.set.push((Param::from_name(k.trim())?, v));
+    }
+    b.humanoid()?;
+    Ok(b)
+}

@@ -15,7 +15,7 @@ use std::cell::{Cell, RefCell};
 use anyhow::{Context, Result};
 use common::msg::{state_flags, PlantState};
 use common::{ContactPhase, Side, N_JOINTS};
-use laws::{BalanceConfig, ControlLaw, Handover, Observation, Vla};
+use laws::{ControlLaw, Handover, Observation, Vla};
 use model::Humanoid;
 use sim::{Answer, Drive, DriveFn, Limits, Plant, Probe, StepInfo, Supervisor};
 
@@ -556,107 +556,6 @@ pub fn gait_instants(
     Ok((periodic, named))
 }
 
-/// One cell of the table: how a gap ended.
-pub fn cell(o: &GapOutcome, steps_after: u32) -> String {
-    let mark = |s: bool| if s { "‡" } else { "" };
-    let dtau = format!(
-        "Δτ {:.0}{} / {:.0}{}",
-        max_of(&o.step_in),
-        mark(o.switch_in_window[0]),
-        max_of(&o.step_out),
-        mark(o.switch_in_window[1])
-    );
-    match (&o.fall, &o.error) {
-        (Some((t, Part::Fallback, why)), _) => format!("**fell** in the gap at {t:.1} s ({why})"),
-        (Some((_, Part::After, _)), _) => format!("{} steps, then fell; {dtau}", o.steps_after),
-        (Some((_, Part::Before, why)), _) => format!("fell before the gap ({why})"),
-        (None, Some(e)) => format!("error: {e}"),
-        (None, None) if o.steps_after >= steps_after => format!("{} steps; {dtau}", o.steps_after),
-        (None, None) => format!("{} steps (time limit); {dtau}", o.steps_after),
-    }
-}
-
-/// What a table measured, for its summary line and for tests.
-#[derive(Debug, Clone, Default)]
-pub struct Summary {
-    /// Gaps run.
-    pub runs: usize,
-    /// Gaps the fallback held without a fall.
-    pub held: usize,
-    /// Gaps after which the new controller walked the steps asked for.
-    pub walked_on: usize,
-    /// Largest torque step per period over the ramp after the fallback took over, and after the
-    /// new controller did, N·m (any joint, any gap).
-    pub step_in: f64,
-    /// See `step_in`.
-    pub step_out: f64,
-    /// The same, over the gaps with no support switch inside the window.
-    pub step_in_no_switch: f64,
-    /// See `step_in_no_switch`.
-    pub step_out_no_switch: f64,
-    /// Largest torque step per period of the walks before the gaps, N·m.
-    pub step_walk: f64,
-    /// Per gap length (in the order asked for): gaps run, and gaps after which the new
-    /// controller walked the steps asked for.
-    pub per_length: Vec<(usize, usize)>,
-}
-
-/// The Markdown table of gaps of each length in `lengths` (s) starting at each of `instants`,
-/// at `d`, with `base` the gap's other settings; and its summary. `progress` is called after
-/// each gap.
-pub fn table(
-    cfg: &RunConfig,
-    d: f64,
-    instants: &[Instant],
-    lengths: &[f64],
-    base: &Gap,
-    mut progress: impl FnMut(&GapOutcome),
-) -> Result<(String, Summary)> {
-    let mut md = "| gap starts at t [s] | support, free foot, since switch |".to_string();
-    let mut rule = "|---|---|".to_string();
-    for l in lengths {
-        md += &format!(" {l} s gap |");
-        rule += "---|";
-    }
-    md += &format!("\n{rule}\n");
-    let mut sum = Summary {
-        per_length: vec![(0, 0); lengths.len()],
-        ..Summary::default()
-    };
-    for i in instants {
-        md += &format!("| {:.3} | {} |", i.t, i.label);
-        for (n, &length) in lengths.iter().enumerate() {
-            let gap = Gap {
-                start: i.t,
-                length,
-                ..base.clone()
-            };
-            let o = run_gap(cfg, d, &gap)?;
-            progress(&o);
-            sum.runs += 1;
-            let held =
-                !matches!(o.fall, Some((_, Part::Fallback | Part::Before, _))) && o.error.is_none();
-            sum.held += usize::from(held);
-            let walked = held && o.fall.is_none() && o.steps_after >= gap.steps_after;
-            sum.walked_on += usize::from(walked);
-            sum.per_length[n].0 += 1;
-            sum.per_length[n].1 += usize::from(walked);
-            sum.step_in = sum.step_in.max(max_of(&o.step_in));
-            sum.step_out = sum.step_out.max(max_of(&o.step_out));
-            if !o.switch_in_window[0] {
-                sum.step_in_no_switch = sum.step_in_no_switch.max(max_of(&o.step_in));
-            }
-            if !o.switch_in_window[1] {
-                sum.step_out_no_switch = sum.step_out_no_switch.max(max_of(&o.step_out));
-            }
-            sum.step_walk = sum.step_walk.max(max_of(&o.step_walk));
-            md += &format!(" {} |", cell(&o, gap.steps_after));
-        }
-        md += "\n";
-    }
-    Ok((md, sum))
-}
-
 /// How a law did standing from t = 0.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StandOutcome {
@@ -723,98 +622,9 @@ impl Probe for Rolled<'_> {
                 .iter()
                 .zip(&plant.humanoid().floating(plant.state.support).links[2..]);
             let com = c.map(|((_, p, _), l)| l.mass * p.x).sum::<f64>() / m;
-            out.com_ahead_at_roll = com - plant.data().world_pos[3].x;
+            out.com_ahead_at_roll = com
+                - plant.data().world_pos[model::links::BASE_LINKS + model::links::SUPPORT_SHANK].x;
         }
         Ok(())
     }
-}
-
-/// A named change to the fallback's gains.
-pub struct BalanceVariant {
-    /// Its name, as a table row label.
-    pub name: String,
-    /// The change.
-    pub apply: Box<dyn Fn(&mut BalanceConfig)>,
-}
-
-fn variant(name: &str, f: impl Fn(&mut BalanceConfig) + 'static) -> BalanceVariant {
-    BalanceVariant {
-        name: name.into(),
-        apply: Box::new(f),
-    }
-}
-
-/// Every PD gain and damping of `c` times `s`.
-pub fn scale_gains(c: &mut BalanceConfig, s: f64) {
-    for g in [
-        &mut c.com_kp,
-        &mut c.com_kd,
-        &mut c.height_kd,
-        &mut c.knee_kp,
-        &mut c.knee_kd,
-        &mut c.pelvis_kp,
-        &mut c.pelvis_kd,
-        &mut c.trunk_kp,
-        &mut c.trunk_kd,
-        &mut c.spine_kp,
-        &mut c.spine_kd,
-        &mut c.neck_kp,
-        &mut c.neck_kd,
-        &mut c.arm_kp,
-        &mut c.arm_kd,
-        &mut c.swing_hip_kp,
-        &mut c.swing_hip_kd,
-        &mut c.swing_knee_kp,
-        &mut c.swing_knee_kd,
-        &mut c.free_leg_kd,
-        &mut c.foot_kp,
-        &mut c.foot_kd,
-        &mut c.support_foot_kp,
-        &mut c.support_foot_kd,
-    ] {
-        *g *= s;
-    }
-}
-
-/// The fallback's gains and set-points changed one at a time (how much it depends on them).
-pub fn balance_variants() -> Vec<BalanceVariant> {
-    vec![
-        variant("defaults", |_| {}),
-        variant("all gains × 0.7", |c| scale_gains(c, 0.7)),
-        variant("all gains × 1.4", |c| scale_gains(c, 1.4)),
-        variant("centre-of-mass spring × 0.5 (com_kp, com_kd)", |c| {
-            c.com_kp *= 0.5;
-            c.com_kd *= 0.5;
-        }),
-        variant("centre-of-mass spring × 2", |c| {
-            c.com_kp *= 2.0;
-            c.com_kd *= 2.0;
-        }),
-        variant("swing leg gains × 0.5", |c| {
-            c.swing_hip_kp *= 0.5;
-            c.swing_hip_kd *= 0.5;
-            c.swing_knee_kp *= 0.5;
-            c.swing_knee_kd *= 0.5;
-        }),
-        variant("swing leg gains × 2", |c| {
-            c.swing_hip_kp *= 2.0;
-            c.swing_hip_kd *= 2.0;
-            c.swing_knee_kp *= 2.0;
-            c.swing_knee_kd *= 2.0;
-        }),
-        variant("free leg damping 0 (free_leg_kd)", |c| c.free_leg_kd = 0.0),
-        variant("free leg damping 40", |c| c.free_leg_kd = 40.0),
-        variant("step lead 0 (the sole centre on ξ)", |c| c.step_lead = 0.0),
-        variant("step lead 0.06 m", |c| c.step_lead = 0.06),
-        variant("capture margin 0.01 m", |c| c.capture_margin = 0.01),
-        variant("capture margin 0.05 m", |c| c.capture_margin = 0.05),
-        variant("stepping knee 0.35 rad", |c| c.step_knee = 0.35),
-        variant("stepping knee 0.65 rad", |c| c.step_knee = 0.65),
-        variant("standing knee 0.1 rad", |c| c.stand_knee = 0.1),
-        variant("standing knee 0.35 rad", |c| c.stand_knee = 0.35),
-        variant("no torque slew limit", |c| c.slew_rate = 0.0),
-        variant("least share 0 (min_share)", |c| c.min_share = 0.0),
-        variant("least share 0.3", |c| c.min_share = 0.3),
-        variant("no closing step", |c| c.feet_apart = f64::MAX),
-    ]
 }

@@ -12,10 +12,10 @@ use ipc::timing::{table, Summary as Hist};
 use model::Humanoid;
 
 use crate::analysis::outcome_from_log;
-use crate::cli::write_pictures;
 use crate::config::RunConfig;
 use crate::report::Report;
 use crate::svg;
+use crate::walk::write_pictures;
 
 /// `biped run`.
 #[derive(Debug, clap::Args)]
@@ -42,7 +42,7 @@ pub struct RunArgs {
     /// process estimates ψ from them; a rate of 0 in the config becomes 200 Hz) or `truth`
     /// (the plant's motion capture, no vision process).
     #[arg(long, value_enum, default_value = "vision")]
-    pub source: crate::cli::SourceArg,
+    pub source: crate::walk::SourceArg,
     /// Output directory.
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
@@ -193,7 +193,7 @@ pub struct CompareArgs {
 /// or not): printed, and written as `section5.md`, `section5.json` and `section5.svg` in
 /// `--out`, with the paper's boxes drawn on Figs. 4–7 in `--out/section5/`.
 pub fn compare(a: &CompareArgs) -> Result<()> {
-    use crate::section5::{self, DSet, Walk};
+    use crate::experiments::section5::{self, DSet, Walk};
     let (mut cfgs, mut outcomes) = (vec![], vec![]);
     for dir in &a.runs {
         let cfg = RunConfig::load(&dir.join("config.toml").to_string_lossy())?;
@@ -499,7 +499,7 @@ pub fn run(a: &RunArgs) -> Result<Report> {
             )?;
             Ok(())
         });
-        crate::cli::pictures_written(pictures)?;
+        crate::walk::pictures_written(pictures)?;
     }
 
     println!("plant timing (µs):\n{}", table(&tp));

@@ -7,13 +7,11 @@ pub mod cli;
 pub mod config;
 pub mod experiments;
 pub mod fallback;
-pub mod identify;
 pub mod launch;
 pub mod report;
 pub mod runner;
-pub mod section5;
 pub mod svg;
-pub mod sweep;
+pub mod walk;
 
 pub use config::RunConfig;
 pub use runner::{observe, Outcome, Runner};

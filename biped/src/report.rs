@@ -81,24 +81,7 @@ pub struct Report {
 
 /// Peak-to-peak (max − min) of the angle and the rate over the samples with `lo <= t < hi`.
 fn peak_to_peak(s: &Series, lo: f64, hi: f64) -> Option<(f64, f64)> {
-    let mut it =
-        s.t.iter()
-            .zip(s.q.iter().zip(&s.qd))
-            .filter(|(t, _)| **t >= lo && **t < hi)
-            .peekable();
-    it.peek()?;
-    let (mut qlo, mut qhi, mut vlo, mut vhi) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for (_, (q, v)) in it {
-        qlo = qlo.min(*q);
-        qhi = qhi.max(*q);
-        vlo = vlo.min(*v);
-        vhi = vhi.max(*v);
-    }
+    let ((qlo, qhi), (vlo, vhi)) = crate::runner::bounds(s.portrait(lo, hi))?;
     Some((qhi - qlo, vhi - vlo))
 }
 

@@ -72,6 +72,29 @@ pub struct Series {
     pub qd: Vec<f64>,
 }
 
+impl Series {
+    /// The phase portrait's points (angle rad, rate rad/s) of the samples with `lo <= t < hi`.
+    pub fn portrait(&self, lo: f64, hi: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.t
+            .iter()
+            .zip(self.q.iter().zip(&self.qd))
+            .filter(move |(t, _)| **t >= lo && **t < hi)
+            .map(|(_, (q, v))| (*q, *v))
+    }
+}
+
+/// The smallest box around `points`: ((angle min, max), (rate min, max)); `None` if there are
+/// none.
+pub fn bounds(points: impl IntoIterator<Item = (f64, f64)>) -> Option<((f64, f64), (f64, f64))> {
+    points.into_iter().fold(None, |b, (q, v)| {
+        let ((qlo, qhi), (vlo, vhi)) = b.unwrap_or((
+            (f64::INFINITY, f64::NEG_INFINITY),
+            (f64::INFINITY, f64::NEG_INFINITY),
+        ));
+        Some(((qlo.min(q), qhi.max(q)), (vlo.min(v), vhi.max(v))))
+    })
+}
+
 /// What a run produced.
 #[derive(Debug, Clone)]
 pub struct Outcome {
@@ -118,6 +141,14 @@ pub struct Outcome {
     /// The true head pose in the world per control period (time s, pose), when
     /// [`Runner::record_head`] is set.
     pub head_track: Vec<(f64, nalgebra::Isometry3<f64>)>,
+}
+
+impl Outcome {
+    /// The series of the paper's phase portraits, in the order of its Figs. 4–6: the waist
+    /// (joint 8), the right shoulder (joint 11), the left shoulder (joint 14).
+    pub fn portraits(&self) -> [&Series; 3] {
+        [&self.waist, &self.shoulder_right, &self.shoulder_left]
+    }
 }
 
 impl Outcome {
@@ -357,7 +388,7 @@ impl Runner {
             used.finish();
             out.psi_used_errors = Some(used);
         }
-        out.psi_use = self.law.psi_stats();
+        out.psi_use = self.law.telemetry().psi_stats;
         out.wall_time = start.elapsed().as_secs_f64();
         logs_done()?;
         Ok(out)
@@ -430,7 +461,7 @@ impl sim::Driver for InProcess<'_> {
         let obs = laws::wire::observation(state, valid.as_ref())
             .unwrap_or_else(|_| unreachable_observation(state));
         let tau = self.law.torque(&obs);
-        if let Some(used) = self.law.psi_used().filter(|_| self.track_used) {
+        if let Some(used) = self.law.telemetry().psi_used.filter(|_| self.track_used) {
             let truth = self.target_inv * truth;
             let head = used.inverse(); // R_T_H
             self.used_errors.add_error(
@@ -448,8 +479,9 @@ impl sim::Driver for InProcess<'_> {
         if k.is_multiple_of(self.log_every) {
             if let Some(l) = self.terms_log {
                 let stale = valid.is_none_or(|p| p.state_seq != k);
-                let r = terms_record(obs.t, &self.law.terms().unwrap_or_default(), stale);
-                controller::log::record(l, &r)?;
+                if let Some(r) = terms_record(obs.t, &self.law.telemetry(), stale) {
+                    controller::log::record(l, &r)?;
+                }
             }
         }
         record(self.out, &obs);

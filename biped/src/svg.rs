@@ -257,6 +257,18 @@ pub struct Bars<'a> {
     pub values: Vec<f64>,
 }
 
+/// The colour of the k-th run overlaid in a picture (the first is D = 25 and the second
+/// D = 50 wherever both are drawn); in the stick figure, the right (first) and left (second)
+/// body side.
+pub const RUN_COLORS: [&str; 4] = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd"];
+
+/// Light versions of the first two [`RUN_COLORS`]: a second series of the same run; in the
+/// stick figure, the right and left arm.
+pub const RUN_COLORS_LIGHT: [&str; 2] = ["#ff9896", "#aec7e8"];
+
+/// The paper's own values (its boxes and tolerance bands) in a picture.
+pub const PAPER_COLOR: &str = "#2ca02c";
+
 /// Colours for the series of a chart, in order.
 pub const PALETTE: [&str; 6] = [
     "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
@@ -392,10 +404,10 @@ fn link_color(i: usize, support: Side) -> &'static str {
     // l_upper, l_lower, l_foot, ...): colour legs by body side, not by role.
     let _ = support;
     match i {
-        0..=2 => "#d62728",
-        4..=6 => "#1f77b4",
-        10..=12 => "#ff9896",
-        13..=15 => "#aec7e8",
+        0..=2 => RUN_COLORS[0],
+        4..=6 => RUN_COLORS[1],
+        10..=12 => RUN_COLORS_LIGHT[0],
+        13..=15 => RUN_COLORS_LIGHT[1],
         _ => "#333333",
     }
 }

@@ -103,7 +103,7 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
         for k in 0..500 {
             let obs = biped::observe(&law.plant, &cfg.scene, k);
             let tau = law.law.torque(&obs);
-            let t = law.law.terms().expect("terms");
+            let t = law.law.telemetry().terms.expect("terms");
             for j in joints {
                 assert_eq!(t.gait[j - 1], 0.0, "{section} off, joint {j}");
             }
@@ -128,7 +128,7 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
         psi.position[0] += 6.0;
         psi.position[2] += 1.0;
         let tau = r.law.torque(&obs);
-        let head = r.law.terms().expect("terms").head;
+        let head = r.law.telemetry().terms.expect("terms").head;
         (tau, head.iter().map(|v| v * v).sum::<f64>().sqrt())
     };
     let (tau_on, head_on) = answer(&base);

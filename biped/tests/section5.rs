@@ -138,13 +138,13 @@ fn set_changes_a_key_and_names_an_unknown_one() {
 #[test]
 fn initial_speed_offsets_alternate_about_the_nominal() {
     let o: Vec<f64> = (0..5)
-        .map(|i| biped::section5::speed_offset(i, 0.02))
+        .map(|i| biped::experiments::section5::speed_offset(i, 0.02))
         .collect();
     assert_eq!(o, vec![0.0, -0.02, 0.02, -0.04, 0.04]);
 }
 
 /// A set of one run per step-length list (switches every 0.75 s, steady after the 11th).
-fn set_of(d: f64, runs: &[Vec<f64>]) -> biped::section5::DSet {
+fn set_of(d: f64, runs: &[Vec<f64>]) -> biped::experiments::section5::DSet {
     let cfg = RunConfig::load("walk").expect("walk");
     let walks = runs
         .iter()
@@ -154,15 +154,15 @@ fn set_of(d: f64, runs: &[Vec<f64>]) -> biped::section5::DSet {
             o.step_lengths = lengths.clone();
             o.sim_time = 0.75 * (lengths.len() + 1) as f64;
             let r = biped::report::Report::new("walk", d, &o, 11);
-            biped::section5::Walk::new(&cfg, r, &o)
+            biped::experiments::section5::Walk::new(&cfg, r, &o)
         })
         .collect();
-    biped::section5::DSet::new(d, walks)
+    biped::experiments::section5::DSet::new(d, walks)
 }
 
 #[test]
 fn the_step_length_difference_has_welchs_95_percent_interval() {
-    use biped::section5::StepLengthDiff;
+    use biped::experiments::section5::StepLengthDiff;
     // Ten runs per D, each run's steps all the same length: the samples are the runs' means.
     let a: Vec<Vec<f64>> = (0..10).map(|i| vec![0.210 + 1e-4 * i as f64; 40]).collect();
     let b: Vec<Vec<f64>> = (0..10).map(|i| vec![0.209 + 1e-4 * i as f64; 40]).collect();
@@ -200,7 +200,7 @@ fn the_step_length_difference_has_welchs_95_percent_interval() {
 
 #[test]
 fn with_one_run_per_d_the_samples_are_batches_of_its_steady_steps() {
-    use biped::section5::{StepLengthDiff, BATCH_STEPS};
+    use biped::experiments::section5::{StepLengthDiff, BATCH_STEPS};
     // 100 switches, the steady phase from the one after the 11th (index 11, at 9 s): 89
     // switches, 8 whole batches of 10 (the last 9 left out), of alternating long and short steps.
     let steps = |base: f64| -> Vec<f64> {

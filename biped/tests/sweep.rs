@@ -2,7 +2,7 @@
 //! the nominal and the knocked-over-markers conditions: every run is in the table and the
 //! JSON, with its counts, and its picture (drawn again from the JSON by `--redraw`).
 
-use biped::sweep::{sweep, SweepArgs};
+use biped::experiments::sweep::{run as sweep, SweepArgs};
 
 #[test]
 fn a_short_sweep_writes_a_table_and_json_with_every_run() {
@@ -11,17 +11,20 @@ fn a_short_sweep_writes_a_table_and_json_with_every_run() {
         seeds: "1-2".into(),
         d: vec![25.0],
         steps: 3,
-        source: biped::cli::SourceArg::Vision,
+        source: biped::walk::SourceArg::Vision,
         condition: vec!["nominal".into(), "missing".into()],
-        config: "walk".into(),
-        jobs: 2,
+        common: biped::experiments::Common {
+            config: Some("walk".into()),
+            set: vec![],
+            threads: 2,
+        },
         out: out.clone(),
         redraw: vec![],
     };
     let tables = sweep(&args).expect("sweep");
     assert_eq!(tables.len(), 2);
     for t in &tables {
-        let name = t.condition.name();
+        let name = t.condition.as_str();
         let seeds: Vec<u64> = t.runs.iter().map(|r| r.seed).collect();
         assert_eq!(seeds, vec![1, 2], "{name}");
         for r in &t.runs {

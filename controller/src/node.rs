@@ -333,8 +333,9 @@ pub fn serve(
         last_state = Some(state);
         if let Some(l) = &log {
             let stale = psi_ok.is_none_or(|p| p.state_seq != state.seq);
-            let r = terms_record(obs.t, &law.terms().unwrap_or_default(), stale);
-            crate::log::record(l, &r)?;
+            if let Some(r) = terms_record(obs.t, &law.telemetry(), stale) {
+                crate::log::record(l, &r)?;
+            }
         }
     }
     if let Some(s) = last_state {
@@ -366,7 +367,7 @@ pub fn serve(
             serde_json::to_string_pretty(&summary)? + "\n",
         )?;
     }
-    let psi = law.psi_stats();
+    let psi = law.telemetry().psi_stats;
     if let (None, Some(d)) = (&psi, &args.out) {
         // Its space was reserved at the start; nothing to write.
         let _ = std::fs::remove_file(d.join("psi_controller.json"));

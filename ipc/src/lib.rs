@@ -42,7 +42,7 @@
 //! # Wait strategies ([`WaitStrategy`])
 //!
 //! - [`WaitStrategy::BusyPoll`]: spin on the subscriber. Lowest latency (about 1–2 µs
-//!   round trip here) but burns a core; on this 2-core VM two busy-pollers starve a third
+//!   round trip) but burns a core; on a 2-core machine two busy-pollers starve a third
 //!   process.
 //! - [`WaitStrategy::Blocking`]: sleep on an iceoryx2 event (a `Listener` woken by the
 //!   publisher's `Notifier`, a Unix datagram underneath). No CPU while idle; the wake-up

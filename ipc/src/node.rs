@@ -238,11 +238,6 @@ impl Node {
         }
     }
 
-    /// Restarts the waiting-note interval (after progress).
-    pub fn made_progress(&mut self) {
-        self.last_note = Some(Instant::now());
-    }
-
     /// Records the hop from stamp `from_ns` to stamp `to_ns` (`CLOCK_MONOTONIC` ns) under
     /// `name`.
     pub fn hop(&mut self, name: &'static str, from_ns: u64, to_ns: u64) {

@@ -342,16 +342,9 @@ pub struct BalanceState {
     pub zmp: f64,
 }
 
-// 0-based link indices of the tree rooted at the supporting foot (link i ↔ joint i).
-const SUPPORT_FOOT: usize = 0;
-const SUPPORT_SHANK: usize = 1;
-const WAIST: usize = 3;
-const FREE_THIGH: usize = 4;
-const FREE_SHANK: usize = 5;
-const FREE_FOOT: usize = 6;
-const UPPER_BODY: usize = 9;
-const HEAD: usize = 16;
-const ARMS: std::ops::Range<usize> = 10..16;
+use model::links::{
+    ARMS, FREE_FOOT, FREE_SHANK, FREE_THIGH, HEAD, SUPPORT_FOOT, SUPPORT_SHANK, UPPER_BODY, WAIST,
+};
 
 /// Fixed geometry of one rooting of the model.
 #[derive(Debug, Clone)]

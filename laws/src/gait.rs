@@ -359,13 +359,7 @@ pub(crate) fn pd(kp: f64, kd: f64, target: f64, x: f64, xd: f64) -> f64 {
     kp * (target - x) - kd * xd
 }
 
-// 0-based link indices of the tree rooted at the supporting foot (link i ↔ joint i).
-const WAIST: usize = 3;
-const FREE_THIGH: usize = 4;
-const FREE_FOOT: usize = 6;
-const UPPER_BODY: usize = 9;
-const HEAD: usize = 16;
-const SUPPORT_SHANK: usize = 1;
+use model::links::{FREE_FOOT, FREE_THIGH, HEAD, SUPPORT_SHANK, UPPER_BODY, WAIST};
 
 impl Gait {
     /// The gait terms for `humanoid` (the controller's own model).

@@ -93,24 +93,28 @@ pub struct Observation {
     pub psi_captured: f64,
 }
 
+/// What a law tells its host about itself, for the host's logs and reports. Every part is
+/// optional: a law that tells nothing keeps the default, and the host logs what it is told.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Telemetry {
+    /// The last torque split into its terms, N·m (logged every period as
+    /// `/controller/terms`, a [`common::terms::TermsRecord`]).
+    pub terms: Option<Terms>,
+    /// How ψ was used so far (the host reports it at the end of a run).
+    pub psi_stats: Option<PsiStats>,
+    /// ψ (H_T_R, m) as the law used it in the last period, after its gate (carried forward,
+    /// blended); `None` when the head term did not use one. The evaluation side compares it
+    /// with the truth.
+    pub psi_used: Option<Isometry3<f64>>,
+}
+
 /// A control law: an observation in, 17 joint torques (N·m, τ1 = 0) out. Pure: no IPC, no clock.
 pub trait ControlLaw {
     /// Torques for this period.
     fn torque(&mut self, obs: &Observation) -> [f64; N_JOINTS];
 
-    /// The parts of the last torque, for logging, if the law has them.
-    fn terms(&self) -> Option<Terms> {
-        None
-    }
-
-    /// How ψ was used so far (fresh, held, dropped periods), if the law uses ψ.
-    fn psi_stats(&self) -> Option<PsiStats> {
-        None
-    }
-
-    /// ψ (H_T_R, m) the law used in the last period, after its gate (carried forward,
-    /// blended), or `None` (τh = 0 or no ψ).
-    fn psi_used(&self) -> Option<Isometry3<f64>> {
-        None
+    /// What the law tells its host about the last period (default: nothing).
+    fn telemetry(&self) -> Telemetry {
+        Telemetry::default()
     }
 }

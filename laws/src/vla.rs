@@ -23,8 +23,8 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 use crate::gait::{Gait, GaitConfig};
-use crate::psi_gate::{PsiGate, PsiStats};
-use crate::{ControlLaw, Observation};
+use crate::psi_gate::PsiGate;
+use crate::{ControlLaw, Observation, Telemetry};
 
 /// What "point contacting" in Eq. (17) means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -462,14 +462,11 @@ impl Vla {
         };
         let mut v = velocity(link, &p);
         if let Some(a) = anchor {
-            v -= velocity(FREE_FOOT_LINK, &a);
+            v -= velocity(model::links::FREE_FOOT, &a);
         }
         (v.x / speed).clamp(0.0, 1.0)
     }
 }
-
-/// The free foot's link in the tree rooted at the support foot (0-based, link i ↔ joint i).
-const FREE_FOOT_LINK: usize = 6;
 
 /// How far ψd's head position has moved forward by the law's time `t` (s), m: at
 /// `desired_head.speed` from `desired_head.start`; a law started after the run's start with a
@@ -534,16 +531,12 @@ impl ControlLaw for Vla {
         tau
     }
 
-    fn terms(&self) -> Option<Terms> {
-        Some(self.terms)
-    }
-
-    fn psi_stats(&self) -> Option<PsiStats> {
-        Some(self.psi.stats())
-    }
-
-    fn psi_used(&self) -> Option<Isometry3<f64>> {
-        self.psi.used()
+    fn telemetry(&self) -> Telemetry {
+        Telemetry {
+            terms: Some(self.terms),
+            psi_stats: Some(self.psi.stats()),
+            psi_used: self.psi.used(),
+        }
     }
 }
 

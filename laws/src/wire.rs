@@ -6,7 +6,7 @@
 use common::msg::{HeadPose, PlantState, StateError};
 use common::terms::TermsRecord;
 
-use crate::{Observation, Psi, Terms};
+use crate::{Observation, Psi, Telemetry};
 
 /// ψ as the controller uses it (target in the head frame, H_T_R) from a message carrying the
 /// head's pose in the target frame (R_T_H); `None` if the message is marked invalid or out of
@@ -54,9 +54,10 @@ pub fn observation(state: &PlantState, psi: Option<&HeadPose>) -> Result<Observa
     })
 }
 
-/// The record of the law's `terms` for the state at `t`.
-pub fn terms_record(t: f64, terms: &Terms, psi_stale: bool) -> TermsRecord {
-    TermsRecord {
+/// The record of the terms a law told (`telemetry`) for the state at `t`; `None` when the law
+/// tells no terms (nothing to log).
+pub fn terms_record(t: f64, telemetry: &Telemetry, psi_stale: bool) -> Option<TermsRecord> {
+    telemetry.terms.map(|terms| TermsRecord {
         t,
         head: terms.head,
         feedforward: terms.feedforward,
@@ -65,5 +66,5 @@ pub fn terms_record(t: f64, terms: &Terms, psi_stale: bool) -> TermsRecord {
         delta_psi: terms.delta_psi,
         psi_stale: u8::from(psi_stale),
         _reserved: [0; 7],
-    }
+    })
 }

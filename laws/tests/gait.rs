@@ -52,7 +52,7 @@ fn gait_torque(cfg: VlaConfig) -> ([f64; N_JOINTS], [f64; N_JOINTS], laws::Terms
     let mut o2 = o;
     o2.t = 3.0;
     let tau = law.torque(&o2);
-    let t = law.terms().expect("terms");
+    let t = law.telemetry().terms.expect("terms");
     (tau, t.gait, t)
 }
 

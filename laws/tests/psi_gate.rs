@@ -30,7 +30,7 @@ fn last_valid_psi_is_held_within_the_age_limit_then_tau_h_is_zero_and_both_are_c
     let mut law = Vla::new(humanoid, cfg, &scene).expect("law");
     // Before any valid ψ: no head torque, not a fallback.
     law.torque(&obs(&plant, &scene, 0.0, false, 0.0));
-    assert_eq!(law.terms().expect("terms").head, [0.0; 17]);
+    assert_eq!(law.telemetry().terms.expect("terms").head, [0.0; 17]);
     // The first valid ψ fixes ψd's origin; at t = 0.01 the head is 2 cm lower, then no ψ.
     law.torque(&obs(&plant, &scene, 0.009, true, 0.0));
     let fresh = law.torque(&obs(&plant, &scene, 0.01, true, -0.02));
@@ -40,7 +40,7 @@ fn last_valid_psi_is_held_within_the_age_limit_then_tau_h_is_zero_and_both_are_c
         let mut o = obs(&plant, &scene, t, false, 0.0);
         o.psi_captured = f64::NAN; // never read when psi is None
         let tau = law.torque(&o);
-        let head = law.terms().expect("terms").head;
+        let head = law.telemetry().terms.expect("terms").head;
         if t - 0.01 <= 0.05 {
             assert_eq!(tau, fresh, "held at t = {t}");
         } else {
@@ -48,7 +48,7 @@ fn last_valid_psi_is_held_within_the_age_limit_then_tau_h_is_zero_and_both_are_c
         }
         t += 0.001;
     }
-    let s = law.psi_stats().expect("stats");
+    let s = law.telemetry().psi_stats.expect("stats");
     assert_eq!(s.fresh, 2);
     assert_eq!(s.held + s.dropped, s.fallback());
     assert!((49..=51).contains(&s.held), "{s:?}");
@@ -134,13 +134,13 @@ fn a_held_psi_is_carried_forward_by_the_joint_angles() {
         err(&as_captured) > 20.0 * err(&by_q).max(1e-3),
         "holding as captured should be far off"
     );
-    let s = predicted.psi_stats().expect("stats");
+    let s = predicted.telemetry().psi_stats.expect("stats");
     assert_eq!(
         (s.fresh, s.held, s.predicted, s.unpredicted),
         (1, 150, 150, 0)
     );
     assert!((s.max_predicted_m - moved).abs() < 0.002, "{s:?}");
-    assert_eq!(held.psi_stats().expect("stats").predicted, 0);
+    assert_eq!(held.telemetry().psi_stats.expect("stats").predicted, 0);
 }
 
 /// δψ (m, head frame) of `law` after `periods` control periods of a plant sagging under zero
@@ -180,8 +180,8 @@ fn delta_psi_error(blend: f64, noise: f64, periods: usize) -> f64 {
         camera.torque(&c);
         if k >= periods / 2 {
             let (a, b) = (
-                truth.terms().expect("terms"),
-                camera.terms().expect("terms"),
+                truth.telemetry().terms.expect("terms"),
+                camera.telemetry().terms.expect("terms"),
             );
             sum += (0..3)
                 .map(|i| (a.delta_psi[i] - b.delta_psi[i]).powi(2))

@@ -119,7 +119,7 @@ fn the_restart_ramp_leaves_a_law_started_at_zero_alone_and_fades_tau_w_in_after(
         let mut w = 0.0;
         for o in &later[..=300] {
             law.torque(o);
-            w = law.terms().expect("terms").waist[7];
+            w = law.telemetry().terms.expect("terms").waist[7];
         }
         w
     };

@@ -301,7 +301,7 @@ impl Humanoid {
     /// plant's contact points, and where a controller's support polygon ends.
     pub fn sole_edges(&self, support: Side) -> [[Vector3<f64>; 2]; 2] {
         let m = self.fixed(support);
-        [0, 6].map(|l| {
+        [crate::links::SUPPORT_FOOT, crate::links::FREE_FOOT].map(|l| {
             let b = &m.links[l].collision[0];
             let half = b.rot * b.size * 0.5;
             let bottom = b.pos.z - half.z.abs();

@@ -20,6 +20,7 @@ pub mod fd;
 pub mod humanoid;
 pub mod integrate;
 pub mod kinematics;
+pub mod links;
 pub mod rnea;
 pub mod tree;
 pub mod urdf;

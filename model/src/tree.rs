@@ -124,18 +124,6 @@ impl Model {
         self.frames.iter().position(|f| f.name == name)
     }
 
-    /// Whether link `a` is `b` or one of `b`'s ancestors.
-    pub fn is_ancestor_or_self(&self, a: usize, b: usize) -> bool {
-        let mut k = Some(b);
-        while let Some(i) = k {
-            if i == a {
-                return true;
-            }
-            k = self.joints[i].parent;
-        }
-        false
-    }
-
     /// Link frames' rotations and origins in the root frame at q = 0.
     pub fn zero_pose(&self) -> Vec<(Matrix3<f64>, Vector3<f64>)> {
         let mut out: Vec<(Matrix3<f64>, Vector3<f64>)> = Vec::with_capacity(self.nq());
@@ -373,12 +361,6 @@ pub fn to_rpy(r: &Matrix3<f64>) -> (f64, f64, f64) {
     let roll = r[(2, 1)].atan2(r[(2, 2)]);
     let yaw = r[(1, 0)].atan2(r[(0, 0)]);
     (roll, pitch, yaw)
-}
-
-/// Inertia of a uniform solid box of mass `m` (kg) and edges `size` (m), about its centre.
-pub fn box_inertia(m: f64, size: &Vector3<f64>) -> Matrix3<f64> {
-    let (a, b, c) = (size.x * size.x, size.y * size.y, size.z * size.z);
-    Matrix3::from_diagonal(&(Vector3::new(m * (b + c), m * (a + c), m * (a + b)) / 12.0))
 }
 
 /// Sum of two rigid bodies given as (mass, centre of mass, inertia about that centre) in one

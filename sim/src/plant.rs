@@ -26,6 +26,7 @@ use model::crba::crba_from_poses;
 use model::fd::{ltdl, ltdl_solve};
 use model::humanoid::NQ_BASE;
 use model::kinematics::{point_jacobian, relative_poses, world_poses, world_velocities};
+use model::links;
 use model::rnea::bias_passes;
 use model::{Data, Humanoid};
 
@@ -108,8 +109,8 @@ pub struct StepInfo {
 type VisualBox = (usize, Vector3<f64>, Matrix3<f64>, Vector3<f64>);
 
 /// Links of the floating model: support foot and free foot.
-const SUPPORT_FOOT: usize = 2;
-const FREE_FOOT: usize = 8;
+const SUPPORT_FOOT: usize = links::SUPPORT_FOOT + links::BASE_LINKS;
+const FREE_FOOT: usize = links::FREE_FOOT + links::BASE_LINKS;
 
 /// The simulated robot.
 #[derive(Debug, Clone)]
@@ -264,8 +265,8 @@ impl Plant {
         let (link, p) = self.humanoid.head_point(self.state.support);
         let d = &self.data[s];
         (
-            d.world_pos[link + 2] + d.world_rot[link + 2] * p,
-            d.world_rot[link + 2],
+            d.world_pos[link + links::BASE_LINKS] + d.world_rot[link + links::BASE_LINKS] * p,
+            d.world_rot[link + links::BASE_LINKS],
         )
     }
 

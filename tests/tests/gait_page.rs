@@ -109,7 +109,7 @@ fn open_gait_page(mode: &str, dir: &str) -> Seen {
     let mut cfg = biped::RunConfig::load("walk").expect("preset");
     cfg.run.max_time = 8.0;
     cfg.camera.source = vision::Source::Truth;
-    let (outcome, _) = biped::cli::walk_one(&cfg, 25.0, &out).expect("walk");
+    let (outcome, _) = biped::walk::walk_one(&cfg, 25.0, &out).expect("walk");
     let page = out.join("gait.html");
 
     let run = Command::new("node")

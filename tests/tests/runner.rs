@@ -2,7 +2,7 @@
 
 use std::process::Command;
 
-use biped::cli::stand_config;
+use biped::experiments::stand::stand_config;
 use biped::{RunConfig, Runner};
 use common::N_JOINTS;
 use laws::{ControlLaw, Observation};

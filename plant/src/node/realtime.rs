@@ -2,7 +2,7 @@
 //!
 //! Period k (counted from the first controller answer) is due at t0 + k·dt. The plant sleeps
 //! until `--spin-us` before the deadline (freeing the core for the controller and vision on
-//! this 2-core machine), then spins, collecting torques, and steps at the deadline with the
+//! a machine with few cores), then spins, collecting torques, and steps at the deadline with the
 //! newest torque received.
 //!
 //! **Stalls.** A period that starts more than one period late is a deadline miss. The
