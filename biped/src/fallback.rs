@@ -378,13 +378,12 @@ pub fn run_psi_loss(cfg: &RunConfig, d: f64, loss: &PsiLoss) -> Result<PsiLossOu
             &cfg.scene,
         )?))
     };
-    let mut walk = make()?;
-    let mut standby = controller::standby::Standby::new(
-        humanoid.clone(),
+    let mut host = controller::host::Host::new(
+        make,
+        &humanoid,
         loss.stand_after,
         loss.walk_after,
         cfg.controller.vla.psi_max_age,
-        controller::standby::RAMP,
     )?;
     let dt = plant.config().dt;
     let periods = |t: f64| (t / dt).round() as u64;
@@ -404,7 +403,7 @@ pub fn run_psi_loss(cfg: &RunConfig, d: f64, loss: &PsiLoss) -> Result<PsiLossOu
         } else {
             last = Some((obs.psi, obs.psi_captured));
         }
-        Ok(Some(Drive::law(standby.torque(&obs, &mut walk, make)?)))
+        Ok(Some(Drive::law(host.torque_for(&obs)?)))
     });
     let mut count = StepsFrom {
         from: k_back,
@@ -422,7 +421,7 @@ pub fn run_psi_loss(cfg: &RunConfig, d: f64, loss: &PsiLoss) -> Result<PsiLossOu
     };
     Ok(PsiLossOutcome {
         fall,
-        stood: standby.entries,
+        stood: host.standby_counts().0,
         steps_after: steps_after.get(),
         end: plant.state.t,
     })

@@ -10,11 +10,13 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use common::{Scene, Side};
-use laws::{ControlLaw, Observation};
+use laws::Observation;
 use model::Humanoid;
 use sim::{Plant, SimState, StepInfo};
 
 use crate::config::RunConfig;
+use controller::host::Host;
+use controller::registry::MakeLaw;
 use laws::wire::terms_record;
 use plant::eval::{Mocap, Truth};
 use plant::record::{LogProbe, Recorder};
@@ -237,8 +239,9 @@ pub use plant::record::link_orders;
 pub struct Runner {
     /// The plant.
     pub plant: Plant,
-    /// The control law.
-    pub law: Box<dyn ControlLaw>,
+    /// The controller host and its law (from `[controller] law`), as the controller process
+    /// runs them.
+    pub host: Host<MakeLaw>,
     /// Where ψ comes from.
     pub psi_source: PsiFeed,
     /// Record the true head pose every period into [`Outcome::head_track`].
@@ -253,17 +256,35 @@ impl Runner {
         Self::with_humanoid(cfg, Humanoid::default_model().context("model")?)
     }
 
+    /// The same with a law of your own in place of `[controller] law`: `make` makes a fresh
+    /// one for the run, as [`controller::node::main`] serves one in a process (no standby
+    /// for want of ψ).
+    pub fn with_law(cfg: &RunConfig, make: MakeLaw) -> Result<Self> {
+        let mut r = Self::new(cfg)?;
+        let humanoid = r.plant.humanoid().clone();
+        r.host = Host::new(make, &humanoid, 0.0, controller::standby::WALK_AFTER, 0.0)
+            .context("controller")?;
+        Ok(r)
+    }
+
     /// The same on another body (plant and controller alike; `biped identify` varies it).
     pub fn with_humanoid(cfg: &RunConfig, humanoid: Humanoid) -> Result<Self> {
         let plant = Plant::new(humanoid.clone(), cfg.plant.clone()).context("plant")?;
         let built = controller::registry::build(&cfg.controller, &humanoid, &cfg.scene)
             .context("controller")?;
-        let law = (built.make)().context("controller")?;
+        let host = Host::new(
+            built.make,
+            &humanoid,
+            built.stand_after,
+            controller::standby::WALK_AFTER,
+            built.psi_max_age,
+        )
+        .context("controller")?;
         let link_order = link_orders(&humanoid);
         let psi_source = PsiFeed::new(&cfg.camera, &cfg.course, &cfg.estimator, &cfg.scene)?;
         Ok(Self {
             plant,
-            law,
+            host,
             psi_source,
             record_head: false,
             cfg: cfg.clone(),
@@ -306,7 +327,7 @@ impl Runner {
         let every = common::config::frame_every(self.cfg.camera.rate_hz, dt);
         let start = Instant::now();
         let mut driver = InProcess {
-            law: self.law.as_mut(),
+            host: &mut self.host,
             psi_source: &mut self.psi_source,
             log: &log,
             terms_log: terms_log.as_ref(),
@@ -388,7 +409,7 @@ impl Runner {
             used.finish();
             out.psi_used_errors = Some(used);
         }
-        out.psi_use = self.law.telemetry().psi_stats;
+        out.psi_use = self.host.law().telemetry().psi_stats;
         out.wall_time = start.elapsed().as_secs_f64();
         logs_done()?;
         Ok(out)
@@ -419,7 +440,7 @@ impl Runner {
 /// the law's torque for the state, and the messages logged as the plant process and the
 /// controller log them.
 struct InProcess<'a> {
-    law: &'a mut dyn ControlLaw,
+    host: &'a mut Host<MakeLaw>,
     psi_source: &'a mut PsiFeed,
     log: &'a Recorder,
     terms_log: Option<&'a logbook::Logbook>,
@@ -458,10 +479,18 @@ impl sim::Driver for InProcess<'_> {
             self.out.head_track.push((state.t_sim, truth));
         }
         let valid = self.newest.filter(|p| p.valid != 0);
-        let obs = laws::wire::observation(state, valid.as_ref())
-            .unwrap_or_else(|_| unreachable_observation(state));
-        let tau = self.law.torque(&obs);
-        if let Some(used) = self.law.telemetry().psi_used.filter(|_| self.track_used) {
+        self.host.admit(state)?;
+        let (obs, tau) = self
+            .host
+            .answer(state, valid.as_ref())?
+            .map_err(|e| anyhow::anyhow!("the runner's own state is out of contract: {e}"))?;
+        if let Some(used) = self
+            .host
+            .law()
+            .telemetry()
+            .psi_used
+            .filter(|_| self.track_used)
+        {
             let truth = self.target_inv * truth;
             let head = used.inverse(); // R_T_H
             self.used_errors.add_error(
@@ -479,7 +508,7 @@ impl sim::Driver for InProcess<'_> {
         if k.is_multiple_of(self.log_every) {
             if let Some(l) = self.terms_log {
                 let stale = valid.is_none_or(|p| p.state_seq != k);
-                if let Some(r) = terms_record(obs.t, &self.law.telemetry(), stale) {
+                if let Some(r) = terms_record(obs.t, &self.host.law().telemetry(), stale) {
                     controller::log::record(l, &r)?;
                 }
             }

@@ -102,8 +102,8 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
         };
         for k in 0..500 {
             let obs = biped::observe(&law.plant, &cfg.scene, k);
-            let tau = law.law.torque(&obs);
-            let t = law.law.telemetry().terms.expect("terms");
+            let tau = law.host.torque_for(&obs).expect("torque");
+            let t = law.host.law().telemetry().terms.expect("terms");
             for j in joints {
                 assert_eq!(t.gait[j - 1], 0.0, "{section} off, joint {j}");
             }
@@ -121,14 +121,14 @@ fn each_gait_term_can_be_switched_off_in_the_config() {
         let mut r = Runner::new(cfg).expect("runner");
         // The first ψ sets ψd (the initial head position); the next one is displaced.
         let first = biped::observe(&r.plant, &cfg.scene, 0);
-        let tau = r.law.torque(&first);
+        let tau = r.host.torque_for(&first).expect("torque");
         r.plant.step(&tau).expect("step");
         let mut obs = biped::observe(&r.plant, &cfg.scene, 1);
         let psi = obs.psi.as_mut().expect("ψ");
         psi.position[0] += 6.0;
         psi.position[2] += 1.0;
-        let tau = r.law.torque(&obs);
-        let head = r.law.telemetry().terms.expect("terms").head;
+        let tau = r.host.torque_for(&obs).expect("torque");
+        let head = r.host.law().telemetry().terms.expect("terms").head;
         (tau, head.iter().map(|v| v * v).sum::<f64>().sqrt())
     };
     let (tau_on, head_on) = answer(&base);

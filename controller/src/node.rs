@@ -28,10 +28,11 @@ use ipc::config::ConfigFile;
 use ipc::monotonic_ns;
 use ipc::node::{Next, Node};
 use ipc::service::{Domain, Topic};
-use laws::wire::{observation, terms_record};
+use laws::wire::terms_record;
 use laws::ControlLaw;
 
 use crate::config::ControllerConfig;
+use crate::host::Host;
 use serde::Serialize;
 
 /// `controller run`: the host's arguments, the law and its D.
@@ -141,7 +142,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
 }
 
 /// The controller host: runs a control law on a domain, whatever the law, and fills the wire
-/// contract for it. It answers every state with the law's torque (`run_id`, `state_seq`, an
+/// contract for it; what it decides is [`Host`]'s, the code the in-process runner runs too. It answers every state with the law's torque (`run_id`, `state_seq`, an
 /// increasing `seq`, `controller_id` = the PID, the stamps, `compute_ns`, the notify); gives
 /// the law the newest ψ (waiting for the ψ of each state it is due for with
 /// `--psi-wait-ms`); makes a fresh law (`make_law`) for every plant run (a new `run_id`) and
@@ -163,13 +164,12 @@ pub fn serve(
 ) -> Result<Summary> {
     let domain =
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
-    let mut law = make_law()?;
-    let mut standby = crate::standby::Standby::new(
-        humanoid.clone(),
+    let mut host = Host::new(
+        make_law,
+        humanoid,
         args.stand_after.unwrap_or(stand_after),
         args.walk_after,
         psi_max_age,
-        crate::standby::RAMP,
     )?;
     let log = match &args.out {
         Some(d) => {
@@ -212,8 +212,6 @@ pub fn serve(
     let mut newest_psi: Option<HeadPose> = None;
     let mut last_state: Option<PlantState> = None;
     let mut seq = 0u64;
-    // The law in charge has answered a state since it was made.
-    let mut law_used = false;
     loop {
         let state = match node.next(&states)? {
             Next::Stop => {
@@ -223,19 +221,15 @@ pub fn serve(
             Next::Input(s) => s,
         };
         let received = monotonic_ns();
+        let admitted = host.admit(&state)?;
         if run != Some(state.run_id) {
-            if run.is_some() {
+            if admitted.new_run {
                 eprintln!("controller {id}: a new plant run: the law starts again");
-                law = make_law()?;
             }
-            standby.reset();
-            standby.at_least(state.dt);
             run = Some(state.run_id);
             newest_psi = None;
-            summary.runs += 1;
-            law_used = false;
         }
-        if state.flags & state_flags::SHUTDOWN != 0 {
+        if admitted.shutdown {
             eprintln!("controller {id}: the plant ended its run");
             last_state = None;
             if args.once {
@@ -245,12 +239,6 @@ pub fn serve(
             continue;
         }
         node.hop("state_to_controller", state.stamp_publish_ns, received);
-        if state.flags & state_flags::FALLBACK_ACTIVE != 0 && law_used {
-            law = make_law()?;
-            standby.reset();
-            law_used = false;
-            summary.fresh_after_fallback += 1;
-        }
         while let Some(p) = psis.try_receive()? {
             if p.valid != 0 && !laws::wire::psi_in_contract(&p) {
                 summary.bad_psi += 1;
@@ -291,31 +279,23 @@ pub fn serve(
         if let Some(p) = &newest_psi {
             node.hop_to_now("psi_age_when_used", p.stamp_capture_ns);
         }
-        let obs = match observation(&state, psi_ok.as_ref()) {
-            Ok(o) => o,
+        let t0 = monotonic_ns();
+        let (obs, tau) = match host.answer(&state, psi_ok.as_ref())? {
+            Ok(answer) => answer,
             Err(e) => {
-                summary.bad_states += 1;
-                if summary.bad_states <= 5 {
+                if host.counts().bad_states <= 5 {
                     eprintln!("controller {id}: state {} not answered: {e}", state.seq);
                 }
                 continue;
             }
         };
-        let t0 = monotonic_ns();
-        let tau = standby.torque(&obs, &mut law, make_law)?;
-        law_used = true;
-        summary.stood_for_psi = standby.entries;
-        summary.untrusted_psi = standby.untrusted;
         let compute = monotonic_ns() - t0;
         node.record("controller_compute", compute as i64);
-        if !tau.iter().all(|v| v.is_finite()) {
-            summary.non_finite_torques += 1;
-            if summary.non_finite_torques <= 5 {
-                eprintln!(
-                    "controller {id}: the law gave a non-finite torque for state {}",
-                    state.seq
-                );
-            }
+        if !tau.iter().all(|v| v.is_finite()) && host.counts().non_finite_torques <= 5 {
+            eprintln!(
+                "controller {id}: the law gave a non-finite torque for state {}",
+                state.seq
+            );
         }
         let mut cmd = TorqueCmd {
             run_id: state.run_id,
@@ -333,7 +313,7 @@ pub fn serve(
         last_state = Some(state);
         if let Some(l) = &log {
             let stale = psi_ok.is_none_or(|p| p.state_seq != state.seq);
-            if let Some(r) = terms_record(obs.t, &law.telemetry(), stale) {
+            if let Some(r) = terms_record(obs.t, &host.law().telemetry(), stale) {
                 crate::log::record(l, &r)?;
             }
         }
@@ -357,6 +337,12 @@ pub fn serve(
             w.messages, w.max_backlog, w.waits, w.dropped
         );
     }
+    let counts = host.counts();
+    summary.bad_states = counts.bad_states;
+    summary.non_finite_torques = counts.non_finite_torques;
+    summary.runs = counts.runs;
+    summary.fresh_after_fallback = counts.fresh_after_fallback;
+    (summary.stood_for_psi, summary.untrusted_psi) = host.standby_counts();
     eprintln!(
         "controller {id}: answered {} states ({} without a fresh ψ)",
         summary.answered, summary.without_fresh_psi
@@ -367,7 +353,7 @@ pub fn serve(
             serde_json::to_string_pretty(&summary)? + "\n",
         )?;
     }
-    let psi = law.telemetry().psi_stats;
+    let psi = host.law().telemetry().psi_stats;
     if let (None, Some(d)) = (&psi, &args.out) {
         // Its space was reserved at the start; nothing to write.
         let _ = std::fs::remove_file(d.join("psi_controller.json"));

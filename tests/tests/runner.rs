@@ -253,8 +253,7 @@ impl ControlLaw for NanAfter {
 fn a_nan_torque_stops_the_run_with_a_clear_message_and_keeps_the_log() {
     let dir = tmp("nan");
     let cfg = RunConfig::load("paper").expect("preset");
-    let mut r = Runner::new(&cfg).expect("runner");
-    r.law = Box::new(NanAfter(200));
+    let mut r = Runner::with_law(&cfg, Box::new(|| Ok(Box::new(NanAfter(200))))).expect("runner");
     let out = r
         .run(Some(&dir), |_, _| {})
         .expect("run returns the outcome");
