@@ -208,7 +208,7 @@ mod tests {
                 Ok(x)
             }
         });
-        assert_eq!(r.unwrap_err().to_string(), "item 6");
+        assert_eq!(r.expect_err("an error").to_string(), "item 6");
     }
 
     #[test]
@@ -217,14 +217,14 @@ mod tests {
         let names = |v: Vec<Variant>| v.into_iter().map(|v| v.name).collect::<Vec<_>>();
         let s = |x: &[&str]| x.iter().map(|s| s.to_string()).collect::<Vec<_>>();
         assert_eq!(
-            names(Variant::select(&all, &s(&["b"]), "--x").unwrap()),
+            names(Variant::select(&all, &s(&["b"]), "--x").expect("found")),
             ["b"]
         );
         assert_eq!(
-            names(Variant::select(&all, &s(&["b", "all"]), "--x").unwrap()),
+            names(Variant::select(&all, &s(&["b", "all"]), "--x").expect("found")),
             ["b", "a"]
         );
-        let e = Variant::select(&all, &s(&["c"]), "--x").unwrap_err();
+        let e = Variant::select(&all, &s(&["c"]), "--x").expect_err("unknown");
         assert_eq!(e.to_string(), "--x c: must be a, b or all");
     }
 }
