@@ -299,9 +299,9 @@ impl Probe for GapWatch<'_> {
     fn switched(&mut self, plant: &Plant, _: u64, info: &StepInfo) -> Result<()> {
         let mut o = self.out.borrow_mut();
         match self.part.get() {
-            Part::Before if info.step_length > 0.0 => o.steps_before += 1,
+            Part::Before if info.forward_step() => o.steps_before += 1,
             Part::Fallback => o.switches_during += 1,
-            Part::After if info.step_length > 0.0 => o.steps_after += 1,
+            Part::After if info.forward_step() => o.steps_after += 1,
             _ => {}
         }
         if let (Part::After, None, Some(k)) =
@@ -435,7 +435,7 @@ struct StepsFrom<'a> {
 
 impl Probe for StepsFrom<'_> {
     fn switched(&mut self, _: &Plant, k: u64, info: &StepInfo) -> Result<()> {
-        if k >= self.from && info.step_length > 0.0 {
+        if k >= self.from && info.forward_step() {
             self.steps.set(self.steps.get() + 1);
         }
         Ok(())

@@ -567,7 +567,7 @@ impl<P: FnMut(&SimState, u32)> sim::Probe for Watch<'_, P> {
     }
 
     fn switched(&mut self, _: &Plant, _: u64, info: &StepInfo) -> Result<()> {
-        self.steps += u32::from(info.step_length > 0.0);
+        self.steps += u32::from(info.forward_step());
         Ok(())
     }
 }

@@ -105,6 +105,14 @@ pub struct StepInfo {
     pub clamped: u32,
 }
 
+impl StepInfo {
+    /// Whether this step walked a step: a support switch whose new support foot landed ahead
+    /// of the old one (step length > 0). What every "steps" count counts.
+    pub fn forward_step(&self) -> bool {
+        self.switched && self.step_length > 0.0
+    }
+}
+
 /// A link's visual box: (link index, centre, rotation, size) in the link frame.
 type VisualBox = (usize, Vector3<f64>, Matrix3<f64>, Vector3<f64>);
 

@@ -156,10 +156,8 @@ pub fn run(
         for p in probes.iter_mut() {
             p.stepped(plant, k, &info)?;
         }
+        steps += u32::from(info.forward_step());
         if info.switched {
-            if info.step_length > 0.0 {
-                steps += 1;
-            }
             for p in probes.iter_mut() {
                 p.switched(plant, k, &info)?;
             }
@@ -209,9 +207,7 @@ impl Probe for Tally {
         self.switches += 1;
         self.step_lengths.push(info.step_length);
         self.switch_times.push(plant.state.t);
-        if info.step_length > 0.0 {
-            self.steps += 1;
-        }
+        self.steps += u32::from(info.forward_step());
         Ok(())
     }
 }

@@ -236,6 +236,19 @@ pub fn leftovers(domain: &str) -> Vec<PathBuf> {
     ipc::domain_files(&ipc::service::Domain::new(domain).expect("domain"))
 }
 
+/// Starts the workspace binary `which` (`plant`, `controller`, `vision`) as one of a run's
+/// processes, in `dir`: `which run --config CFG --domain DOM --out DIR EXTRA…` (no `--out DIR`
+/// if `extra` has its own `--out`). Named `which` (its stdout and stderr files in `dir`).
+pub fn peer(which: &str, cfg: &str, dom: &str, dir: &Path, extra: &[&str]) -> Proc {
+    let out = dir.to_string_lossy().into_owned();
+    let mut args = vec!["run", "--config", cfg, "--domain", dom];
+    if !extra.contains(&"--out") {
+        args.extend(["--out", &out]);
+    }
+    args.extend_from_slice(extra);
+    Proc::start(which, &bin(which), &args, dir)
+}
+
 /// Waits until `proc`'s stderr contains `needle`; panics with the stderr after `timeout`.
 pub fn wait_for_stderr(proc: &mut Proc, needle: &str, timeout: std::time::Duration) {
     let t0 = std::time::Instant::now();

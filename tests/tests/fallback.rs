@@ -8,6 +8,7 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use biped_tests::peer;
 use biped_tests::{
     assert_no_leftovers, bin, config_with, domain, plant_log, read_json, test_dir, Proc,
 };
@@ -30,15 +31,7 @@ const HANDOVER_IN: f64 = 44.0;
 const HANDOVER_OUT: f64 = 1.5;
 
 fn plant(cfg: &str, dom: &str, dir: &Path, mode: &str) -> Proc {
-    let out = dir.to_string_lossy().into_owned();
-    Proc::start(
-        "plant",
-        &bin("plant"),
-        &[
-            "run", "--config", cfg, "--domain", dom, "--mode", mode, "--out", &out,
-        ],
-        dir,
-    )
+    peer("plant", cfg, dom, dir, &["--mode", mode])
 }
 
 /// A controller; `rt` asks for SCHED_FIFO 45 (below the plant's 50), as `biped run` does in
@@ -380,21 +373,12 @@ fn a_gap_in_process_and_across_three_processes_applies_the_same_torques_bit_for_
     let dir = test_dir("gap-twin");
     let cfg = config_with(&dir, end, |_| {});
     let dom = domain("gap-twin");
-    let mut p = Proc::start(
+    let mut p = peer(
         "plant",
-        &bin("plant"),
-        &[
-            "run",
-            "--config",
-            &cfg,
-            "--domain",
-            &dom,
-            "--out",
-            &dir.to_string_lossy(),
-            "--cut-link",
-            &format!("{start},{length}"),
-        ],
+        &cfg,
+        &dom,
         &dir,
+        &["--cut-link", &format!("{start},{length}")],
     );
     let mut c = Proc::start(
         "controller",

@@ -11,20 +11,14 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use biped_tests::{assert_no_leftovers, bin, config_with, domain, read_json, test_dir, Proc};
+use biped_tests::peer;
+use biped_tests::{assert_no_leftovers, config_with, domain, read_json, test_dir, Proc};
 use common::msg::{state_flags as f, torque_flags, PlantState, TorqueCmd, NO_SEQ};
 use ipc::{Participant, WaitStrategy};
 
 fn plant(cfg: &str, dom: &str, dir: &Path, mode: &str) -> Proc {
     let out = dir.to_string_lossy().into_owned();
-    Proc::start(
-        "plant",
-        &bin("plant"),
-        &[
-            "run", "--config", cfg, "--domain", dom, "--mode", mode, "--out", &out,
-        ],
-        dir,
-    )
+    peer("plant", cfg, dom, dir, &["--mode", mode, "--out", &out])
 }
 
 /// Be the plant's controller on `dom`: `answer` gets each state and says what to send (none:

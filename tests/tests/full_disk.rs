@@ -7,9 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use biped_tests::{
-    assert_no_leftovers, bin, config_with, domain, read_json, test_dir, u64_of, Proc,
-};
+use biped_tests::peer;
+use biped_tests::{assert_no_leftovers, config_with, domain, read_json, test_dir, u64_of};
 use common::msg::PlantState;
 
 /// A tmpfs of `size` mounted at a directory, unmounted when dropped (a failing test too).
@@ -68,22 +67,14 @@ fn a_full_disk_stops_the_log_not_the_run_and_keeps_what_was_written() {
     let cfg = config_with(&dir, 20.0, |_| {});
     let dom = domain("full-disk");
     let out = disk.0.to_string_lossy().into_owned();
-    let mut plant = Proc::start(
+    let mut plant = peer(
         "plant",
-        &bin("plant"),
-        &[
-            "run", "--config", &cfg, "--domain", &dom, "--out", &out, "--mode", "lockstep",
-        ],
+        &cfg,
+        &dom,
         &dir,
+        &["--out", &out, "--mode", "lockstep"],
     );
-    let mut ctl = Proc::start(
-        "controller",
-        &bin("controller"),
-        &[
-            "run", "--config", &cfg, "--domain", &dom, "--out", &out, "--once",
-        ],
-        &dir,
-    );
+    let mut ctl = peer("controller", &cfg, &dom, &dir, &["--out", &out, "--once"]);
     let st = plant
         .wait_timeout(Duration::from_secs(300))
         .expect("the plant should end");

@@ -11,6 +11,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use biped_tests::peer;
 use biped_tests::{
     bin, config_with, domain, leftovers, read_json, test_dir, u64_of, workspace_root, Proc,
 };
@@ -79,13 +80,12 @@ fn the_iox2_cli_lists_measures_and_reads_a_live_real_time_run() {
         &["run", "--config", &cfg, "--domain", &dom],
         &dir,
     );
-    let mut plant = Proc::start(
+    let mut plant = peer(
         "plant",
-        &bin("plant"),
-        &[
-            "run", "--config", &cfg, "--domain", &dom, "--mode", "realtime", "--out", &out,
-        ],
+        &cfg,
+        &dom,
         &dir,
+        &["--mode", "realtime", "--out", &out],
     );
     std::thread::sleep(Duration::from_secs(2));
 

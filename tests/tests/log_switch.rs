@@ -4,6 +4,7 @@
 use std::path::Path;
 use std::time::Duration;
 
+use biped_tests::peer;
 use biped_tests::{
     assert_no_leftovers, bin, config_with, domain, plant_log, read_json, test_dir, u64_of, Proc,
 };
@@ -68,22 +69,8 @@ fn no_log_turns_off_the_plants_log_alone() {
     let cfg = config_with(&dir, 0.5, |_| {});
     let dom = domain("no-log");
     let out = dir.to_string_lossy().into_owned();
-    let mut plant = Proc::start(
-        "plant",
-        &bin("plant"),
-        &[
-            "run", "--config", &cfg, "--domain", &dom, "--out", &out, "--no-log",
-        ],
-        &dir,
-    );
-    let mut ctl = Proc::start(
-        "controller",
-        &bin("controller"),
-        &[
-            "run", "--config", &cfg, "--domain", &dom, "--out", &out, "--once",
-        ],
-        &dir,
-    );
+    let mut plant = peer("plant", &cfg, &dom, &dir, &["--out", &out, "--no-log"]);
+    let mut ctl = peer("controller", &cfg, &dom, &dir, &["--out", &out, "--once"]);
     let st = plant
         .wait_timeout(Duration::from_secs(60))
         .expect("the plant should end");

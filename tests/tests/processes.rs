@@ -6,6 +6,7 @@
 use std::path::Path;
 use std::time::Duration;
 
+use biped_tests::peer;
 use biped_tests::{
     bin, camera, config_with, domain, leftovers, plant_log, plant_log_bytes, read_json, test_dir,
     wait_for_stderr, Proc,
@@ -68,19 +69,15 @@ fn assert_same_log_and_nothing_left(tag: &str, dir: &Path, reference: &[u8], dom
     );
 }
 
+/// A lockstep plant, a controller waiting for the ψ of each state, or a vision process.
 fn start(which: &str, cfg: &str, dom: &str, dir: &Path, extra: &[&str]) -> Proc {
-    let out = dir.to_string_lossy().into_owned();
-    let mut args: Vec<&str> = vec!["run", "--config", cfg, "--domain", dom];
-    let own_out = extra.contains(&"--out");
-    match which {
-        "plant" => args.extend(["--mode", "lockstep", "--out", &out]),
-        "controller" if own_out => args.extend(["--psi-wait-ms", "200"]),
-        "controller" => args.extend(["--psi-wait-ms", "200", "--out", &out]),
-        "vision" if !own_out => args.extend(["--out", &out]),
-        _ => {}
-    }
+    let mut args: Vec<&str> = match which {
+        "plant" => vec!["--mode", "lockstep"],
+        "controller" => vec!["--psi-wait-ms", "200"],
+        _ => vec![],
+    };
     args.extend_from_slice(extra);
-    Proc::start(which, &bin(which), &args, dir)
+    peer(which, cfg, dom, dir, &args)
 }
 
 fn summary(dir: &Path) -> serde_json::Value {

@@ -9,6 +9,7 @@
 
 use std::time::Duration;
 
+use biped_tests::peer;
 use biped_tests::{
     assert_no_leftovers, bin, camera, config_with, domain, expect_clean_exit, plant_log, python,
     read_json, test_dir, u64_of, workspace_root, Proc,
@@ -31,12 +32,7 @@ fn a_python_estimator_reads_frames_zero_copy_and_the_robot_walks_on_its_psi() {
     );
     std::fs::write(&map, out.stdout).expect("map");
     let d = dir.to_string_lossy().into_owned();
-    let mut plant = Proc::start(
-        "plant",
-        &bin("plant"),
-        &["run", "--config", &cfg, "--domain", &dom, "--out", &d],
-        &dir,
-    );
+    let mut plant = peer("plant", &cfg, &dom, &dir, &[]);
     let script = workspace_root().join("examples/python/estimator.py");
     let map_s = map.to_string_lossy().into_owned();
     let mut est = Proc::start(

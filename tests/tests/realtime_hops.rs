@@ -9,8 +9,9 @@
 
 use std::time::Duration;
 
+use biped_tests::peer;
 use biped_tests::{
-    assert_no_leftovers, bin, config_with, domain, example, read_json, test_dir, u64_of, Proc,
+    assert_no_leftovers, config_with, domain, example, read_json, test_dir, u64_of, Proc,
 };
 
 /// Simulated (= wall) seconds of the run.
@@ -31,14 +32,12 @@ fn round_trip_and_torque_to_plant_count_every_answered_real_time_period() {
         &[&dom],
         &dir,
     );
-    let mut plant = Proc::start(
+    let mut plant = peer(
         "plant",
-        &bin("plant"),
-        &[
-            "run", "--config", &cfg, "--domain", &dom, "--mode", "realtime", "--out", &out,
-            "--no-log",
-        ],
+        &cfg,
+        &dom,
         &dir,
+        &["--mode", "realtime", "--out", &out, "--no-log"],
     );
     let st = plant
         .wait_timeout(Duration::from_secs(60))

@@ -5,6 +5,7 @@
 
 use std::time::Duration;
 
+use biped_tests::peer;
 use biped_tests::{
     assert_no_leftovers, bin, config_with, domain, read_json, test_dir, u64_of, Proc,
 };
@@ -25,14 +26,7 @@ fn the_example_rust_controller_keeps_the_robot_standing_20_s_in_lockstep() {
     let cfg = config_with(&dir, 20.0, |c| c.run.steps = 1_000_000);
     let dom = domain("rust-controller");
     let out = dir.to_string_lossy().into_owned();
-    let mut plant = Proc::start(
-        "plant",
-        &bin("plant"),
-        &[
-            "run", "--config", &cfg, "--domain", &dom, "--mode", "lockstep", "--out", &out,
-        ],
-        &dir,
-    );
+    let mut plant = peer("plant", &cfg, &dom, &dir, &["--mode", "lockstep"]);
     let mut law = Proc::start(
         "rust-controller",
         &bin("rust-controller"),

@@ -414,7 +414,7 @@ impl sim::Probe for Progress {
     }
 
     fn switched(&mut self, _: &Plant, _: u64, info: &sim::StepInfo) -> Result<()> {
-        self.steps += u32::from(info.step_length > 0.0);
+        self.steps += u32::from(info.forward_step());
         Ok(())
     }
 }
