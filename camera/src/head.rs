@@ -12,6 +12,68 @@ use crate::pinhole::{Camera, Mount};
 use crate::render::{Noise, Renderer};
 use crate::scene::Stage;
 
+/// What an estimator knows of the camera: its pinhole model and its nominal mount in Σ_H
+/// (the robot's calibration, never the mount error). Every frame header carries it, as a real
+/// camera driver publishes its camera info; [`Calibration::of_frame`] reads it back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Calibration {
+    /// Image size and intrinsics.
+    pub camera: Camera,
+    /// The nominal mount: the optical frame Σ_C in Σ_H.
+    pub mount: Mount,
+}
+
+impl Calibration {
+    /// The calibration a frame's header carries: its size, intrinsics (fx, fy, cx, cy px)
+    /// and nominal mount. An error names the field that is not finite, positive or a unit
+    /// quaternion.
+    pub fn of_frame(h: &FrameHeader) -> Result<Self, String> {
+        let [fx, fy, cx, cy] = h.intrinsics;
+        if h.width == 0 || h.height == 0 {
+            return Err(format!("frame {}: size {}×{}", h.seq, h.width, h.height));
+        }
+        if !(fx > 0.0 && fy > 0.0 && fx.is_finite() && fy.is_finite())
+            || !(cx.is_finite() && cy.is_finite())
+        {
+            return Err(format!(
+                "frame {}: intrinsics fx, fy, cx, cy = {:?} px are not a pinhole camera",
+                h.seq, h.intrinsics
+            ));
+        }
+        let [w, x, y, z] = h.mount_orientation;
+        let q = nalgebra::Quaternion::new(w, x, y, z);
+        if !h.mount_position.iter().all(|v| v.is_finite()) || (q.norm() - 1.0).abs() > 1e-6 {
+            return Err(format!(
+                "frame {}: mount position {:?} m, orientation {:?} is not a pose (unit quaternion \
+                 [w, x, y, z])",
+                h.seq, h.mount_position, h.mount_orientation
+            ));
+        }
+        Ok(Self {
+            camera: Camera {
+                width: h.width,
+                height: h.height,
+                fx,
+                fy,
+                cx,
+                cy,
+            },
+            mount: Mount {
+                camera_in_head: Isometry3::from_parts(
+                    nalgebra::Translation3::from(nalgebra::Vector3::from(h.mount_position)),
+                    // As sent when it is unit to the last bits (the plant's own), so that the
+                    // estimator's numbers are the ones of the camera's own mount.
+                    if (q.norm() - 1.0).abs() < 1e-12 {
+                        nalgebra::UnitQuaternion::new_unchecked(q)
+                    } else {
+                        nalgebra::UnitQuaternion::new_normalize(q)
+                    },
+                ),
+            },
+        })
+    }
+}
+
 /// The simulated head camera and the world in front of it.
 #[derive(Debug, Clone)]
 pub struct HeadCamera {
@@ -100,6 +162,14 @@ impl HeadCamera {
     /// The last rendered image.
     pub fn image(&self) -> &Image {
         &self.image
+    }
+
+    /// The calibration this camera publishes in its headers.
+    pub fn calibration(&self) -> Calibration {
+        Calibration {
+            camera: self.camera,
+            mount: self.nominal,
+        }
     }
 
     /// The header fields this camera knows: size, encoding, intrinsics and the nominal mount

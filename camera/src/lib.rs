@@ -26,7 +26,7 @@ pub mod scene;
 
 pub use config::{CameraConfig, Source};
 pub use course::{Course, CourseConfig};
-pub use head::HeadCamera;
+pub use head::{Calibration, HeadCamera};
 pub use image::Image;
 pub use pinhole::{Camera, Mount};
 pub use render::{render, Noise, Renderer};

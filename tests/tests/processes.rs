@@ -179,17 +179,25 @@ fn with_the_motion_capture_both_start_orders_give_the_in_process_log() {
 }
 
 #[test]
-fn the_vision_process_refuses_the_truth_source() {
-    let dir = test_dir("vision-truth");
+fn the_vision_process_reads_nothing_of_the_plants_camera_section() {
+    // A config without `[camera]` at all: the vision process takes the camera's calibration
+    // from the frames, so it starts, says it waits for them, and stops cleanly.
+    let dir = test_dir("vision-no-camera");
     let cfg = config(&dir, 1.0);
-    let mut v = start("vision", &cfg, &domain("vtruth"), &dir, &[]);
-    let st = v.wait_timeout(Duration::from_secs(10)).expect("exits");
-    assert_eq!(st.code(), Some(1));
+    let text = std::fs::read_to_string(&cfg).expect("config");
+    let mut table: toml::Table = text.parse().expect("TOML");
     assert!(
-        v.stderr().contains("motion capture") && v.stderr().contains("camera.source"),
-        "{}",
-        v.stderr()
+        table.remove("camera").is_some(),
+        "the config has a [camera]"
     );
+    std::fs::write(&cfg, toml::to_string(&table).expect("TOML")).expect("write");
+    let dom = domain("vnocam");
+    let mut v = start("vision", &cfg, &dom, &dir, &[]);
+    wait_for_stderr(&mut v, "waiting for the plant", Duration::from_secs(20));
+    v.signal(libc::SIGTERM);
+    let st = v.wait_timeout(Duration::from_secs(5)).expect("stops");
+    assert_eq!(st.code(), Some(0), "{}", v.stderr());
+    assert!(!v.stderr().contains("error"), "{}", v.stderr());
 }
 
 /// What a vision swap left: the test's directory, the plant's summary, and the second vision

@@ -16,9 +16,9 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use camera::image::ImageView;
-use camera::{CameraConfig, CourseConfig, Source};
+use camera::CourseConfig;
 
 use crate::config::EstimatorSection;
 use common::msg::{frame_flags, FrameHeader, HeadPose};
@@ -104,20 +104,11 @@ fn resume(tracker: &mut Tracker, file: &PoseFile, h: &FrameHeader, summary: &mut
 /// Run until SIGINT/SIGTERM (or, with `--once`, the end of the plant's run).
 pub fn run(args: &RunArgs) -> Result<Summary> {
     let file = ConfigFile::load(&args.peer.config)?;
-    // The camera's model and rate (its calibration) are the plant's `[camera]`; the map is
-    // the `[course]`; the estimator is this process's own `[estimator]`.
-    let mut cam: CameraConfig = file.section("camera")?;
+    // This process's own `[estimator]`, and the surveyed world it matches against (`[course]`,
+    // `[scene]`). What it knows of the camera (its model and nominal mount) comes with every
+    // frame, as a camera driver's camera info: it reads nothing of the plant's `[camera]`.
     let course: CourseConfig = file.section("course")?;
     let cfg: EstimatorSection = file.section("estimator")?;
-    if cam.source == Source::Truth {
-        bail!(
-            "`camera.source` = \"truth\": ψ comes from the plant's motion capture and no camera \
-             frames are rendered; the vision process runs with `camera.source = \"vision\"` \
-             (`biped run --source vision`)"
-        );
-    }
-    cam.fill_camera_rate();
-    cam.validate().map_err(anyhow::Error::msg)?;
     course.validate().map_err(anyhow::Error::msg)?;
     cfg.validate().map_err(anyhow::Error::msg)?;
     if args.rt_priority > 0 {
@@ -125,8 +116,12 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         let got = ipc::node::realtime_scheduling(args.rt_priority);
         eprintln!("vision: real-time scheduling: {got}");
     }
-    let new_tracker = || Tracker::new(&cfg, &cam, &course, &file.scene).map_err(anyhow::Error::msg);
-    let mut tracker = new_tracker()?;
+    let new_tracker = |h: &FrameHeader| -> Result<Tracker, String> {
+        let calibration = camera::Calibration::of_frame(h)?;
+        Tracker::new(&cfg, &calibration, &course, &file.scene)
+    };
+    // Made at each run's first frame, from that frame's calibration.
+    let mut tracker: Option<Tracker> = None;
     let domain =
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
     let log = match &args.out {
@@ -193,15 +188,32 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
         if run != Some(h.run_id) {
             if run.is_some() {
                 eprintln!("vision: a new plant run: the tracker starts again");
-                tracker = new_tracker()?;
             }
+            tracker = None;
             run = Some(h.run_id);
             last_seq = None;
             summary.runs += 1;
             first_frame_t = None;
             first_valid = false;
-            if h.flags & frame_flags::SHUTDOWN == 0 {
-                resume(&mut tracker, &pose_file, &h, &mut summary);
+        }
+        if tracker.is_none() && h.flags & frame_flags::SHUTDOWN == 0 {
+            match new_tracker(&h) {
+                Ok(mut t) => {
+                    resume(&mut t, &pose_file, &h, &mut summary);
+                    tracker = Some(t);
+                }
+                Err(e) => {
+                    summary.frames += 1;
+                    summary.refused_frames += 1;
+                    if summary.refused_frames <= 3 || refused_note.elapsed().as_secs() >= 2 {
+                        eprintln!(
+                            "vision: refused: {e} ({} refused so far)",
+                            summary.refused_frames
+                        );
+                        refused_note = Instant::now();
+                    }
+                    continue;
+                }
             }
         }
         if h.flags & frame_flags::SHUTDOWN != 0 {
@@ -220,6 +232,9 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             continue;
         }
         last_seq = Some(h.seq);
+        let Some(tracker) = tracker.as_mut() else {
+            continue;
+        };
         if let Err(e) = tracker.check_frame(&h, frame.pixels().len()) {
             summary.refused_frames += 1;
             if summary.refused_frames <= 3 || refused_note.elapsed().as_secs() >= 2 {

@@ -86,8 +86,10 @@ pub struct Tracker {
     last: Option<(f64, Isometry3<f64>)>,
     /// Recent valid head positions in Σ_R with their times, oldest first (for the velocity).
     track: std::collections::VecDeque<(f64, Vector3<f64>)>,
-    /// Camera period, s.
+    /// Camera period, s: the shortest time between two frames seen (∞ before the second).
     period: f64,
+    /// The time of the last frame, s.
+    last_frame_t: Option<f64>,
     /// The prior head pose in Σ_R for the first frame.
     start: Isometry3<f64>,
     /// An implausible ψ and its time, kept to see whether the next frame confirms it.
@@ -99,20 +101,20 @@ pub struct Tracker {
 }
 
 impl Tracker {
-    /// A tracker with the estimator of `cfg` for the frames of the camera `cam` (its model,
-    /// nominal mount and frame rate, never its mount error) and the surveyed `course`, placed
-    /// in the reference target frame Σ_R of `scene` (for the starting place only).
+    /// A tracker with the estimator of `cfg` for the frames of the camera calibrated as
+    /// `calibration` (its model and nominal mount, as its frame headers carry them:
+    /// [`camera::Calibration::of_frame`]; never its mount error) and the surveyed `course`,
+    /// placed in the reference target frame Σ_R of `scene` (for the starting place only).
     pub fn new(
         cfg: &EstimatorSection,
-        cam: &CameraConfig,
+        calibration: &camera::Calibration,
         course: &CourseConfig,
         scene: &common::Scene,
     ) -> Result<Self, String> {
         cfg.validate()?;
-        cam.validate()?;
         course.validate()?;
-        let camera = cam.model();
-        let mount = cam.nominal_mount();
+        let camera = calibration.camera;
+        let mount = calibration.mount;
         let course = Course::new(course);
         let w_t_r = scene.target_pose();
         let estimator = crate::estimator::make(cfg, camera, &course);
@@ -131,7 +133,8 @@ impl Tracker {
             estimate: None,
             last: None,
             track: std::collections::VecDeque::new(),
-            period: 1.0 / cam.rate_hz.max(1e-3),
+            period: f64::INFINITY,
+            last_frame_t: None,
             start,
             pending: None,
             lost_frames: 0,
@@ -334,6 +337,10 @@ impl Tracker {
     pub fn track(&mut self, image: &ImageView, header: &FrameHeader) -> HeadPose {
         let t = header.t_sim;
         self.work.frames += 1;
+        if let Some(dt) = self.last_frame_t.map(|t0| t - t0).filter(|dt| *dt > 0.0) {
+            self.period = self.period.min(dt);
+        }
+        self.last_frame_t = Some(t);
         let lost = self.last.is_none_or(|(t0, _)| t - t0 > 1e-9 + self.period);
         let est = if !self.started {
             let e = self.reseed(image, t);
@@ -442,9 +449,13 @@ impl InProcessCamera {
         course: &CourseConfig,
         scene: &common::Scene,
     ) -> Result<Self, String> {
+        cam.validate()?;
+        let head = camera::HeadCamera::new(cam, course, &scene.target_pose());
+        // The estimator knows of the camera what its frames say, as in the vision process.
+        let calibration = camera::Calibration::of_frame(&head.header())?;
         Ok(Self {
-            tracker: Tracker::new(cfg, cam, course, scene)?,
-            head: camera::HeadCamera::new(cam, course, &scene.target_pose()),
+            tracker: Tracker::new(cfg, &calibration, course, scene)?,
+            head,
             frames: 0,
         })
     }
