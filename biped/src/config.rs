@@ -84,6 +84,9 @@ impl RunConfig {
         self.controller.validate(None)?;
         self.camera.validate().map_err(anyhow::Error::msg)?;
         self.course.validate().map_err(anyhow::Error::msg)?;
+        self.camera
+            .check_course(&self.course)
+            .map_err(anyhow::Error::msg)?;
         self.estimator.validate().map_err(anyhow::Error::msg)?;
         self.run
             .validate()

@@ -59,6 +59,10 @@ pub struct CameraConfig {
     /// mm (0: exact), seeded by `seed` and the state's sequence number. For studying how
     /// much ψ noise a controller takes.
     pub truth_noise_mm: f64,
+    /// Markers of the `[course]` (indices, 0 = the first) knocked over in the world the camera
+    /// sees: absent from the rendered world, still in the surveyed map the estimator matches
+    /// ([`crate::Course::model`]). For robustness studies; default none.
+    pub missing_markers: Vec<usize>,
 }
 
 impl CameraConfig {
@@ -105,6 +109,7 @@ impl Default for CameraConfig {
             mount_error_deg: [0.0; 3],
             seed: 1,
             truth_noise_mm: 0.0,
+            missing_markers: Vec::new(),
         }
     }
 }
@@ -172,5 +177,17 @@ impl CameraConfig {
             return bad("truth_noise_mm", self.truth_noise_mm, "must be >= 0 mm");
         }
         Ok(())
+    }
+
+    /// Check what refers to the `course`: every knocked-over marker is one of its markers.
+    pub fn check_course(&self, course: &crate::CourseConfig) -> Result<(), String> {
+        match self.missing_markers.iter().find(|&&k| k >= course.count) {
+            Some(k) => Err(format!(
+                "camera config: `camera.missing_markers` has marker {k}: the course has {} \
+                 (0..{})",
+                course.count, course.count
+            )),
+            None => Ok(()),
+        }
     }
 }

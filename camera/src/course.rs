@@ -52,9 +52,6 @@ pub struct CourseConfig {
     /// 2.5–3.5 cm radius; see [`Target::standard`]). Default 2: 60 cm markers, so that the
     /// nearest, 1.5–3 m away, span 50–110 pixels of a 320-pixel image.
     pub marker_scale: f64,
-    /// Markers (indices, 0 = the first) knocked over: absent from the rendered world, but
-    /// still in the estimator's map ([`Course::model`]). For robustness studies; default none.
-    pub missing: Vec<usize>,
 }
 
 impl Default for CourseConfig {
@@ -68,7 +65,6 @@ impl Default for CourseConfig {
             height: 0.0,
             face_from: 1.5,
             marker_scale: 2.0,
-            missing: Vec::new(),
         }
     }
 }
@@ -120,12 +116,6 @@ impl CourseConfig {
         if !(self.face_from.is_finite() && self.face_from >= 0.0) {
             return bad("face_from", self.face_from, "must be >= 0 m");
         }
-        if let Some(k) = self.missing.iter().find(|&&k| k >= self.count) {
-            return Err(format!(
-                "course config: `course.missing` has marker {k}: the course has {} (0..{})",
-                self.count, self.count
-            ));
-        }
         Ok(())
     }
 }
@@ -137,8 +127,6 @@ pub struct Course {
     pub markers: Vec<Isometry3<f64>>,
     /// The marker model of each placement (the same geometry, colour code k mod 6).
     pub targets: Vec<Target>,
-    /// Markers absent from the rendered world (still in the map).
-    pub missing: Vec<usize>,
 }
 
 /// A marker's predicted view: its frame in the camera, and how well it sits in the image.
@@ -183,7 +171,6 @@ impl Course {
             targets: (0..cfg.count)
                 .map(|k| Target::coded(cfg.marker_scale, k))
                 .collect(),
-            missing: cfg.missing.clone(),
         }
     }
 
@@ -206,14 +193,15 @@ impl Course {
     }
 
     /// The rendered world: the standard scene with a marker at every placement but the
-    /// missing ones (Σ_R at `reference_in_world`), the wall 3 m beyond the last marker.
-    pub fn scene(&self, reference_in_world: &Isometry3<f64>) -> Stage {
+    /// `missing` ones (knocked over; Σ_R at `reference_in_world`), the wall 3 m beyond the
+    /// last marker.
+    pub fn scene(&self, reference_in_world: &Isometry3<f64>, missing: &[usize]) -> Stage {
         let mut placements = self
             .markers
             .iter()
             .zip(&self.targets)
             .enumerate()
-            .filter(|(k, _)| !self.missing.contains(k))
+            .filter(|(k, _)| !missing.contains(k))
             .map(|(_, (m, t))| (reference_in_world * m, t.clone()));
         let (first, target) = placements
             .next()

@@ -100,7 +100,7 @@ impl HeadCamera {
         reference_in_world: &Isometry3<f64>,
     ) -> Self {
         let camera = cfg.model();
-        let scene = Course::new(course).scene(reference_in_world);
+        let scene = Course::new(course).scene(reference_in_world, &cfg.missing_markers);
         Self {
             camera,
             nominal: cfg.nominal_mount(),

@@ -450,6 +450,7 @@ impl InProcessCamera {
         scene: &common::Scene,
     ) -> Result<Self, String> {
         cam.validate()?;
+        cam.check_course(course)?;
         let head = camera::HeadCamera::new(cam, course, &scene.target_pose());
         // The estimator knows of the camera what its frames say, as in the vision process.
         let calibration = camera::Calibration::of_frame(&head.header())?;

@@ -130,11 +130,14 @@ fn a_course_lost_by_a_jump_is_reacquired_from_the_colours() {
 #[test]
 fn markers_knocked_over_still_give_a_valid_psi_near_the_truth() {
     // The two markers of the nearest station ahead absent from the world, still in the map.
-    let mut map = course(16);
-    map.missing = vec![2, 3];
+    let map = course(16);
+    let cam = CameraConfig {
+        missing_markers: vec![2, 3],
+        ..camera_100hz()
+    };
     let mut s = InProcessCamera::new(
         &EstimatorSection::default(),
-        &camera_100hz(),
+        &cam,
         &map,
         &common::Scene::default(),
     )

@@ -34,8 +34,8 @@ pub struct Common {
     /// Set a config key, `section.key=value` (TOML value syntax); repeatable.
     #[arg(long = "set")]
     pub set: Vec<String>,
-    /// Walks run at once (threads; the results do not depend on it).
-    #[arg(long, default_value_t = 2)]
+    /// Walks run at once (threads; the results do not depend on it). `--jobs` is the same.
+    #[arg(long, default_value_t = 2, alias = "jobs")]
     pub threads: usize,
 }
 

@@ -68,8 +68,10 @@ pub fn conditions() -> Vec<Variant> {
             c.camera.mount_error_deg = [0.0, 0.5, 0.0];
         })
         .described("camera mount off by 5 mm (y_H) and 0.5° (pitch), not known to the estimator"),
-        Variant::new("missing", |c| c.course.missing = MISSING_MARKERS.to_vec())
-            .described("markers 4 and 13 knocked over (not rendered, still in the map)"),
+        Variant::new("missing", |c| {
+            c.camera.missing_markers = MISSING_MARKERS.to_vec()
+        })
+        .described("markers 4 and 13 knocked over (not rendered, still in the map)"),
     ]
 }
 
@@ -491,7 +493,7 @@ mod tests {
                 cfg.camera.true_mount() != cfg.camera.nominal_mount(),
                 c.name == "mount"
             );
-            assert_eq!(!cfg.course.missing.is_empty(), c.name == "missing");
+            assert_eq!(!cfg.camera.missing_markers.is_empty(), c.name == "missing");
             assert_eq!(cfg.controller, base.controller);
         }
         assert!(Variant::select(&conditions(), &["bogus".into()], "--condition").is_err());

@@ -247,6 +247,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
     run.validate().map_err(anyhow::Error::msg)?;
     cam.validate().map_err(anyhow::Error::msg)?;
     course.validate().map_err(anyhow::Error::msg)?;
+    cam.check_course(&course).map_err(anyhow::Error::msg)?;
     let domain =
         Domain::new(&args.peer.domain).with_context(|| format!("--domain {}", args.peer.domain))?;
     std::fs::create_dir_all(&args.out)

@@ -199,6 +199,7 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary> {
     cam.fill_camera_rate();
     cam.validate().map_err(anyhow::Error::msg)?;
     course.validate().map_err(anyhow::Error::msg)?;
+    cam.check_course(&course).map_err(anyhow::Error::msg)?;
     let domain = Domain::new(&args.domain).with_context(|| format!("--domain {}", args.domain))?;
     if let Some(d) = &args.out {
         std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
