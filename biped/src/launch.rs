@@ -469,6 +469,7 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         .to_owned();
     report.camera_frames = summary["camera_frames"].as_u64();
     report.drift_s = summary["drift_s"].as_f64();
+    report.budget = three_process_budget(&summary, &tp, &tc, &tv);
     common::outfile::write(
         &a.out.join("report.json"),
         serde_json::to_string_pretty(&report)? + "\n",
@@ -545,4 +546,38 @@ pub fn run(a: &RunArgs) -> Result<Report> {
         );
     }
     Ok(report)
+}
+
+/// The budget of a three-process run: the plant's loop (its `summary.json`), its time waiting
+/// for the peers split by what the peers measured on their side (the controller's compute,
+/// the camera's render, the estimate; in lockstep they are on the loop's path), the rest
+/// of that wait being IPC and, in real time, the pacing.
+fn three_process_budget(
+    summary: &serde_json::Value,
+    tp: &std::collections::BTreeMap<String, Hist>,
+    tc: &std::collections::BTreeMap<String, Hist>,
+    tv: &std::collections::BTreeMap<String, Hist>,
+) -> measure::budget::Budget {
+    let plant: measure::budget::Budget =
+        serde_json::from_value(summary["budget"].clone()).unwrap_or_default();
+    let total =
+        |m: &std::collections::BTreeMap<String, Hist>, k: &str| m.get(k).map_or(0.0, |h| h.total_s);
+    let (controller, render, estimate) = (
+        total(tc, "controller_compute"),
+        total(tp, "camera_render"),
+        total(tv, "estimate"),
+    );
+    let waiting = (plant.seconds("peers") - controller - render - estimate).max(0.0);
+    measure::budget::Budget::new(
+        plant.wall_s,
+        &[
+            ("physics", plant.seconds("physics")),
+            ("controller", controller),
+            ("render", render),
+            ("estimate", estimate),
+            ("IPC and waiting", waiting),
+            ("logging", plant.seconds("logging")),
+            ("other probes", plant.seconds("other probes")),
+        ],
+    )
 }

@@ -77,6 +77,10 @@ pub struct Report {
     /// With the camera, or true ψ at a frame rate: error of the ψ the controller used
     /// (carried forward, blended, held) against the truth, per control period.
     pub psi_used_errors: Option<vision::PsiErrorStats>,
+    /// Where the run's wall time went: in-process, physics, controller, the ψ source (render
+    /// and estimate), logging and the other probes; three processes, the plant's loop
+    /// (physics, its peers, logging, the other probes; the plant's `summary.json`).
+    pub budget: measure::budget::Budget,
 }
 
 /// Peak-to-peak (max − min) of the angle and the rate over the samples with `lo <= t < hi`.
@@ -184,6 +188,7 @@ impl Report {
             drift_s: None,
             psi_use: o.psi_use,
             psi_used_errors: o.psi_used_errors.clone(),
+            budget: o.budget.clone(),
         }
     }
 }

@@ -143,6 +143,9 @@ pub struct Outcome {
     /// The true head pose in the world per control period (time s, pose), when
     /// [`Runner::record_head`] is set.
     pub head_track: Vec<(f64, nalgebra::Isometry3<f64>)>,
+    /// Where the run's wall time went: physics, controller, the ψ source (render and
+    /// estimate with the camera; the motion capture), logging, the other probes.
+    pub budget: measure::budget::Budget,
 }
 
 impl Outcome {
@@ -177,6 +180,7 @@ impl Outcome {
             psi_use: None,
             psi_used_errors: None,
             head_track: vec![],
+            budget: measure::budget::Budget::default(),
         }
     }
 }
@@ -340,6 +344,9 @@ impl Runner {
             target_inv: self.cfg.scene.target_pose().inverse(),
             record_head: self.record_head,
             out: &mut out,
+            controller_s: 0.0,
+            psi_s: 0.0,
+            log_s: 0.0,
         };
         // The ψ the controller used (carried forward, blended) against the truth, per period,
         // when ψ can be older than the period (the camera, or true ψ at a frame rate).
@@ -355,7 +362,7 @@ impl Runner {
             progress: &mut progress,
         };
         let mut tally = sim::Tally::default();
-        let mut log_probe = LogProbe::new(&log, run.log_every);
+        let mut log_probe = sim::Timed::new(LogProbe::new(&log, run.log_every));
         let limits = sim::Limits {
             periods: (run.max_time / dt).ceil() as u64,
             steps: run.steps,
@@ -370,6 +377,8 @@ impl Runner {
         );
         let (errors, used_errors, track_used) =
             (driver.errors, driver.used_errors, driver.track_used);
+        let (controller_s, psi_s, driver_log_s) = (driver.controller_s, driver.psi_s, driver.log_s);
+        let log_probe_s = log_probe.seconds;
         let is_camera = self.psi_source.is_camera();
         let logs_done = || -> Result<()> {
             log.finish().context("cannot write run.mcap")?;
@@ -410,6 +419,22 @@ impl Runner {
             out.psi_used_errors = Some(used);
         }
         out.psi_use = self.host.law().telemetry().psi_stats;
+        {
+            let t = ended.time;
+            let logging = driver_log_s + log_probe_s;
+            let mut parts = vec![("physics", t.physics_s), ("controller", controller_s)];
+            match &self.psi_source {
+                PsiFeed::Camera(c) => {
+                    parts.extend([("render", c.render_s), ("estimate", c.estimate_s)]);
+                }
+                PsiFeed::Mocap(_) => parts.push(("motion capture", psi_s)),
+            }
+            parts.extend([
+                ("logging", logging),
+                ("other probes", (t.probes_s - log_probe_s).max(0.0)),
+            ]);
+            out.budget = measure::budget::Budget::new(t.wall_s, &parts);
+        }
         out.wall_time = start.elapsed().as_secs_f64();
         logs_done()?;
         Ok(out)
@@ -453,6 +478,10 @@ struct InProcess<'a> {
     target_inv: nalgebra::Isometry3<f64>,
     record_head: bool,
     out: &'a mut Outcome,
+    /// Wall time in the controller host, in the ψ source and in logging calls, s.
+    controller_s: f64,
+    psi_s: f64,
+    log_s: f64,
 }
 
 impl sim::Driver for InProcess<'_> {
@@ -467,23 +496,30 @@ impl sim::Driver for InProcess<'_> {
         if k.is_multiple_of(self.every) {
             state.flags |= common::msg::state_flags::PSI_DUE;
         }
+        let mut t = Instant::now();
         self.log.state(state)?;
+        lap(&mut t, &mut self.log_s);
         if k.is_multiple_of(self.every) {
             let psi = self.psi_source.capture(&truth, k, state.t_sim);
+            lap(&mut t, &mut self.psi_s);
             self.errors.add(&psi, &(self.target_inv * truth));
+            t = Instant::now();
             self.log.truth(&truth_msg)?;
             self.log.psi(&psi)?;
+            lap(&mut t, &mut self.log_s);
             self.newest = Some(psi);
         }
         if self.record_head {
             self.out.head_track.push((state.t_sim, truth));
         }
         let valid = self.newest.filter(|p| p.valid != 0);
+        t = Instant::now();
         self.host.admit(state)?;
         let (obs, tau) = self
             .host
             .answer(state, valid.as_ref())?
             .map_err(|e| anyhow::anyhow!("the runner's own state is out of contract: {e}"))?;
+        lap(&mut t, &mut self.controller_s);
         if let Some(used) = self
             .host
             .law()
@@ -504,6 +540,7 @@ impl sim::Driver for InProcess<'_> {
             tau,
             ..Default::default()
         };
+        t = Instant::now();
         self.log.torque(obs.t, &cmd)?;
         if k.is_multiple_of(self.log_every) {
             if let Some(l) = self.terms_log {
@@ -513,9 +550,17 @@ impl sim::Driver for InProcess<'_> {
                 }
             }
         }
+        lap(&mut t, &mut self.log_s);
         record(self.out, &obs);
         Ok(Some(sim::Drive::law(tau)))
     }
+}
+
+/// Adds the wall time since `*t` to `slot` (s) and restarts `*t`.
+fn lap(t: &mut Instant, slot: &mut f64) {
+    let now = Instant::now();
+    *slot += (now - *t).as_secs_f64();
+    *t = now;
 }
 
 /// The runner's own probe: stick-figure frames, the lowest head, the deepest penetration and

@@ -245,6 +245,7 @@ pub fn run(w: &WalkArgs) -> Result<()> {
             r.wall_time_s,
             r.speed_x_real_time
         );
+        println!("  wall time: {}", r.budget.line());
         if let Some(e) = &r.psi_errors {
             println!("  ψ from the camera: {}", e.line());
         }

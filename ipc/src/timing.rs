@@ -21,6 +21,9 @@ pub struct Summary {
     pub p999_us: f64,
     /// Largest sample, µs.
     pub max_us: f64,
+    /// All samples added up, s (what the quantity cost in all; 0 in files written before it).
+    #[serde(default)]
+    pub total_s: f64,
 }
 
 /// A named set of histograms.
@@ -91,6 +94,7 @@ impl Timings {
                         p99_us: us(0.99),
                         p999_us: us(0.999),
                         max_us: h.max() as f64 / 1e3,
+                        total_s: h.mean() * h.len() as f64 / 1e9,
                     },
                 )
             })

@@ -16,5 +16,5 @@ pub mod supervisor;
 pub use config::{FallbackPace, PlantConfig, Push};
 pub use error::{Fall, SimError};
 pub use plant::{FootContact, Plant, SimState, StepInfo};
-pub use run::{run, Drive, DriveFn, Driver, End, Ended, Limits, Probe, Tally};
+pub use run::{run, Drive, DriveFn, Driver, End, Ended, Limits, LoopTime, Probe, Tally, Timed};
 pub use supervisor::{Answer, Cause, Change, Decision, Supervisor};

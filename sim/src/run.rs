@@ -97,6 +97,20 @@ pub enum End {
     Stopped,
 }
 
+/// Where a run's wall time went, s: the one loop's own budget.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct LoopTime {
+    /// The whole run, from its first period to its end.
+    pub wall_s: f64,
+    /// In [`Plant::step`]: the dynamics, contact and integration.
+    pub physics_s: f64,
+    /// In the driver: the control law (in-process), or waiting for the controller's answer
+    /// (the plant process: IPC, the controller and, in lockstep, vision).
+    pub drive_s: f64,
+    /// In the probes: logs, statistics, frames.
+    pub probes_s: f64,
+}
+
 /// The run's end and its counts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ended {
@@ -109,6 +123,8 @@ pub struct Ended {
     /// The flags the next state would have carried (`FALLBACK_ACTIVE`, `TORQUE_CLAMPED`,
     /// `DIVERGED`), for a last message.
     pub flags: u32,
+    /// Where the wall time went.
+    pub time: LoopTime,
 }
 
 /// Runs `plant` from period `first` under `driver` until `limits`, a fall, a failure or the
@@ -125,22 +141,36 @@ pub fn run(
     let mut flags = 0;
     let mut steps = 0;
     let mut k = first;
+    let start = std::time::Instant::now();
+    let mut time = LoopTime::default();
+    // Adds the time since `*t` to `slot` and restarts `*t`.
+    let lap = |t: &mut std::time::Instant, slot: &mut f64| {
+        let now = std::time::Instant::now();
+        *slot += (now - *t).as_secs_f64();
+        *t = now;
+    };
     let end = loop {
         if k >= limits.periods {
             break End::Periods;
         }
+        let mut t = std::time::Instant::now();
         let mut state = plant.state_message(run_id, k);
         state.flags |= std::mem::take(&mut flags);
-        let Some(drive) = driver.drive(plant, k, &mut state)? else {
+        let drive = driver.drive(plant, k, &mut state)?;
+        lap(&mut t, &mut time.drive_s);
+        let Some(drive) = drive else {
             break End::Stopped;
         };
         for p in probes.iter_mut() {
             p.period(plant, k, &state, &drive)?;
         }
+        lap(&mut t, &mut time.probes_s);
         if drive.fallback {
             flags |= state_flags::FALLBACK_ACTIVE;
         }
-        let info = match plant.step(&drive.tau) {
+        let stepped = plant.step(&drive.tau);
+        lap(&mut t, &mut time.physics_s);
+        let info = match stepped {
             Ok(i) => i,
             Err(e) => {
                 for p in probes.iter_mut() {
@@ -162,6 +192,7 @@ pub fn run(
                 p.switched(plant, k, &info)?;
             }
         }
+        lap(&mut t, &mut time.probes_s);
         k += 1;
         if let Some(f) = plant.state.fall.clone() {
             for p in probes.iter_mut() {
@@ -173,11 +204,13 @@ pub fn run(
             break End::Steps;
         }
     };
+    time.wall_s = start.elapsed().as_secs_f64();
     Ok(Ended {
         end,
         periods: k,
         steps,
         flags,
+        time,
     })
 }
 
@@ -209,6 +242,49 @@ impl Probe for Tally {
         self.switch_times.push(plant.state.t);
         self.steps += u32::from(info.forward_step());
         Ok(())
+    }
+}
+
+/// A probe whose time is measured: its calls' wall time summed in `seconds`.
+pub struct Timed<P> {
+    /// The probe.
+    pub inner: P,
+    /// Wall time spent in its calls so far, s.
+    pub seconds: f64,
+}
+
+impl<P: Probe> Timed<P> {
+    /// `inner`, timed.
+    pub fn new(inner: P) -> Self {
+        Self {
+            inner,
+            seconds: 0.0,
+        }
+    }
+
+    fn timed(&mut self, f: impl FnOnce(&mut P) -> Result<()>) -> Result<()> {
+        let t = std::time::Instant::now();
+        let r = f(&mut self.inner);
+        self.seconds += t.elapsed().as_secs_f64();
+        r
+    }
+}
+
+impl<P: Probe> Probe for Timed<P> {
+    fn period(&mut self, plant: &Plant, k: u64, state: &PlantState, drive: &Drive) -> Result<()> {
+        self.timed(|p| p.period(plant, k, state, drive))
+    }
+    fn stepped(&mut self, plant: &Plant, k: u64, info: &StepInfo) -> Result<()> {
+        self.timed(|p| p.stepped(plant, k, info))
+    }
+    fn switched(&mut self, plant: &Plant, k: u64, info: &StepInfo) -> Result<()> {
+        self.timed(|p| p.switched(plant, k, info))
+    }
+    fn fell(&mut self, plant: &Plant, k: u64, fall: &Fall) -> Result<()> {
+        self.timed(|p| p.fell(plant, k, fall))
+    }
+    fn failed(&mut self, plant: &Plant, k: u64, error: &SimError) -> Result<()> {
+        self.timed(|p| p.failed(plant, k, error))
     }
 }
 

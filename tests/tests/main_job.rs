@@ -71,6 +71,39 @@ fn the_main_job_reports_psi_errors_and_sets_both_d_beside_the_papers_section_5()
     // every valid ψ the plant logged against the true head at the state it was captured at.
     let report = read_json(&d25.join("report.json"));
     assert_eq!(report["psi_source"], "vision");
+    // Where the wall time went: every part of the loop, measured, adding up to the run.
+    let b = &report["budget"];
+    let parts = b["parts"].as_array().expect("budget parts");
+    let names: Vec<&str> = parts.iter().filter_map(|p| p["name"].as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "physics",
+            "controller",
+            "render",
+            "estimate",
+            "IPC and waiting",
+            "logging",
+            "other probes",
+            "other"
+        ],
+        "{b}"
+    );
+    let secs = |name: &str| {
+        parts
+            .iter()
+            .find(|p| p["name"] == name)
+            .and_then(|p| p["seconds"].as_f64())
+            .unwrap_or(-1.0)
+    };
+    for part in ["physics", "controller", "render", "estimate", "logging"] {
+        assert!(secs(part) > 0.0, "{part}: {b}");
+    }
+    let wall = b["wall_s"].as_f64().expect("wall_s");
+    // The parts account for the whole run (the peers' own measures may overlap the plant's
+    // wait a little, never leave part of it unaccounted).
+    let sum: f64 = names.iter().map(|n| secs(n)).sum();
+    assert!(wall > 0.0 && sum >= wall * (1.0 - 1e-9), "{b}");
     let e = &report["psi_errors"];
     assert!(e.is_object(), "report.json has no ψ errors: {report}");
     let (frames, valid, lost) = (

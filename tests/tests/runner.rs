@@ -265,3 +265,40 @@ fn a_nan_torque_stops_the_run_with_a_clear_message_and_keeps_the_log() {
     let rows = plant_log(&dir).len();
     assert_eq!(rows, 200, "the log should hold every period before the NaN");
 }
+
+#[test]
+fn the_in_process_budget_measures_every_part_of_the_loop_and_adds_up_to_its_wall_time() {
+    let mut cfg = RunConfig::load("walk").expect("preset");
+    cfg.camera.source = vision::Source::Vision;
+    cfg.camera.rate_hz = vision::config::CAMERA_RATE_HZ;
+    cfg.run.max_time = 1.0;
+    let dir = tmp("budget");
+    let o = Runner::new(&cfg)
+        .expect("runner")
+        .run(Some(&dir), |_, _| {})
+        .expect("run");
+    let b = &o.budget;
+    let names: Vec<&str> = b.parts.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "physics",
+            "controller",
+            "render",
+            "estimate",
+            "logging",
+            "other probes",
+            "other"
+        ]
+    );
+    for part in ["physics", "controller", "render", "estimate", "logging"] {
+        assert!(b.seconds(part) > 0.0, "{part}: {b:?}");
+    }
+    let sum: f64 = b.parts.iter().map(|p| p.seconds).sum();
+    assert!((sum - b.wall_s).abs() < 1e-9, "{b:?}");
+    assert!(
+        b.wall_s > 0.0 && b.wall_s <= o.wall_time,
+        "{b:?} against {}",
+        o.wall_time
+    );
+}

@@ -438,6 +438,10 @@ pub struct InProcessCamera {
     /// The estimator's side.
     pub tracker: Tracker,
     frames: u64,
+    /// Wall time spent rendering so far, s.
+    pub render_s: f64,
+    /// Wall time spent estimating so far, s.
+    pub estimate_s: f64,
 }
 
 impl InProcessCamera {
@@ -458,6 +462,8 @@ impl InProcessCamera {
             tracker: Tracker::new(cfg, &calibration, course, scene)?,
             head,
             frames: 0,
+            render_s: 0.0,
+            estimate_s: 0.0,
         })
     }
 
@@ -476,8 +482,13 @@ impl InProcessCamera {
             ..self.head.header()
         };
         self.frames += 1;
+        let t0 = std::time::Instant::now();
         let image = self.head.render(head_in_world, state_seq);
-        self.tracker.track(&image.view(), &header)
+        let t1 = std::time::Instant::now();
+        let psi = self.tracker.track(&image.view(), &header);
+        self.render_s += (t1 - t0).as_secs_f64();
+        self.estimate_s += t1.elapsed().as_secs_f64();
+        psi
     }
 }
 

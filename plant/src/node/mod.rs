@@ -119,6 +119,10 @@ pub struct Summary {
     pub sim_time_s: f64,
     /// Wall-clock time from the first controller answer to the end, s.
     pub wall_time_s: f64,
+    /// Where the loop's wall time went: physics; the peers (publishing the state and its
+    /// frame, waiting for the controller's answer: IPC, the controller and, in lockstep,
+    /// vision; the fallback's decision); logging; the other probes.
+    pub budget: measure::budget::Budget,
     /// Real time: wall time minus simulated time since the first period, s, at the end of
     /// the run (positive: the simulation fell behind the wall clock).
     pub drift_s: f64,
@@ -470,7 +474,7 @@ impl Session {
         let pace = realtime::Schedule::new(self.cfg.dt, &self.args, self.cfg.max_catch_up);
         let (run_id, log_every) = (self.run_id, self.run.log_every);
         let mut driver = Process { s: self, log, pace };
-        let mut log_probe = LogProbe::new(log, log_every);
+        let mut log_probe = sim::Timed::new(LogProbe::new(log, log_every));
         let mut progress = Progress {
             steps: 0,
             last_note: Instant::now(),
@@ -485,6 +489,16 @@ impl Session {
         );
         let pace = driver.pace;
         let ended = ended?;
+        let t = ended.time;
+        self.summary.budget = measure::budget::Budget::new(
+            t.wall_s,
+            &[
+                ("physics", t.physics_s),
+                ("peers", t.drive_s),
+                ("logging", log_probe.seconds),
+                ("other probes", (t.probes_s - log_probe.seconds).max(0.0)),
+            ],
+        );
         self.step_flags |= ended.flags;
         self.summary.periods = ended.periods;
         match &ended.end {
