@@ -32,9 +32,8 @@ impl Calibration {
         if h.width == 0 || h.height == 0 {
             return Err(format!("frame {}: size {}×{}", h.seq, h.width, h.height));
         }
-        if !(fx > 0.0 && fy > 0.0 && fx.is_finite() && fy.is_finite())
-            || !(cx.is_finite() && cy.is_finite())
-        {
+        let pinhole = fx > 0.0 && fy > 0.0 && [fx, fy, cx, cy].iter().all(|v| v.is_finite());
+        if !pinhole {
             return Err(format!(
                 "frame {}: intrinsics fx, fy, cx, cy = {:?} px are not a pinhole camera",
                 h.seq, h.intrinsics
