@@ -189,3 +189,34 @@ impl HeadCamera {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_header_gives_back_the_cameras_calibration_and_bad_fields_are_named() {
+        let cfg = CameraConfig {
+            offset: [0.03, 0.0, 0.05],
+            tilt_down_deg: 12.0,
+            mount_error_deg: [0.0, 3.0, 0.0],
+            ..CameraConfig::default()
+        };
+        let head = HeadCamera::new(&cfg, &CourseConfig::default(), &Isometry3::identity());
+        let h = head.header();
+        // Bit for bit the nominal mount, never the true one.
+        assert_eq!(Calibration::of_frame(&h), Ok(head.calibration()));
+        assert_ne!(head.calibration().mount, cfg.true_mount());
+        let mut bad = h;
+        bad.intrinsics[2] = f64::NAN;
+        let e = Calibration::of_frame(&bad).expect_err("NaN cx");
+        assert!(e.contains("intrinsics"), "{e}");
+        let mut bad = h;
+        bad.mount_orientation = [2.0, 0.0, 0.0, 0.0];
+        let e = Calibration::of_frame(&bad).expect_err("not unit");
+        assert!(e.contains("unit quaternion"), "{e}");
+        let mut bad = h;
+        bad.width = 0;
+        assert!(Calibration::of_frame(&bad).is_err());
+    }
+}
