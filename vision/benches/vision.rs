@@ -3,7 +3,8 @@
 //! (`benches/data/head_walk_d25.csv`: 10 s of the `walk` preset at D = 25 with true ψ,
 //! 100 Hz; remake it with `cargo run --release -p biped --example record_head`).
 //!
-//! `cargo bench -p vision` (add `-- --quick` for fewer repeats). Single-threaded; pin it to
+//! `cargo bench -p vision` (add `-- --quick` for fewer repeats, `-- --threads N` for the
+//! course rows' `estimator.threads`, 1 by default: one core). Single-threaded; pin it to
 //! one core with `taskset -c 0` for steadier numbers.
 //!
 //! Two settings:
@@ -112,6 +113,16 @@ fn main() {
     let course_only = args.iter().any(|a| a == "--course");
     // `--baseline`: the course also with the full effort on every frame, for ratios.
     let baseline = args.iter().any(|a| a == "--baseline");
+    // `--ga-320`: of the course rows, the GA's at 320×240 only (for profiling).
+    let ga_320 = args.iter().any(|a| a == "--ga-320");
+    // `--threads N`: the course rows' `estimator.threads` (default 1: one core).
+    let threads = args
+        .iter()
+        .position(|a| a == "--threads")
+        .and_then(|k| args.get(k + 1))
+        .map_or(1, |n| {
+            n.parse().unwrap_or_else(|e| panic!("--threads {n}: {e}"))
+        });
     let repeats = if quick { 1 } else { 3 };
     let walk = recorded_walk();
     let spot = on_the_spot(&walk[..FRAMES.min(walk.len())]);
@@ -131,6 +142,7 @@ fn main() {
 
     // Progress on stderr: one step per table row.
     let rows = (if course_only { 0 } else { 4 }) + 2 * (2 + u64::from(baseline));
+    let course_only = course_only || ga_320;
     let bar = measure::progress::runs(rows, "vision bench");
     println!(
         "vision benchmark: recorded walk, {} frames at 100 Hz, {repeats} timing repeats, noise σ = 3",
@@ -255,7 +267,7 @@ fn main() {
 
     println!();
     println!(
-        "course (the loop's configuration), the raw recorded walk, {} frames{}:",
+        "course (the loop's configuration), the raw recorded walk, {} frames, estimator.threads = {threads}{}:",
         walk.len(),
         if baseline {
             "; baseline = the GA's full effort on every frame (GaSettings::full_effort), measured in this run"
@@ -266,13 +278,18 @@ fn main() {
     println!();
     println!("| resolution | estimator | render ms (med/p90/p99) | render CPU ms (med) | both ms (med/p90/p99) | both CPU ms (med/p99) | track ms (med) | × baseline (both med) | pos err mean/p95/max mm | rot err mean/p95/max ° | valid |");
     println!("|------------|-----------|-------------------------|---------------------|-----------------------|-----------------------|----------------|-----------------------|-------------------------|------------------------|-------|");
-    for (w, h) in [(320u32, 240u32), (640, 480)] {
+    for (w, h) in [(320u32, 240u32), (640, 480)]
+        .into_iter()
+        .filter(|&(w, _)| !ga_320 || w == 320)
+    {
         let ga = |settings: GaSettings| EstimatorSection {
             ga: settings,
+            threads,
             ..EstimatorSection::default()
         };
         let pnp = EstimatorSection {
             kind: EstimatorKind::Pnp,
+            threads,
             ..EstimatorSection::default()
         };
         // The baseline first, so that a machine warming up does not favour it.
@@ -280,12 +297,13 @@ fn main() {
         bar.inc(u64::from(baseline));
         let row = course(&walk, w, h, &ga(GaSettings::default()));
         bar.inc(1);
-        let row_pnp = course(&walk, w, h, &pnp);
+        let row_pnp = (!ga_320).then(|| course(&walk, w, h, &pnp));
         bar.inc(1);
         for (name, r) in base
             .iter()
             .map(|b| ("ga full", b))
-            .chain([("ga", &row), ("pnp", &row_pnp)])
+            .chain([("ga", &row)])
+            .chain(row_pnp.iter().map(|r| ("pnp", r)))
         {
             let ratio = base.as_ref().map_or("".to_string(), |b| {
                 format!("{:.2}", r.both.median / b.both.median)
