@@ -168,6 +168,7 @@ impl Renderer {
             quant(wall.colours[1], shade_wall),
             quant(SKY, 1.0),
         ];
+        let palette4 = palette.map(|[r, g, b]| [r, g, b, 0]);
         let (inv_sq, inv_stripe) = (1.0 / floor.square as f32, 1.0 / wall.stripe as f32);
         let (r0, r1, r2) = (
             rot.column(0).into_owned(),
@@ -198,8 +199,18 @@ impl Renderer {
                     4
                 };
             }
-            for (px, &c) in row_px.chunks_exact_mut(3).zip(class.iter()) {
-                px.copy_from_slice(&palette[usize::from(c).min(4)]);
+            // Each pixel's colour as one 4-byte store at its 3 bytes (the fourth byte is the
+            // next pixel's, written over next), the last pixel as 3 bytes.
+            let n = class.len().min(row_px.len() / 3);
+            if n > 0 {
+                let (body, last) = row_px[..3 * n].split_at_mut(3 * (n - 1));
+                for (px, &c) in body.chunks_exact_mut(3).zip(class.iter()) {
+                    let word = palette4[usize::from(c).min(4)];
+                    // SAFETY: the 4 bytes from `px` lie in `row_px`: `px` is a pixel of
+                    // `body`, which the last pixel's 3 bytes follow.
+                    unsafe { px.as_mut_ptr().cast::<[u8; 4]>().write_unaligned(word) };
+                }
+                last.copy_from_slice(&palette[usize::from(class[n - 1]).min(4)]);
             }
         }
         // Reset the z-buffer where the last frame drew.
