@@ -92,6 +92,17 @@ impl ChromaImage {
     }
 }
 
+/// ⌊x⌋ for 0 ≤ x < 2²², in float arithmetic that vectorises (a saturating float-to-int cast
+/// does not): adding 1.5·2²³ rounds x to an integer r in the low mantissa bits, and
+/// ⌊x⌋ = r − 1 where r > x.
+#[inline(always)]
+fn floor_of(x: f32) -> u32 {
+    const MAGIC: f32 = 12_582_912.0;
+    let shifted = x + MAGIC;
+    let r = shifted - MAGIC;
+    (shifted.to_bits() & 0x003F_FFFF) - u32::from(r > x)
+}
+
 /// Bilinear interpolation of the corners `q` (as [`ChromaImage::corners`] gives them) at the
 /// fractions (fu, fv): lerp down, then across.
 #[inline(always)]
@@ -522,17 +533,37 @@ fn sum_matches(
 ) -> (f32, usize) {
     let mut acc = 0.0f32;
     if all_on && us.len() <= RING_SET && vs.len() == us.len() {
-        // Three passes: gather the corners (scalar loads), interpolate and match every
-        // sample (a loop of fixed length the compiler vectorises), then sum in order (the
-        // same sum as one sample at a time).
+        // Four passes: the pixel and the fractions of every sample (a loop the compiler
+        // vectorises: ⌊u⌋ by the rounding trick of `floor_of`, exact for 0 ≤ u < 2²²),
+        // the corners gathered (scalar loads, one bounds check for them all), then every
+        // sample interpolated and matched (vectorised), then summed in order. The same
+        // values as one sample at a time through `ChromaImage::bilinear`.
         let n = us.len();
-        let (mut q, mut fu, mut fv) = (
-            [[[0.0f32; 2]; 4]; RING_SET],
-            [0.0; RING_SET],
-            [0.0; RING_SET],
-        );
-        for ((((&u, &v), q), fu), fv) in us.iter().zip(vs).zip(&mut q).zip(&mut fu).zip(&mut fv) {
-            (*q, *fu, *fv) = frame.corners(u, v);
+        let (mut k, mut fu, mut fv) = ([0u32; RING_SET], [0.0f32; RING_SET], [0.0f32; RING_SET]);
+        let width = frame.width as u32;
+        for ((((&u, &v), k), fu), fv) in us.iter().zip(vs).zip(&mut k).zip(&mut fu).zip(&mut fv) {
+            let (i, j) = (floor_of(u), floor_of(v));
+            *k = j * width + i;
+            (*fu, *fv) = (u - i as f32, v - j as f32);
+        }
+        // Every sample lies inside the right and bottom borders (`all_on`: u < w − 1,
+        // v < h − 1), so its four pixels are on the image: k + w + 1 < w·h.
+        let last = k[..n].iter().copied().max().unwrap_or(0) as usize + frame.width + 1;
+        let mut q = [[[0.0f32; 2]; 4]; RING_SET];
+        if last < frame.px.len() {
+            let (px, w) = (&frame.px[..], frame.width);
+            for (q, &k) in q.iter_mut().zip(&k[..n]) {
+                let k = k as usize;
+                // SAFETY: k + w + 1 ≤ `last` < px.len(), checked above for every sample.
+                *q = unsafe {
+                    [
+                        *px.get_unchecked(k),
+                        *px.get_unchecked(k + 1),
+                        *px.get_unchecked(k + w),
+                        *px.get_unchecked(k + w + 1),
+                    ]
+                };
+            }
         }
         let mut m = [0.0f32; RING_SET];
         for (((m, &q), &fu), &fv) in m.iter_mut().zip(&q).zip(&fu).zip(&fv) {
