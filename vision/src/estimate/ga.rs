@@ -8,6 +8,14 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use super::geometry::Pose;
 
+/// The pattern search's first step across the view, pixels at the pivot's depth (4 in
+/// depth; 0.002 rad in rotation).
+pub(crate) const FIRST_STEP_PX: f32 = 0.5;
+
+/// The parabola's vertex is tried only if it lies farther than this fraction of the step from
+/// the best (nearer, it would change the pose by less than the next, halved step).
+const PARABOLA_MIN_STEP: f32 = 0.125;
+
 /// A hypothesis and its fitness.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Individual {
@@ -191,10 +199,11 @@ impl Search {
     }
 
     /// Pattern search from `start`, `sweeps` times: for each of x, y, z and the rotations
-    /// about x, y, z (Σ_C axes through the pivot), try ± the step; keep improvements, halve
-    /// the step of a coordinate that did not improve; with `halvings` > 0, a coordinate whose
-    /// step has halved that many times is settled, and the search ends early when all six
-    /// are. `fx` is the focal length, pixels (the first steps are about a pixel).
+    /// about x, y, z (Σ_C axes through the pivot), try ± the step and keep an improvement;
+    /// where neither improves, try the vertex of the parabola through the three fits (kept if
+    /// better) and halve the step. With `halvings` > 0, a coordinate whose step has halved
+    /// that many times is settled, and the search ends early when all six are. `fx` is the
+    /// focal length, pixels (the first steps are half a pixel, [`FIRST_STEP_PX`]).
     pub(crate) fn refine(
         &self,
         start: Individual,
@@ -205,9 +214,9 @@ impl Search {
     ) -> Individual {
         let mut best = start;
         let z = self.pivot_in_camera(&best.pose).z.max(0.1);
-        // About a pixel for x and y, more in depth (seen by size and spread only).
-        let px = z / fx;
-        let mut steps = [px, px, 4.0 * px, 0.004, 0.004, 0.004];
+        // About half a pixel for x and y, more in depth (seen by size and spread only).
+        let px = FIRST_STEP_PX * z / fx;
+        let mut steps = [px, px, 4.0 * px, 0.002, 0.002, 0.002];
         // Times each coordinate's step has halved; one halved `halvings` times is settled.
         let mut halved = [0usize; 6];
         let settled = |h: usize| halvings > 0 && h >= halvings;
@@ -219,18 +228,24 @@ impl Search {
                 if settled(halved[k]) {
                     continue;
                 }
-                let mut improved = false;
-                for sign in [1.0f32, -1.0] {
-                    let mut cand = best.pose;
-                    let d = sign * *step;
+                // `from` moved by d along coordinate k.
+                let along = |from: &Pose, d: f32| {
                     if k < 3 {
-                        cand.t[k] += d;
+                        let mut p = *from;
+                        p.t[k] += d;
+                        p
                     } else {
                         let mut axis = Vector3::zeros();
                         axis[k - 3] = d;
-                        cand = self.rotate(cand, UnitQuaternion::from_scaled_axis(axis));
+                        self.rotate(*from, UnitQuaternion::from_scaled_axis(axis))
                     }
+                };
+                let mut tried = [f32::NEG_INFINITY; 2];
+                let mut improved = false;
+                for (n, sign) in [1.0f32, -1.0].into_iter().enumerate() {
+                    let cand = along(&best.pose, sign * *step);
                     let fit = fitness(&cand);
+                    tried[n] = fit;
                     if fit > best.fit {
                         best = Individual { pose: cand, fit };
                         improved = true;
@@ -238,6 +253,20 @@ impl Search {
                     }
                 }
                 if !improved {
+                    // Both sides worse: the parabola through them and the best has its
+                    // vertex within half a step; worth a try unless it is next to the best.
+                    let [up, down] = tried;
+                    let curvature = 2.0 * best.fit - up - down;
+                    if curvature > 0.0 {
+                        let d = 0.5 * *step * (up - down) / curvature;
+                        if d.abs() > PARABOLA_MIN_STEP * *step {
+                            let cand = along(&best.pose, d);
+                            let fit = fitness(&cand);
+                            if fit > best.fit {
+                                best = Individual { pose: cand, fit };
+                            }
+                        }
+                    }
                     *step *= 0.5;
                     halved[k] += 1;
                 }

@@ -87,10 +87,14 @@ pub struct GaSettings {
     pub population: usize,
     /// GA generations per frame.
     pub generations: usize,
+    /// GA generations of a frame that follows a valid one (tracking: the population, moved
+    /// on by the prediction, starts near the pose). A frame after an invalid one, after a
+    /// re-seed or relocalisation and the first frame run `generations`.
+    pub tracking_generations: usize,
     /// Pattern-search sweeps over the six pose coordinates after the GA.
     pub refine_sweeps: usize,
     /// A pose coordinate of the pattern search is settled once its step has halved this many
-    /// times (from about a pixel, 4 pixels in depth, 0.004 rad) and not tried again; the
+    /// times (from half a pixel, 2 pixels in depth, 0.002 rad) and not tried again; the
     /// search ends when all six are. 0: every coordinate, every sweep.
     pub refine_halvings: usize,
     /// Further GA rounds (generations + refinement, wider steps) on the same image while the
@@ -124,7 +128,8 @@ impl Default for GaSettings {
         Self {
             population: 8,
             generations: 2,
-            refine_halvings: 6,
+            tracking_generations: 1,
+            refine_halvings: 4,
             ..Self::full_effort()
         }
     }
@@ -137,6 +142,7 @@ impl GaSettings {
         Self {
             population: 24,
             generations: 5,
+            tracking_generations: 5,
             refine_sweeps: 10,
             refine_halvings: 0,
             retries: 2,
@@ -154,6 +160,7 @@ impl GaSettings {
         Self {
             population: 12,
             generations: 3,
+            tracking_generations: 3,
             refine_sweeps: 4,
             refine_halvings: 0,
             retries: 0,
@@ -182,6 +189,13 @@ impl GaSettings {
         }
         if self.generations > 100 {
             return bad("generations", self.generations as f64, "must be 0..=100");
+        }
+        if self.tracking_generations > 100 {
+            return bad(
+                "tracking_generations",
+                self.tracking_generations as f64,
+                "must be 0..=100",
+            );
         }
         if self.refine_sweeps > 100 {
             return bad(
@@ -526,6 +540,13 @@ impl Estimator {
         if self.motion.is_some() {
             self.search.replace_worst(unmoved);
         }
+        // Tracking (the last frame valid), the first round may evolve less; further rounds
+        // and the acquisition's run `generations`.
+        let first_generations = if self.last_valid {
+            self.config.ga.tracking_generations
+        } else {
+            self.config.ga.generations
+        };
         let (generations, elite, sweeps, halvings) = (
             self.config.ga.generations,
             self.config.elite,
@@ -542,7 +563,7 @@ impl Estimator {
             fitness.fitness(p, active, frame)
         };
         search.score_all(&mut fit);
-        search.evolve(generations, elite, &mut fit);
+        search.evolve(first_generations, elite, &mut fit);
         let mut best = search.refine(search.best(), sweeps, halvings, fx, &mut fit);
         let mut counts = self.counts(&best.pose);
         // A poor fit is more often a search that fell short than a bad image: search again
