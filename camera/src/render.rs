@@ -3,12 +3,12 @@
 //! The background (floor, wall, sky) is ray-cast per pixel; the post and the spheres are
 //! rasterized over their projected bounding boxes with an exact ray–sphere (ray–cylinder)
 //! test per pixel and a depth test against the z-buffer. A marker whose bounding sphere is
-//! behind the camera or off the image is skipped whole; a sphere's rows are cut to the
-//! columns its cone can reach (the roots of a quadratic per row), and a row's pixels are
-//! computed 16 at a time in a loop that vectorises; the z-buffer is reset only where
-//! the last frame drew. None of this changes a pixel: it leaves out only work whose result
-//! was discarded. Sphere silhouettes are
-//! anti-aliased by their analytic pixel coverage (a real sensor integrates over the pixel
+//! behind the camera or off the image is skipped whole; a sphere's rows wider than 16
+//! pixels are cut to the columns its cone can reach (the roots of a quadratic per row), and
+//! a row's pixels (a sphere's or a post's) are computed 8 or 16 at a time in a loop that
+//! vectorises; a background row whose rays all rise is classified without the floor; the
+//! z-buffer is reset only where the last frame drew. None of this changes a pixel: it
+//! leaves out only work whose result was discarded. Sphere silhouettes are anti-aliased by their analytic pixel coverage (a real sensor integrates over the pixel
 //! area; a hard-edged image would hide the sub-pixel information the estimator uses).
 //! Shading is Lambert with an ambient term; colours are linear, scaled to 0–255 without
 //! gamma. Arithmetic is f32: depths and positions are metres in the camera frame.
@@ -42,6 +42,25 @@ const SKY: [f64; 3] = [0.70, 0.80, 0.92];
 /// Pixels of a row a sphere's rasterisation computes at once.
 const LANES: usize = 16;
 
+/// Pixels of a row a post's rasterisation computes at once (most posts are a few pixels
+/// wide).
+const POST_LANES: usize = 8;
+
+/// What a sphere's rows need (camera frame, m; pixels): its centre `c`, |c|², radius and its
+/// square, the cone test's k, fx, the ambient term, albedo and light direction.
+#[derive(Debug, Clone, Copy)]
+struct SphereConsts {
+    c: Vector3<f32>,
+    c2: f32,
+    r: f32,
+    r2: f32,
+    k: f32,
+    fx: f32,
+    amb: f32,
+    albedo: [f32; 3],
+    light: Vector3<f32>,
+}
+
 /// Renders scenes with a reusable z-buffer, so that a frame allocates nothing.
 #[derive(Debug, Clone)]
 pub struct Renderer {
@@ -49,8 +68,14 @@ pub struct Renderer {
     zbuf: Vec<f32>,
     /// (i − cx)/fx per column (in f64, then rounded).
     cols: Vec<f32>,
-    /// (i − cx)/fx per column in f32 arithmetic (what the sphere test computes per pixel).
+    /// (i − cx)/fx per column in f32 arithmetic (what the sphere test computes per pixel),
+    /// and LANES columns beyond the image.
     col_a: Vec<f32>,
+    /// cos and sin of a pixel's angle at the image centre, 1/fx rad (the margin of a
+    /// sphere's cone test).
+    pixel_cos: f32,
+    /// See `pixel_cos`.
+    pixel_sin: f32,
     /// Scratch: the background class of each pixel of a row.
     class: Vec<u8>,
     /// Noise samples of σ `noise_sigma`, rounded to grey levels (empty until noise is used).
@@ -71,10 +96,17 @@ impl Renderer {
             .map(|i| ((f64::from(i) - camera.cx) / camera.fx) as f32)
             .collect();
         let (fx, cx) = (camera.fx as f32, camera.cx as f32);
-        let col_a = (0..camera.width).map(|i| (i as f32 - cx) / fx).collect();
+        // Padded by a row chunk: a sphere's last chunk of a row reads LANES columns from its
+        // first (the padding's results are not used).
+        let col_a = (0..camera.width + LANES as u32)
+            .map(|i| (i as f32 - cx) / fx)
+            .collect();
+        let pixel = 1.0 / fx;
         Self {
             camera,
             col_a,
+            pixel_cos: pixel.cos(),
+            pixel_sin: pixel.sin(),
             zbuf: vec![f32::INFINITY; camera.pixels()],
             class: vec![0; cols.len()],
             cols,
@@ -180,6 +212,21 @@ impl Renderer {
         for (j, row_px) in image.rows_mut().enumerate() {
             let b = (j as f32 - cy) / fy;
             let row = r2 + r1 * b;
+            // A row whose rays all rise (d.z ≥ 0 at both ends; d.z is monotone along the
+            // row, in f32 too) meets no floor: only the wall or the sky, without the floor's
+            // division and squares (the same classes).
+            let rises = |a: Option<&f32>| a.is_some_and(|&a| (row + r0 * a).z >= 0.0);
+            if rises(self.cols.first()) && rises(self.cols.last()) {
+                for (c, &a) in class.iter_mut().zip(&self.cols) {
+                    let d = row + r0 * a;
+                    let t_wall = wall_x / d.x;
+                    let hits_wall = d.x > 0.0;
+                    let wall_class = 2 + floor_parity((origin.y + d.y * t_wall) * inv_stripe);
+                    *c = if hits_wall { wall_class } else { 4 };
+                }
+                write_row(row_px, class, &palette, &palette4);
+                continue;
+            }
             // The class of every pixel of the row: branch-free, so the compiler vectorises it.
             for (c, &a) in class.iter_mut().zip(&self.cols) {
                 let d = row + r0 * a;
@@ -199,19 +246,7 @@ impl Renderer {
                     4
                 };
             }
-            // Each pixel's colour as one 4-byte store at its 3 bytes (the fourth byte is the
-            // next pixel's, written over next), the last pixel as 3 bytes.
-            let n = class.len().min(row_px.len() / 3);
-            if n > 0 {
-                let (body, last) = row_px[..3 * n].split_at_mut(3 * (n - 1));
-                for (px, &c) in body.chunks_exact_mut(3).zip(class.iter()) {
-                    let word = palette4[usize::from(c).min(4)];
-                    // SAFETY: the 4 bytes from `px` lie in `row_px`: `px` is a pixel of
-                    // `body`, which the last pixel's 3 bytes follow.
-                    unsafe { px.as_mut_ptr().cast::<[u8; 4]>().write_unaligned(word) };
-                }
-                last.copy_from_slice(&palette[usize::from(class[n - 1]).min(4)]);
-            }
+            write_row(row_px, class, &palette, &palette4);
         }
         // Reset the z-buffer where the last frame drew.
         for [i0, i1, j0, j1] in self.dirty.drain(..) {
@@ -296,13 +331,16 @@ impl Renderer {
         let Some((i0, i1, j0, j1)) = bbox(c, r, &cam) else {
             return;
         };
-        let (w, c2, r2) = (cam.width as usize, c.norm_squared(), r * r);
+        let (c2, r2) = (c.norm_squared(), r * r);
         // A pixel whose ray d = (a, b, 1) is more than the sphere's angular radius plus a
         // pixel away from its centre cannot be covered: (d·c)² < cos²θ·|d|²·|c|², tested
         // without a root or a division.
-        let theta = (r / c2.sqrt()).min(1.0).asin() + 1.0 / fx;
-        let k = if theta < std::f32::consts::FRAC_PI_2 {
-            theta.cos().powi(2) * c2
+        // cos θ = cos(asin s + δ) = cos δ·√(1 − s²) − sin δ·s, s = sin of the angular
+        // radius, δ = 1/fx (a pixel at the image centre; less off-axis): no libm call.
+        let sin_r = (r / c2.sqrt()).min(1.0);
+        let cos_theta = self.pixel_cos * (1.0 - sin_r * sin_r).sqrt() - self.pixel_sin * sin_r;
+        let k = if cos_theta > 0.0 {
+            cos_theta * cos_theta * c2
         } else {
             0.0
         };
@@ -317,7 +355,9 @@ impl Renderer {
             let b = (j as f32 - cy) / fy;
             let (b2, bc) = (b * b, b * c.y + c.z);
             let (mut lo, mut hi) = (i0, i1);
-            if qa < 0.0 {
+            // A box of one chunk's width is tested whole (the columns the roots would leave
+            // out fail the cone test below): the roots would save no chunk.
+            if qa < 0.0 && i1 + 1 - i0 > LANES {
                 let (bc64, q1) = (f64::from(bc), f64::from(b2) + 1.0);
                 let qb = f64::from(c.x) * bc64;
                 let disc = qb * qb - qa * (bc64 * bc64 - f64::from(k) * q1);
@@ -335,73 +375,117 @@ impl Renderer {
                 lo = lo.max(u0.floor().max(0.0) as usize);
                 hi = hi.min(u1.ceil() as usize);
             }
-            // The row's pixels LANES at a time: every quantity of the test and the shading
-            // for all of them in a loop the compiler vectorises (the same operations as one
-            // pixel at a time, so the same values), then the depth test and the writes.
-            let mut i = lo;
-            while i <= hi {
-                let n = (hi + 1 - i).min(LANES);
-                let mut hit = [false; LANES];
-                let (mut cover, mut depth, mut shade) =
-                    ([0.0f32; LANES], [0.0; LANES], [0.0; LANES]);
-                let lanes = self.col_a[i..i + n]
-                    .iter()
-                    .zip(&mut hit)
-                    .zip(&mut cover)
-                    .zip(&mut depth)
-                    .zip(&mut shade);
-                for ((((&a, hit), cover), depth), shade) in lanes {
-                    let q = a * a + b2 + 1.0;
-                    let dc = a * c.x + bc;
-                    let in_cone = (dc > 0.0) & (dc * dc >= k * q);
-                    let inv = 1.0 / q.sqrt();
-                    let dn = Vector3::new(a * inv, b * inv, inv);
-                    let along = dn.dot(c);
-                    let miss2 = (c2 - along * along).max(0.0);
-                    // Outside the silhouette by half a pixel or more: not covered (the
-                    // coverage test, without its root and division).
-                    let reach = r + 0.5 * along / fx;
-                    let near = miss2 < reach * reach;
-                    let miss = miss2.sqrt();
-                    // Signed distance of the pixel centre from the silhouette, in pixels.
-                    let edge = (miss - r) * fx / along;
-                    *cover = (0.5 - edge).clamp(0.0, 1.0);
-                    *hit = in_cone & near & (*cover > 0.0);
-                    let t = if miss2 < r2 {
-                        along - (r2 - miss2).sqrt()
-                    } else {
-                        along
-                    };
-                    *depth = t * dn.z;
-                    let nrm = (dn * t - c) / r;
-                    *shade = amb + (1.0 - amb) * nrm.dot(light_c).max(0.0);
-                }
-                for m in (0..n).filter(|&m| hit[m]) {
-                    let (ii, cover) = (i + m, cover[m]);
-                    let kz = j * w + ii;
-                    if depth[m] >= self.zbuf[kz] {
-                        continue;
-                    }
-                    let px = image.pixel_mut(ii as u32, j as u32);
-                    let mut rgb = [0.0; 3];
-                    if cover >= 1.0 {
-                        // Wholly covered: the blend below with the old pixel's weight 0.
-                        for ch in 0..3 {
-                            rgb[ch] = albedo[ch] * shade[m];
-                        }
-                    } else {
-                        let old = [px[0], px[1], px[2]].map(|x| f32::from(x) / 255.0);
-                        for ch in 0..3 {
-                            rgb[ch] = cover * albedo[ch] * shade[m] + (1.0 - cover) * old[ch];
-                        }
-                    }
-                    put(px, rgb);
-                    if cover >= 0.5 {
-                        self.zbuf[kz] = depth[m];
-                    }
-                }
-                i += n;
+            // Boxes at most 8 pixels wide (most spheres of a course are far and small) in
+            // chunks of 8, wider ones of LANES.
+            let sph = SphereConsts {
+                c: *c,
+                c2,
+                r,
+                r2,
+                k,
+                fx,
+                amb,
+                albedo,
+                light: *light_c,
+            };
+            if i1 + 1 - i0 <= 8 {
+                self.sphere_row::<8>(&sph, j, lo, hi, b, image);
+            } else {
+                self.sphere_row::<LANES>(&sph, j, lo, hi, b, image);
             }
+        }
+    }
+
+    /// Columns `lo..=hi` of row `j` (ray (a, b, 1)) of the sphere `sph`, N pixels at a time:
+    /// every quantity of the test and the shading for all of them in a loop of fixed length
+    /// the compiler vectorises (the same operations as one pixel at a time, so the same
+    /// values), then the depth test and the writes.
+    #[inline(always)]
+    fn sphere_row<const N: usize>(
+        &mut self,
+        sph: &SphereConsts,
+        j: usize,
+        lo: usize,
+        hi: usize,
+        b: f32,
+        image: &mut ImageViewMut,
+    ) {
+        let SphereConsts {
+            c,
+            c2,
+            r,
+            r2,
+            k,
+            fx,
+            amb,
+            albedo,
+            light: light_c,
+        } = *sph;
+        let w = self.camera.width as usize;
+        let (b2, bc) = (b * b, b * c.y + c.z);
+        let mut i = lo;
+        while i <= hi {
+            let n = (hi + 1 - i).min(N);
+            let mut hit = [false; N];
+            let (mut cover, mut depth, mut shade) = ([0.0f32; N], [0.0; N], [0.0; N]);
+            // All N computed (a loop of fixed length), the first n used.
+            let lanes = self.col_a[i..i + N]
+                .iter()
+                .zip(&mut hit)
+                .zip(&mut cover)
+                .zip(&mut depth)
+                .zip(&mut shade);
+            for ((((&a, hit), cover), depth), shade) in lanes {
+                let q = a * a + b2 + 1.0;
+                let dc = a * c.x + bc;
+                let in_cone = (dc > 0.0) & (dc * dc >= k * q);
+                let inv = 1.0 / q.sqrt();
+                let dn = Vector3::new(a * inv, b * inv, inv);
+                let along = dn.dot(&c);
+                let miss2 = (c2 - along * along).max(0.0);
+                // Outside the silhouette by half a pixel or more: not covered (the
+                // coverage test, without its root and division).
+                let reach = r + 0.5 * along / fx;
+                let near = miss2 < reach * reach;
+                let miss = miss2.sqrt();
+                // Signed distance of the pixel centre from the silhouette, in pixels.
+                let edge = (miss - r) * fx / along;
+                *cover = (0.5 - edge).clamp(0.0, 1.0);
+                *hit = in_cone & near & (*cover > 0.0);
+                let t = if miss2 < r2 {
+                    along - (r2 - miss2).sqrt()
+                } else {
+                    along
+                };
+                *depth = t * dn.z;
+                let nrm = (dn * t - c) / r;
+                *shade = amb + (1.0 - amb) * nrm.dot(&light_c).max(0.0);
+            }
+            for m in (0..n).filter(|&m| hit[m]) {
+                let (ii, cover) = (i + m, cover[m]);
+                let kz = j * w + ii;
+                if depth[m] >= self.zbuf[kz] {
+                    continue;
+                }
+                let px = image.pixel_mut(ii as u32, j as u32);
+                let mut rgb = [0.0; 3];
+                if cover >= 1.0 {
+                    // Wholly covered: the blend below with the old pixel's weight 0.
+                    for ch in 0..3 {
+                        rgb[ch] = albedo[ch] * shade[m];
+                    }
+                } else {
+                    let old = [px[0], px[1], px[2]].map(|x| f32::from(x) / 255.0);
+                    for ch in 0..3 {
+                        rgb[ch] = cover * albedo[ch] * shade[m] + (1.0 - cover) * old[ch];
+                    }
+                }
+                put(px, rgb);
+                if cover >= 0.5 {
+                    self.zbuf[kz] = depth[m];
+                }
+            }
+            i += n;
         }
     }
 
@@ -449,36 +533,52 @@ impl Renderer {
         let rot: Matrix3<f32> = cam_in_world.rotation.to_rotation_matrix().matrix().cast();
         let o: Vector3<f32> = cam_in_world.translation.vector.cast();
         let (px, py, ztop, r) = (top.x as f32, top.y as f32, top.z as f32, radius as f32);
-        let (fx, fy, cx, cy) = (cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32);
+        let (fy, cy) = (cam.fy as f32, cam.cy as f32);
         let albedo = colour.map(|x| x as f32);
         let w = cam.width as usize;
+        let (ox, oy) = (o.x - px, o.y - py);
+        let qc = ox * ox + oy * oy - r * r;
         for j in j0..=j1 {
             let b = (j as f32 - cy) / fy;
-            for i in i0..=i1 {
-                let a = (i as f32 - cx) / fx;
-                let d = rot * Vector3::new(a, b, 1.0);
-                // |(o + t d)_xy − p|² = r²
-                let (ox, oy) = (o.x - px, o.y - py);
-                let qa = d.x * d.x + d.y * d.y;
-                let qb = ox * d.x + oy * d.y;
-                let qc = ox * ox + oy * oy - r * r;
-                let disc = qb * qb - qa * qc;
-                if qa <= 0.0 || disc < 0.0 {
-                    continue;
+            // The row's pixels POST_LANES at a time, as the spheres' (the same operations as one
+            // pixel at a time): the ray–cylinder test and the shading in a loop of fixed
+            // length, then the depth test and the writes.
+            let mut i = i0;
+            while i <= i1 {
+                let n = (i1 + 1 - i).min(POST_LANES);
+                let mut hit = [false; POST_LANES];
+                let (mut depth, mut shade) = ([0.0f32; POST_LANES], [0.0f32; POST_LANES]);
+                let lanes = self.col_a[i..i + POST_LANES]
+                    .iter()
+                    .zip(&mut hit)
+                    .zip(&mut depth)
+                    .zip(&mut shade);
+                for (((&a, hit), depth), shade) in lanes {
+                    let d = rot * Vector3::new(a, b, 1.0);
+                    // |(o + t d)_xy − p|² = r²
+                    let qa = d.x * d.x + d.y * d.y;
+                    let qb = ox * d.x + oy * d.y;
+                    let disc = qb * qb - qa * qc;
+                    let t = (-qb - disc.sqrt()) / qa;
+                    let z = o.z + t * d.z;
+                    *hit = (qa > 0.0) & (disc >= 0.0) & (t > 0.0) & (z >= 0.0) & (z <= ztop);
+                    *depth = t;
+                    let nrm = Vector3::new(ox + t * d.x, oy + t * d.y, 0.0) / r;
+                    *shade = amb + (1.0 - amb) * nrm.dot(light_w).max(0.0);
                 }
-                let t = (-qb - disc.sqrt()) / qa;
-                let z = o.z + t * d.z;
-                let k = j * w + i;
-                if t <= 0.0 || !(0.0..=ztop).contains(&z) || t >= self.zbuf[k] {
-                    continue;
+                for m in (0..n).filter(|&m| hit[m]) {
+                    let (ii, t) = (i + m, depth[m]);
+                    let k = j * w + ii;
+                    if t >= self.zbuf[k] {
+                        continue;
+                    }
+                    self.zbuf[k] = t;
+                    put(
+                        image.pixel_mut(ii as u32, j as u32),
+                        albedo.map(|c| c * shade[m]),
+                    );
                 }
-                let n = Vector3::new(ox + t * d.x, oy + t * d.y, 0.0) / r;
-                let shade = amb + (1.0 - amb) * n.dot(light_w).max(0.0);
-                self.zbuf[k] = t;
-                put(
-                    image.pixel_mut(i as u32, j as u32),
-                    albedo.map(|c| c * shade),
-                );
+                i += n;
             }
         }
     }
@@ -548,6 +648,25 @@ fn bbox(c: &Vector3<f32>, r: f32, cam: &Camera) -> Option<(usize, usize, usize, 
         vmin.max(0.0).floor() as usize,
         vmax.min(hm).ceil() as usize,
     ))
+}
+
+/// A row of background pixels from their classes: each pixel's colour (`palette`, as 4 bytes
+/// in `palette4`) written as one 4-byte store at its 3 bytes (the fourth byte is the next
+/// pixel's, written over next), the last pixel as 3 bytes.
+#[inline(always)]
+fn write_row(row_px: &mut [u8], class: &[u8], palette: &[[u8; 3]; 5], palette4: &[[u8; 4]; 5]) {
+    let n = class.len().min(row_px.len() / 3);
+    if n == 0 {
+        return;
+    }
+    let (body, last) = row_px[..3 * n].split_at_mut(3 * (n - 1));
+    for (px, &c) in body.chunks_exact_mut(3).zip(class) {
+        let word = palette4[usize::from(c).min(4)];
+        // SAFETY: the 4 bytes from `px` lie in `row_px`: `px` is a pixel of `body`, which
+        // the last pixel's 3 bytes follow.
+        unsafe { px.as_mut_ptr().cast::<[u8; 4]>().write_unaligned(word) };
+    }
+    last.copy_from_slice(&palette[usize::from(class[n - 1]).min(4)]);
 }
 
 /// Write linear RGB in [0, 1] as bytes, rounded to the nearest grey level (ties to even:
