@@ -19,7 +19,9 @@
 //!   per estimator behind the tracker, on the same frames: the GA (`estimator.kind = "ga"`,
 //!   its default settings, and with `--baseline` its full effort) and the blob + PnP
 //!   estimator (`estimator.kind = "pnp"`); "track ms" is the tracker's time per frame
-//!   (estimate, relocalisation, re-seeds), the render not included.
+//!   (estimate, relocalisation, re-seeds), the render not included; "fitness evals / frame"
+//!   counts the GA's evaluations of a pose's fitness (each over the frame's active spheres),
+//!   tracking, relocalisation and re-seeds together (0 for PnP).
 //!
 //! Frames have σ = 3 grey-level noise. Errors are over the valid estimates after the first
 //! three frames ("valid" counts them; in the one-marker walking rows the head's ±40° yaw
@@ -276,8 +278,8 @@ fn main() {
         }
     );
     println!();
-    println!("| resolution | estimator | render ms (med/p90/p99) | render CPU ms (med) | both ms (med/p90/p99) | both CPU ms (med/p99) | track ms (med) | × baseline (both med) | pos err mean/p95/max mm | rot err mean/p95/max ° | valid |");
-    println!("|------------|-----------|-------------------------|---------------------|-----------------------|-----------------------|----------------|-----------------------|-------------------------|------------------------|-------|");
+    println!("| resolution | estimator | render ms (med/p90/p99) | render CPU ms (med) | both ms (med/p90/p99) | both CPU ms (med/p99) | track ms (med) | fitness evals / frame | × baseline (both med) | pos err mean/p95/max mm | rot err mean/p95/max ° | valid |");
+    println!("|------------|-----------|-------------------------|---------------------|-----------------------|-----------------------|----------------|-----------------------|-----------------------|-------------------------|------------------------|-------|");
     for (w, h) in [(320u32, 240u32), (640, 480)]
         .into_iter()
         .filter(|&(w, _)| !ga_320 || w == 320)
@@ -310,7 +312,7 @@ fn main() {
             });
             let st = &r.errors;
             println!(
-                "| {w}x{h:<6} | {name:<9} | {:>6.3} / {:.3} / {:<6.3} | {:>8.3} | {:>6.3} / {:.3} / {:<6.3} | {:>6.3} / {:<6.3} | {:>6.3} | {ratio:>9} | {:>6.2} / {:>6.2} / {:<6.2} | {:>7.3} / {:.3} / {:<8.3} | {}/{} |",
+                "| {w}x{h:<6} | {name:<9} | {:>6.3} / {:.3} / {:<6.3} | {:>8.3} | {:>6.3} / {:.3} / {:<6.3} | {:>6.3} / {:<6.3} | {:>6.3} | {:>8.1} | {ratio:>9} | {:>6.2} / {:>6.2} / {:<6.2} | {:>7.3} / {:.3} / {:<8.3} | {}/{} |",
                 r.render.median,
                 r.render.p90,
                 r.render.p99,
@@ -321,6 +323,7 @@ fn main() {
                 r.cpu.median,
                 r.cpu.p99,
                 r.track.median,
+                r.evaluations,
                 st.position_mean_mm,
                 st.position_p95_mm,
                 st.position_max_mm,
@@ -347,6 +350,9 @@ struct CourseRow {
     cpu: Stats,
     /// The tracker alone ([`vision::Tracker::track`]), wall-clock ms.
     track: Stats,
+    /// The estimator's fitness evaluations per frame (tracking, relocalisation and re-seeds;
+    /// 0 for an estimator without one).
+    evaluations: f64,
     errors: vision::PsiErrorStats,
 }
 
@@ -407,7 +413,9 @@ fn course(
         black_box(psi_error(&m, &truth));
     }
     errors.finish();
+    let work = cam.tracker.work();
     CourseRow {
+        evaluations: (work.evaluations + work.extra_evaluations) as f64 / work.frames.max(1) as f64,
         render: stats_of(t_render),
         render_cpu: stats_of(c_render),
         both: stats_of(t_both),
