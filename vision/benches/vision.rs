@@ -21,7 +21,7 @@
 //!   estimator (`estimator.kind = "pnp"`); "track ms" is the tracker's time per frame
 //!   (estimate, relocalisation, re-seeds), the render not included; "fitness evals / frame"
 //!   counts the GA's evaluations of a pose's fitness (each over the frame's active spheres),
-//!   tracking, relocalisation and re-seeds together (0 for PnP).
+//!   tracking, relocalisation and re-seeds together (for PnP, its Gauss–Newton pose fits).
 //!
 //! Frames have σ = 3 grey-level noise. Errors are over the valid estimates after the first
 //! three frames ("valid" counts them; in the one-marker walking rows the head's ±40° yaw
@@ -351,7 +351,7 @@ struct CourseRow {
     /// The tracker alone ([`vision::Tracker::track`]), wall-clock ms.
     track: Stats,
     /// The estimator's fitness evaluations per frame (tracking, relocalisation and re-seeds;
-    /// 0 for an estimator without one).
+    /// for PnP, its pose fits).
     evaluations: f64,
     errors: vision::PsiErrorStats,
 }
