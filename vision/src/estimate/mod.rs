@@ -9,7 +9,9 @@
 //! where it was, for a head that reverses), which is then evolved for a few generations
 //! (elitism, tournament selection, blend crossover, Gaussian mutation with a step that adapts
 //! to the observed motion and shrinks over the generations); the best hypothesis is polished
-//! by a pattern search (coordinate ascent with step halving) on the same fitness. While the
+//! by a pattern search (coordinate ascent; where both sides of a step fail, the vertex of the
+//! parabola through the three fits is tried, then the step halves) on the same fitness. A
+//! frame after a valid one evolves for `tracking_generations` only. While the
 //! quality stays below `retry_below`, up to `retries` further rounds run with wider steps.
 //! A last sub-pixel polish fits the sphere centres to the centroids of their colours
 //! (Gauss–Newton), kept if the fitness holds.
@@ -118,13 +120,10 @@ pub struct GaSettings {
 impl Default for GaSettings {
     /// The settings of a run (the course in the loop).
     fn default() -> Self {
-        // The accuracy comes from the refinement sweeps (8 sweeps instead of 10 cost 0.3 mm
-        // of mean error on the benchmark's course); 8 hypotheses × 2 generations find the
-        // basin as well as 24 × 5 did (cargo bench -p vision -- --course --baseline). A
-        // pattern-search coordinate settled after 6 halvings (1/64 of its first step) saves
-        // a fifth of the fitness evaluations in the loop (134 → 105 per frame, `cargo bench -p
-        // biped --bench vision_loop`) for about 0.1 mm of mean ψ error; after 4 halvings the
-        // mean error rose by 1 mm.
+        // The accuracy comes from the pattern search (its parabola steps and 4 halvings from
+        // half a pixel); 8 hypotheses × 2 generations find the basin as well as 24 × 5 did,
+        // and 1 generation suffices after a valid frame. On the benchmark's course this is
+        // about 82 fitness evaluations per frame (`cargo bench -p vision -- --ga-320`).
         Self {
             population: 8,
             generations: 2,
@@ -386,8 +385,10 @@ impl Counts {
 /// The 1-step GA pose estimator. Holds the population between frames. A tracked frame
 /// allocates nothing; an acquisition (after a poor fit) allocates a few small vectors.
 ///
-/// Cost per frame: about (population × (generations + 1) + 12 × refine_sweeps) fitness
-/// evaluations of the active spheres × 38 samples, independent of the image resolution.
+/// Cost per frame: about population × (generations + 1) (`tracking_generations` after a
+/// valid frame) + up to 18 × refine_sweeps fitness evaluations (fewer with
+/// `refine_halvings`) of the active spheres × 38 samples, independent of the image
+/// resolution.
 #[derive(Debug, Clone)]
 pub struct Estimator {
     config: EstimatorConfig,
