@@ -227,6 +227,29 @@ impl Renderer {
                 write_row(row_px, class, &palette, &palette4);
                 continue;
             }
+            // A row whose rays all descend (d.z < 0 at both ends) and meet the floor well
+            // before the wall plane at both ends (the floor point's x, a monotone function
+            // along the row, at most 99.9 % of the way to the wall: far beyond the f32
+            // rounding of the test below) shows the floor only: no wall division.
+            let floor_x = |a: Option<&f32>| {
+                a.map(|&a| row + r0 * a)
+                    .filter(|d| d.z < 0.0)
+                    .map(|d| f64::from(height) * f64::from(d.x) / f64::from(d.z))
+            };
+            let short_of_wall = |x: Option<f64>| x.is_some_and(|x| x <= 0.999 * f64::from(wall_x));
+            if wall_x > 0.0
+                && short_of_wall(floor_x(self.cols.first()))
+                && short_of_wall(floor_x(self.cols.last()))
+            {
+                for (c, &a) in class.iter_mut().zip(&self.cols) {
+                    let d = row + r0 * a;
+                    let t_floor = height / d.z;
+                    *c = floor_parity((origin.x + d.x * t_floor) * inv_sq)
+                        ^ floor_parity((origin.y + d.y * t_floor) * inv_sq);
+                }
+                write_row(row_px, class, &palette, &palette4);
+                continue;
+            }
             // The class of every pixel of the row: branch-free, so the compiler vectorises it.
             for (c, &a) in class.iter_mut().zip(&self.cols) {
                 let d = row + r0 * a;
