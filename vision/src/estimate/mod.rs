@@ -70,7 +70,7 @@ use acquire::ColourSums;
 use camera::image::{ImageError, ImageView};
 use camera::pinhole::Camera;
 use camera::scene::Target;
-use fitness::{ChromaImage, Fitness, STRIP_RINGS};
+use fitness::{ChromaImage, Fitness, SphereScore, STRIP_RINGS};
 use ga::{Individual, Search};
 use geometry::Pose;
 
@@ -409,6 +409,8 @@ pub struct Estimator {
     active: Vec<usize>,
     /// Scratch: whether each active sphere is hidden by a nearer one.
     hidden: Vec<bool>,
+    /// Scratch: the active spheres' scores at a pose ([`Estimator::counts`]).
+    scores: Vec<SphereScore>,
     /// What has been spent so far.
     work: Work,
 }
@@ -451,6 +453,7 @@ impl Estimator {
             last_valid: false,
             active: Vec::with_capacity(config.target.spheres.len()),
             hidden: Vec::with_capacity(config.target.spheres.len()),
+            scores: Vec::with_capacity(config.target.spheres.len()),
             work: Work::default(),
             config,
         };
@@ -749,18 +752,28 @@ impl Estimator {
     }
 
     /// How the active spheres fare at `pose`.
-    fn counts(&self, pose: &Pose) -> Counts {
+    fn counts(&mut self, pose: &Pose) -> Counts {
         let rot = pose.q.to_rotation_matrix().into_inner();
-        let score = |k: usize| self.fitness.sphere_score(&rot, &pose.t, k, &self.frame);
+        // Each active sphere scored once (into the reused scratch, in the order of `active`).
+        let mut scores = std::mem::take(&mut self.scores);
+        scores.clear();
+        scores.extend(
+            self.active
+                .iter()
+                .map(|&k| self.fitness.sphere_score(&rot, &pose.t, k, &self.frame)),
+        );
+        let c = self.counts_of(&scores);
+        self.scores = scores;
+        c
+    }
+
+    /// [`Estimator::counts`] from the active spheres' scores (`scores[n]` of `active[n]`).
+    fn counts_of(&self, scores: &[SphereScore]) -> Counts {
         let size = self.config.group_size;
         let group = |k: usize| k.checked_div(size).unwrap_or(0);
         // Spheres of the whole model whose colour is found: other groups explain the image
         // when they alone have `min_spheres` of them.
-        let visible_total = self
-            .active
-            .iter()
-            .filter(|&&k| score(k).score > VISIBLE_SCORE)
-            .count();
+        let visible_total = scores.iter().filter(|s| s.score > VISIBLE_SCORE).count();
         let mut c = Counts::default();
         let mut sum = 0.0;
         let mut absent_spheres = 0;
@@ -775,8 +788,7 @@ impl Estimator {
                 .position(|&k| group(k) != g)
                 .map_or(self.active.len(), |n| start + n);
             let (mut in_view, mut visible, mut gsum) = (0, 0, 0.0);
-            for &k in &self.active[start..end] {
-                let s = score(k);
+            for s in &scores[start..end] {
                 if s.seen {
                     in_view += 1;
                     gsum += s.score;
