@@ -3,7 +3,8 @@
 //! (`benches/data/head_walk_d25.csv`: 10 s of the `walk` preset at D = 25 with true ψ,
 //! 100 Hz; remake it with `cargo run --release -p biped --example record_head`).
 //!
-//! `cargo bench -p vision` (add `-- --quick` for fewer repeats). Single-threaded; pin it to
+//! `cargo bench -p vision` (add `-- --quick` for fewer repeats, `-- --threads N` for the
+//! course rows' `estimator.threads`, 1 by default: one core). Single-threaded; pin it to
 //! one core with `taskset -c 0` for steadier numbers.
 //!
 //! Two settings:
@@ -18,7 +19,9 @@
 //!   per estimator behind the tracker, on the same frames: the GA (`estimator.kind = "ga"`,
 //!   its default settings, and with `--baseline` its full effort) and the blob + PnP
 //!   estimator (`estimator.kind = "pnp"`); "track ms" is the tracker's time per frame
-//!   (estimate, relocalisation, re-seeds), the render not included.
+//!   (estimate, relocalisation, re-seeds), the render not included; "fitness evals / frame"
+//!   counts the GA's evaluations of a pose's fitness (each over the frame's active spheres),
+//!   tracking, relocalisation and re-seeds together (for PnP, its Gauss–Newton pose fits).
 //!
 //! Frames have σ = 3 grey-level noise. Errors are over the valid estimates after the first
 //! three frames ("valid" counts them; in the one-marker walking rows the head's ±40° yaw
@@ -112,6 +115,16 @@ fn main() {
     let course_only = args.iter().any(|a| a == "--course");
     // `--baseline`: the course also with the full effort on every frame, for ratios.
     let baseline = args.iter().any(|a| a == "--baseline");
+    // `--ga-320`: of the course rows, the GA's at 320×240 only (for profiling).
+    let ga_320 = args.iter().any(|a| a == "--ga-320");
+    // `--threads N`: the course rows' `estimator.threads` (default 1: one core).
+    let threads = args
+        .iter()
+        .position(|a| a == "--threads")
+        .and_then(|k| args.get(k + 1))
+        .map_or(1, |n| {
+            n.parse().unwrap_or_else(|e| panic!("--threads {n}: {e}"))
+        });
     let repeats = if quick { 1 } else { 3 };
     let walk = recorded_walk();
     let spot = on_the_spot(&walk[..FRAMES.min(walk.len())]);
@@ -131,6 +144,7 @@ fn main() {
 
     // Progress on stderr: one step per table row.
     let rows = (if course_only { 0 } else { 4 }) + 2 * (2 + u64::from(baseline));
+    let course_only = course_only || ga_320;
     let bar = measure::progress::runs(rows, "vision bench");
     println!(
         "vision benchmark: recorded walk, {} frames at 100 Hz, {repeats} timing repeats, noise σ = 3",
@@ -255,7 +269,7 @@ fn main() {
 
     println!();
     println!(
-        "course (the loop's configuration), the raw recorded walk, {} frames{}:",
+        "course (the loop's configuration), the raw recorded walk, {} frames, estimator.threads = {threads}{}:",
         walk.len(),
         if baseline {
             "; baseline = the GA's full effort on every frame (GaSettings::full_effort), measured in this run"
@@ -264,15 +278,20 @@ fn main() {
         }
     );
     println!();
-    println!("| resolution | estimator | render ms (med/p90/p99) | render CPU ms (med) | both ms (med/p90/p99) | both CPU ms (med/p99) | track ms (med) | × baseline (both med) | pos err mean/p95/max mm | rot err mean/p95/max ° | valid |");
-    println!("|------------|-----------|-------------------------|---------------------|-----------------------|-----------------------|----------------|-----------------------|-------------------------|------------------------|-------|");
-    for (w, h) in [(320u32, 240u32), (640, 480)] {
+    println!("| resolution | estimator | render ms (med/p90/p99) | render CPU ms (med) | both ms (med/p90/p99) | both CPU ms (med/p99) | track ms (med) | fitness evals / frame | × baseline (both med) | pos err mean/p95/max mm | rot err mean/p95/max ° | valid |");
+    println!("|------------|-----------|-------------------------|---------------------|-----------------------|-----------------------|----------------|-----------------------|-----------------------|-------------------------|------------------------|-------|");
+    for (w, h) in [(320u32, 240u32), (640, 480)]
+        .into_iter()
+        .filter(|&(w, _)| !ga_320 || w == 320)
+    {
         let ga = |settings: GaSettings| EstimatorSection {
             ga: settings,
+            threads,
             ..EstimatorSection::default()
         };
         let pnp = EstimatorSection {
             kind: EstimatorKind::Pnp,
+            threads,
             ..EstimatorSection::default()
         };
         // The baseline first, so that a machine warming up does not favour it.
@@ -280,19 +299,20 @@ fn main() {
         bar.inc(u64::from(baseline));
         let row = course(&walk, w, h, &ga(GaSettings::default()));
         bar.inc(1);
-        let row_pnp = course(&walk, w, h, &pnp);
+        let row_pnp = (!ga_320).then(|| course(&walk, w, h, &pnp));
         bar.inc(1);
         for (name, r) in base
             .iter()
             .map(|b| ("ga full", b))
-            .chain([("ga", &row), ("pnp", &row_pnp)])
+            .chain([("ga", &row)])
+            .chain(row_pnp.iter().map(|r| ("pnp", r)))
         {
             let ratio = base.as_ref().map_or("".to_string(), |b| {
                 format!("{:.2}", r.both.median / b.both.median)
             });
             let st = &r.errors;
             println!(
-                "| {w}x{h:<6} | {name:<9} | {:>6.3} / {:.3} / {:<6.3} | {:>8.3} | {:>6.3} / {:.3} / {:<6.3} | {:>6.3} / {:<6.3} | {:>6.3} | {ratio:>9} | {:>6.2} / {:>6.2} / {:<6.2} | {:>7.3} / {:.3} / {:<8.3} | {}/{} |",
+                "| {w}x{h:<6} | {name:<9} | {:>6.3} / {:.3} / {:<6.3} | {:>8.3} | {:>6.3} / {:.3} / {:<6.3} | {:>6.3} / {:<6.3} | {:>6.3} | {:>8.1} | {ratio:>9} | {:>6.2} / {:>6.2} / {:<6.2} | {:>7.3} / {:.3} / {:<8.3} | {}/{} |",
                 r.render.median,
                 r.render.p90,
                 r.render.p99,
@@ -303,6 +323,7 @@ fn main() {
                 r.cpu.median,
                 r.cpu.p99,
                 r.track.median,
+                r.evaluations,
                 st.position_mean_mm,
                 st.position_p95_mm,
                 st.position_max_mm,
@@ -329,6 +350,9 @@ struct CourseRow {
     cpu: Stats,
     /// The tracker alone ([`vision::Tracker::track`]), wall-clock ms.
     track: Stats,
+    /// The estimator's fitness evaluations per frame (tracking, relocalisation and re-seeds;
+    /// for PnP, its pose fits).
+    evaluations: f64,
     errors: vision::PsiErrorStats,
 }
 
@@ -389,7 +413,9 @@ fn course(
         black_box(psi_error(&m, &truth));
     }
     errors.finish();
+    let work = cam.tracker.work();
     CourseRow {
+        evaluations: (work.evaluations + work.extra_evaluations) as f64 / work.frames.max(1) as f64,
         render: stats_of(t_render),
         render_cpu: stats_of(c_render),
         both: stats_of(t_both),

@@ -9,7 +9,9 @@
 //! where it was, for a head that reverses), which is then evolved for a few generations
 //! (elitism, tournament selection, blend crossover, Gaussian mutation with a step that adapts
 //! to the observed motion and shrinks over the generations); the best hypothesis is polished
-//! by a pattern search (coordinate ascent with step halving) on the same fitness. While the
+//! by a pattern search (coordinate ascent; where both sides of a step fail, the vertex of the
+//! parabola through the three fits is tried, then the step halves) on the same fitness. A
+//! frame after a valid one evolves for `tracking_generations` only. While the
 //! quality stays below `retry_below`, up to `retries` further rounds run with wider steps.
 //! A last sub-pixel polish fits the sphere centres to the centroids of their colours
 //! (Gauss–Newton), kept if the fitness holds.
@@ -68,7 +70,7 @@ use acquire::ColourSums;
 use camera::image::{ImageError, ImageView};
 use camera::pinhole::Camera;
 use camera::scene::Target;
-use fitness::{ChromaImage, Fitness, STRIP_RINGS};
+use fitness::{ChromaImage, Fitness, SphereScore, STRIP_RINGS};
 use ga::{Individual, Search};
 use geometry::Pose;
 
@@ -87,10 +89,14 @@ pub struct GaSettings {
     pub population: usize,
     /// GA generations per frame.
     pub generations: usize,
+    /// GA generations of a frame that follows a valid one (tracking: the population, moved
+    /// on by the prediction, starts near the pose). A frame after an invalid one, after a
+    /// re-seed or relocalisation and the first frame run `generations`.
+    pub tracking_generations: usize,
     /// Pattern-search sweeps over the six pose coordinates after the GA.
     pub refine_sweeps: usize,
     /// A pose coordinate of the pattern search is settled once its step has halved this many
-    /// times (from about a pixel, 4 pixels in depth, 0.004 rad) and not tried again; the
+    /// times (from half a pixel, 2 pixels in depth, 0.002 rad) and not tried again; the
     /// search ends when all six are. 0: every coordinate, every sweep.
     pub refine_halvings: usize,
     /// Further GA rounds (generations + refinement, wider steps) on the same image while the
@@ -114,17 +120,15 @@ pub struct GaSettings {
 impl Default for GaSettings {
     /// The settings of a run (the course in the loop).
     fn default() -> Self {
-        // The accuracy comes from the refinement sweeps (8 sweeps instead of 10 cost 0.3 mm
-        // of mean error on the benchmark's course); 8 hypotheses × 2 generations find the
-        // basin as well as 24 × 5 did (cargo bench -p vision -- --course --baseline). A
-        // pattern-search coordinate settled after 6 halvings (1/64 of its first step) saves
-        // a fifth of the fitness evaluations in the loop (134 → 105 per frame, `cargo bench -p
-        // biped --bench vision_loop`) for about 0.1 mm of mean ψ error; after 4 halvings the
-        // mean error rose by 1 mm.
+        // The accuracy comes from the pattern search (its parabola steps and 4 halvings from
+        // half a pixel); 8 hypotheses × 2 generations find the basin as well as 24 × 5 did,
+        // and 1 generation suffices after a valid frame. On the benchmark's course this is
+        // about 82 fitness evaluations per frame (`cargo bench -p vision -- --ga-320`).
         Self {
             population: 8,
             generations: 2,
-            refine_halvings: 6,
+            tracking_generations: 1,
+            refine_halvings: 4,
             ..Self::full_effort()
         }
     }
@@ -137,6 +141,7 @@ impl GaSettings {
         Self {
             population: 24,
             generations: 5,
+            tracking_generations: 5,
             refine_sweeps: 10,
             refine_halvings: 0,
             retries: 2,
@@ -154,6 +159,7 @@ impl GaSettings {
         Self {
             population: 12,
             generations: 3,
+            tracking_generations: 3,
             refine_sweeps: 4,
             refine_halvings: 0,
             retries: 0,
@@ -182,6 +188,13 @@ impl GaSettings {
         }
         if self.generations > 100 {
             return bad("generations", self.generations as f64, "must be 0..=100");
+        }
+        if self.tracking_generations > 100 {
+            return bad(
+                "tracking_generations",
+                self.tracking_generations as f64,
+                "must be 0..=100",
+            );
         }
         if self.refine_sweeps > 100 {
             return bad(
@@ -372,8 +385,10 @@ impl Counts {
 /// The 1-step GA pose estimator. Holds the population between frames. A tracked frame
 /// allocates nothing; an acquisition (after a poor fit) allocates a few small vectors.
 ///
-/// Cost per frame: about (population × (generations + 1) + 12 × refine_sweeps) fitness
-/// evaluations of the active spheres × 38 samples, independent of the image resolution.
+/// Cost per frame: about population × (generations + 1) (`tracking_generations` after a
+/// valid frame) + up to 18 × refine_sweeps fitness evaluations (fewer with
+/// `refine_halvings`) of the active spheres × 38 samples, independent of the image
+/// resolution.
 #[derive(Debug, Clone)]
 pub struct Estimator {
     config: EstimatorConfig,
@@ -394,6 +409,8 @@ pub struct Estimator {
     active: Vec<usize>,
     /// Scratch: whether each active sphere is hidden by a nearer one.
     hidden: Vec<bool>,
+    /// Scratch: the active spheres' scores at a pose ([`Estimator::counts`]).
+    scores: Vec<SphereScore>,
     /// What has been spent so far.
     work: Work,
 }
@@ -436,6 +453,7 @@ impl Estimator {
             last_valid: false,
             active: Vec::with_capacity(config.target.spheres.len()),
             hidden: Vec::with_capacity(config.target.spheres.len()),
+            scores: Vec::with_capacity(config.target.spheres.len()),
             work: Work::default(),
             config,
         };
@@ -526,6 +544,13 @@ impl Estimator {
         if self.motion.is_some() {
             self.search.replace_worst(unmoved);
         }
+        // Tracking (the last frame valid), the first round may evolve less; further rounds
+        // and the acquisition's run `generations`.
+        let first_generations = if self.last_valid {
+            self.config.ga.tracking_generations
+        } else {
+            self.config.ga.generations
+        };
         let (generations, elite, sweeps, halvings) = (
             self.config.ga.generations,
             self.config.elite,
@@ -542,7 +567,7 @@ impl Estimator {
             fitness.fitness(p, active, frame)
         };
         search.score_all(&mut fit);
-        search.evolve(generations, elite, &mut fit);
+        search.evolve(first_generations, elite, &mut fit);
         let mut best = search.refine(search.best(), sweeps, halvings, fx, &mut fit);
         let mut counts = self.counts(&best.pose);
         // A poor fit is more often a search that fell short than a bad image: search again
@@ -727,18 +752,28 @@ impl Estimator {
     }
 
     /// How the active spheres fare at `pose`.
-    fn counts(&self, pose: &Pose) -> Counts {
+    fn counts(&mut self, pose: &Pose) -> Counts {
         let rot = pose.q.to_rotation_matrix().into_inner();
-        let score = |k: usize| self.fitness.sphere_score(&rot, &pose.t, k, &self.frame);
+        // Each active sphere scored once (into the reused scratch, in the order of `active`).
+        let mut scores = std::mem::take(&mut self.scores);
+        scores.clear();
+        scores.extend(
+            self.active
+                .iter()
+                .map(|&k| self.fitness.sphere_score(&rot, &pose.t, k, &self.frame)),
+        );
+        let c = self.counts_of(&scores);
+        self.scores = scores;
+        c
+    }
+
+    /// [`Estimator::counts`] from the active spheres' scores (`scores[n]` of `active[n]`).
+    fn counts_of(&self, scores: &[SphereScore]) -> Counts {
         let size = self.config.group_size;
         let group = |k: usize| k.checked_div(size).unwrap_or(0);
         // Spheres of the whole model whose colour is found: other groups explain the image
         // when they alone have `min_spheres` of them.
-        let visible_total = self
-            .active
-            .iter()
-            .filter(|&&k| score(k).score > VISIBLE_SCORE)
-            .count();
+        let visible_total = scores.iter().filter(|s| s.score > VISIBLE_SCORE).count();
         let mut c = Counts::default();
         let mut sum = 0.0;
         let mut absent_spheres = 0;
@@ -753,8 +788,7 @@ impl Estimator {
                 .position(|&k| group(k) != g)
                 .map_or(self.active.len(), |n| start + n);
             let (mut in_view, mut visible, mut gsum) = (0, 0, 0.0);
-            for &k in &self.active[start..end] {
-                let s = score(k);
+            for s in &scores[start..end] {
                 if s.seen {
                     in_view += 1;
                     gsum += s.score;
