@@ -83,6 +83,7 @@ fn children_cpu() -> f64 {
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
+    let in_process_only = args.iter().any(|a| a == "--in-process");
     let figure = arg_after(&args, "--figure").map(std::path::PathBuf::from);
     let seconds = env_or("BIPED_LOG_SECONDS", if quick { 5.0 } else { 20.0 });
     let lock_seconds = env_or("BIPED_LOCKSTEP_SECONDS", if quick { 5.0 } else { 10.0 });
@@ -141,6 +142,9 @@ fn main() -> anyhow::Result<()> {
             bar.inc(1);
         }
         for ((name, source), case) in sources.iter().zip(&mut lock) {
+            if in_process_only {
+                continue;
+            }
             for logged in order(k) {
                 settle();
                 let dir = out.join(format!("lock-{k}-{logged}"));

@@ -1,12 +1,16 @@
 //! Run logs as MCAP, the log format Foxglove, PlotJuggler and rerun open.
 //!
 //! A [`Logbook`] is fed by the process loop over a queue and written by a thread of its own
-//! (through the `foxglove` SDK's MCAP writer, zstd-compressed chunks), so logging does not
-//! block the loop. The queue is of a fixed size, allocated at the start
+//! (zstd-compressed chunks, `file`), so logging does not block the loop. The loop packs each
+//! message (a 16-byte header and its bytes) into a batch of the queue and hands the batch
+//! over when it is full; the writer wakes every 20 ms (or when half the queue is full),
+//! takes the full batches and the one being filled, and builds the file's chunks from them.
+//! A message thus costs the loop a copy of its bytes and an uncontended lock, no system call
+//! and no allocation. The queue is of a fixed size, allocated at the start
 //! ([`LogbookSpec::queue`]): a writer falling behind costs no memory, and a loop that finds it
-//! full waits, or in real time ([`Logbook::realtime`]) drops the message (both counted). It
-//! flushes as it goes and is finished on every exit path, so what was logged up to a failure
-//! is kept. Three kinds of channel:
+//! full waits, or in real time ([`Logbook::realtime`]) drops the message (both counted, never
+//! silently). It flushes as it goes and is finished on every exit path, so what was logged up
+//! to a failure is kept. Three kinds of channel:
 //!
 //! - **raw**: a wire message as it crossed shared memory (`biped::v2::PlantState`, …), its bytes
 //!   unchanged; MCAP message encoding `biped-wire`, schema encoding `biped-contract` with the
@@ -28,20 +32,20 @@
 //! the same messages at the same times whatever the machine does. [`Recording`] reads a file
 //! back.
 
+mod file;
 mod sink;
 
-use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use crossbeam_channel::{bounded, Sender, TryRecvError, TrySendError};
+use crossbeam_channel::{bounded, Receiver, Sender, TryRecvError};
 use foxglove::messages::log::Level as LogLevel;
 use foxglove::messages::{FrameTransform, FrameTransforms, Log, Quaternion, Timestamp, Vector3};
-use foxglove::{Context, McapCompression, McapWriteOptions, PartialMetadata, Schema};
+use foxglove::{Context, Encode, Schema};
 
 /// Largest raw message, bytes (the largest logged is `biped::v2::Terms`, 584). Each queued
 /// raw message takes this much room, inline.
@@ -110,7 +114,8 @@ pub struct LogbookSpec {
     pub metadata: BTreeMap<String, String>,
     /// How many messages the writer may fall behind the loop by: the queue between them,
     /// allocated (and, in a process with locked memory, resident) from [`Logbook::create`]
-    /// on, [`ENTRY_BYTES`] an entry, so that a writer falling behind costs no memory. A loop
+    /// on, [`ENTRY_BYTES`] a message (the largest; the queue holds more of smaller ones), so
+    /// that a writer falling behind costs no memory. A loop
     /// that finds it full waits for the writer ([`LogStats::waits`]), or, once
     /// [`Logbook::realtime`], drops the message ([`LogStats::dropped`]).
     /// [`QUEUE_DEFAULT`] by default.
@@ -137,8 +142,59 @@ impl Default for LogbookSpec {
 /// 1 kHz (the controller's terms), 5 s of the camera's ψ at 200 Hz.
 pub const QUEUE_DEFAULT: usize = 1024;
 
-/// Bytes an entry of the queue takes ([`LogbookSpec::queue`]).
-pub const ENTRY_BYTES: usize = std::mem::size_of::<Entry>();
+/// Bytes of a message's header in a batch: kind, topic (or level), length, log time.
+const RECORD_HEAD: usize = 16;
+
+/// Bytes of the queue a message of [`LogbookSpec::queue`] stands for: the largest raw message
+/// and its header. The queue is [`BATCH_BYTES`] batches, as many as that many bytes take.
+pub const ENTRY_BYTES: usize = RAW_MAX + RECORD_HEAD;
+
+/// Bytes of one batch of the queue: the loop packs its messages into a batch of its own
+/// (each a [`RECORD_HEAD`]-byte header and its bytes) and hands it to the writer when it is
+/// full or when the writer asks for it (at each wake-up), so that a message costs the loop a
+/// copy of its bytes into memory only it writes, and the hand-over a pair of channel
+/// operations per batch.
+pub const BATCH_BYTES: usize = 64 << 10;
+
+const KIND_RAW: u8 = 0;
+const KIND_EVENT: u8 = 1;
+const KIND_POSES: u8 = 2;
+
+/// Messages packed one after the other, and how many.
+struct Batch {
+    bytes: Vec<u8>,
+    messages: u64,
+}
+
+impl Batch {
+    fn clear(&mut self) {
+        self.bytes.clear();
+        self.messages = 0;
+    }
+
+    fn new(bytes: usize) -> Self {
+        Self {
+            bytes: Vec::with_capacity(bytes),
+            messages: 0,
+        }
+    }
+}
+
+/// The loop's end of the queue.
+struct Feed {
+    /// The batch being filled, shared with the writer: the writer takes it when it wakes
+    /// (a loop that stopped logging does not keep its last messages from the file).
+    open: Arc<Mutex<Batch>>,
+    /// Full batches to the writer, sent with `open` locked (so that the writer, holding the
+    /// lock, finds every batch older than the open one queued).
+    full: Sender<Batch>,
+    /// Empty batches back from it.
+    free: Receiver<Batch>,
+    /// The writer thread, to wake it early.
+    writer: std::thread::Thread,
+    /// Full batches queued from which the loop wakes the writer (half the queue).
+    wake_at: usize,
+}
 
 /// Severity of an event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -151,24 +207,22 @@ pub enum Level {
     Error,
 }
 
-// The raw payload travels inline: a control loop logging a message never allocates.
-#[allow(clippy::large_enum_variant)]
-enum Entry {
-    Raw {
-        topic: usize,
-        time_ns: u64,
-        len: u16,
-        data: [u8; RAW_MAX],
-    },
-    Event {
-        time_ns: u64,
-        level: Level,
-        text: String,
-    },
-    Poses {
-        time_ns: u64,
-        poses: Vec<[f64; 7]>,
-    },
+impl Level {
+    fn tag(self) -> u16 {
+        match self {
+            Level::Info => 0,
+            Level::Warning => 1,
+            Level::Error => 2,
+        }
+    }
+
+    fn foxglove(tag: u16) -> LogLevel {
+        match tag {
+            0 => LogLevel::Info,
+            1 => LogLevel::Warning,
+            _ => LogLevel::Error,
+        }
+    }
 }
 
 /// What was logged.
@@ -179,9 +233,10 @@ pub struct LogStats {
     /// File size, bytes.
     pub bytes: u64,
     /// The most messages queued when the writer woke: how far it fell behind the loop
-    /// (at most [`LogbookSpec::queue`]).
+    /// (at most about [`LogbookSpec::queue`]).
     pub max_backlog: u64,
-    /// Messages the loop had to wait to queue, the queue being full.
+    /// Times the loop had to wait for the writer, the queue being full (each wait is one
+    /// message held until a batch came back).
     pub waits: u64,
     /// Messages not logged, the queue being full in a real-time loop ([`Logbook::realtime`]).
     pub dropped: u64,
@@ -212,7 +267,7 @@ impl Stopped {
 
 /// An MCAP log written by a thread of its own.
 pub struct Logbook {
-    tx: Option<Sender<Entry>>,
+    feed: Option<Feed>,
     handle: Option<JoinHandle<Result<LogStats, LogError>>>,
     topics: Vec<String>,
     path: PathBuf,
@@ -238,27 +293,31 @@ fn io(path: &Path, e: impl std::fmt::Display) -> LogError {
     }
 }
 
-/// Gives the calling thread nice 10 (Linux: per thread). Failure is harmless: it then runs at
-/// the process's priority.
+/// Gives the calling thread a nice value 10 above the process's (at most 19; Linux: per
+/// thread), so that the writer is always below the loop that feeds it. Failure is harmless:
+/// it then runs at the process's priority.
 fn lower_priority() {
-    // SAFETY: gettid and setpriority on the calling thread, no memory involved.
+    // SAFETY: gettid, getpriority and setpriority on the calling thread, no memory involved.
     unsafe {
         let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        libc::setpriority(libc::PRIO_PROCESS, tid, 10);
+        *libc::__errno_location() = 0;
+        let nice = libc::getpriority(libc::PRIO_PROCESS, tid);
+        if nice != -1 || *libc::__errno_location() == 0 {
+            libc::setpriority(libc::PRIO_PROCESS, tid, (nice + 10).min(19));
+        }
     }
 }
 
-/// The writer wakes this often (wall clock) and writes everything queued meanwhile: a loop
-/// that logs never wakes it (no system call per message), and it takes a core in short
-/// bursts instead of once per message.
+/// The writer wakes this often (wall clock), asks the loop for the batch it is filling, and
+/// writes every batch handed over meanwhile; a loop that fills half the queue wakes it
+/// earlier. A loop that logs never makes a system call for a message, and the writer takes a
+/// core in short bursts.
 const BATCH_EVERY: std::time::Duration = std::time::Duration::from_millis(20);
 /// At most this long (wall clock) passes before what was written reaches the file as a
 /// finished chunk (or [`CHUNK_BYTES`] end it first). Each chunk stays in the writer's memory
-/// until the file is closed, as its entry in the chunk index of MCAP's summary (kept by the
-/// `mcap` writer: a map of message-index offsets and a slot of a vector that doubles, 0.23 kB
-/// live, more of the writer's heap with the allocator's fragmentation), so a log grows its
-/// process with the run's length: chunks every 250 ms grew each process of a 10-minute soak
-/// by 0.8-1 MB, every 2 s by 180-300 kB (docs/fallback.md, soak).
+/// until the file is closed, as its entry in the chunk index of MCAP's summary (0.2 kB
+/// each), so a log grows its process with the run's length: chunks every 250 ms grew each
+/// process of a 10-minute soak by 0.8-1 MB, every 2 s by 180-300 kB (docs/fallback.md, soak).
 const FLUSH_AFTER: std::time::Duration = std::time::Duration::from_secs(2);
 /// A finished chunk is also committed (the point a full disk ends the file at, `sink`) once
 /// this many bytes reached the file since the last commit, or once the log time (simulated)
@@ -268,74 +327,166 @@ const COMMIT_BYTES: u64 = 1 << 20;
 /// See [`COMMIT_BYTES`]: 2 s of simulated time, ns.
 const COMMIT_SIM_NS: u64 = 2_000_000_000;
 /// A chunk ends when its uncompressed messages pass this size: above what the plant logs in
-/// [`FLUSH_AFTER`] in real time (1 MB/s), so that chunks end by time there.
-const CHUNK_BYTES: u64 = 4 << 20;
+/// [`FLUSH_AFTER`] in real time (1 MB/s), so that chunks end by time there. The writer holds
+/// the chunk being built, and its compressed copy, in memory.
+const CHUNK_BYTES: usize = 4 << 20;
+/// The zstd level of the chunks: -1, the first of zstd's fast levels. On this project's
+/// per-period records it compresses 1.5 times as fast as level 1 for a file 2 % larger
+/// (benches/logging.rs measures what the log costs the loop).
+pub const ZSTD_LEVEL: i32 = -1;
+
+/// The writer thread's work: batches in, the file out.
+struct Writer {
+    file: file::McapFile<sink::Sink>,
+    /// Channel id of each raw topic.
+    raw: Vec<u16>,
+    events: u16,
+    tf: u16,
+    links: Vec<String>,
+    name: String,
+    scratch: Vec<u8>,
+    poses: Vec<[f64; 7]>,
+    messages: u64,
+    /// Log time (ns) of the newest message handed to the file.
+    t_last: u64,
+}
+
+impl Writer {
+    /// Writes the messages of `b`.
+    fn batch(&mut self, b: &Batch) -> std::io::Result<()> {
+        let bytes = &b.bytes[..];
+        let mut at = 0;
+        while at + RECORD_HEAD <= bytes.len() {
+            let head = &bytes[at..at + RECORD_HEAD];
+            let kind = head[0];
+            let tag = u16::from_le_bytes([head[2], head[3]]);
+            let len = u32::from_le_bytes([head[4], head[5], head[6], head[7]]) as usize;
+            let mut t = [0u8; 8];
+            t.copy_from_slice(&head[8..16]);
+            let time_ns = u64::from_le_bytes(t);
+            let body = &bytes[at + RECORD_HEAD..at + RECORD_HEAD + len];
+            at += RECORD_HEAD + len;
+            self.messages += 1;
+            self.t_last = self.t_last.max(time_ns);
+            match kind {
+                KIND_RAW => {
+                    let channel = self.raw[usize::from(tag)];
+                    self.file.message(channel, time_ns, body)?;
+                }
+                KIND_EVENT => {
+                    let log = Log {
+                        timestamp: Some(stamp(time_ns)),
+                        level: Level::foxglove(tag) as i32,
+                        message: String::from_utf8_lossy(body).into_owned(),
+                        name: self.name.clone(),
+                        ..Default::default()
+                    };
+                    self.scratch.clear();
+                    log.encode(&mut self.scratch)
+                        .map_err(std::io::Error::other)?;
+                    self.file.message(self.events, time_ns, &self.scratch)?;
+                }
+                _ => {
+                    self.poses.clear();
+                    for p in body.chunks_exact(56) {
+                        let mut pose = [0.0; 7];
+                        for (x, b) in pose.iter_mut().zip(p.chunks_exact(8)) {
+                            let mut a = [0u8; 8];
+                            a.copy_from_slice(b);
+                            *x = f64::from_le_bytes(a);
+                        }
+                        self.poses.push(pose);
+                    }
+                    self.scratch.clear();
+                    frame_transforms(time_ns, &self.poses, &self.links)
+                        .encode(&mut self.scratch)
+                        .map_err(std::io::Error::other)?;
+                    self.file.message(self.tf, time_ns, &self.scratch)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
 
 impl Logbook {
     /// Creates (truncates) `path` with the channels of `spec` and starts the writer thread.
     pub fn create(path: &Path, spec: LogbookSpec) -> Result<Self, LogError> {
-        let ctx = Context::new();
-        // zstd at level 1 on the writer's own thread (no compression workers): on a 2-core
-        // machine the loop and its peers keep the cores (benches/logging.rs measures it).
-        let options = McapWriteOptions::new()
-            .compression(Some(McapCompression::Zstd))
-            .compression_level(1)
-            .compression_threads(0)
-            .chunk_size(Some(CHUNK_BYTES))
-            .library(format!(
-                "biped logbook, wire v{}",
-                common::contract::WIRE_VERSION
-            ));
-        // A rerun into the same directory replaces its log (the SDK's own file constructor
-        // refuses a file that exists).
+        // A rerun into the same directory replaces its log.
         let file = std::fs::File::create(path).map_err(|e| io(path, e))?;
         let mut tail = sink::Tail::new(file.try_clone().map_err(|e| io(path, e))?);
         let shared = Arc::new(sink::Shared::default());
-        let writer = ctx
-            .mcap_writer_with_options(options)
-            .create(sink::Sink::new(file, shared.clone()))
-            .map_err(|e| io(path, e))?;
-        let raw: Vec<_> = spec
-            .raw
-            .iter()
-            .map(|t| {
-                ctx.channel_builder(t.topic.clone())
-                    .message_encoding(RAW_ENCODING)
-                    .schema(Schema::new(
-                        t.type_name.clone(),
-                        SCHEMA_ENCODING,
-                        t.layout.clone().into_bytes(),
-                    ))
-                    .build_raw()
-                    .map_err(|e| io(path, e))
-            })
-            .collect::<Result<_, _>>()?;
-        let events = ctx.channel_builder("/events").build::<Log>();
-        let tf = ctx.channel_builder("/tf").build::<FrameTransforms>();
+        let library = format!("biped logbook, wire v{}", common::contract::WIRE_VERSION);
+        let mut out = file::McapFile::new(
+            sink::Sink::new(file, shared.clone()),
+            &library,
+            ZSTD_LEVEL,
+            CHUNK_BYTES,
+        )
+        .map_err(|e| io(path, e))?;
+        let e = |e| io(path, e);
+        let mut raw = Vec::with_capacity(spec.raw.len());
+        for t in &spec.raw {
+            let schema = out
+                .add_schema(&t.type_name, SCHEMA_ENCODING, t.layout.as_bytes())
+                .map_err(e)?;
+            raw.push(out.add_channel(schema, &t.topic, RAW_ENCODING).map_err(e)?);
+        }
+        let mut foxglove_channel = |topic: &str, schema: Option<Schema>, encoding: String| {
+            let schema = match schema {
+                Some(s) => out.add_schema(&s.name, &s.encoding, &s.data)?,
+                None => 0,
+            };
+            out.add_channel(schema, topic, &encoding)
+        };
+        let events = foxglove_channel("/events", Log::get_schema(), Log::get_message_encoding())
+            .map_err(e)?;
+        let tf = foxglove_channel(
+            "/tf",
+            FrameTransforms::get_schema(),
+            FrameTransforms::get_message_encoding(),
+        )
+        .map_err(e)?;
         if let Some(urdf) = &spec.urdf {
-            writer
-                .attach(&foxglove::McapAttachment {
-                    log_time: 0,
-                    create_time: 0,
-                    name: "robot.urdf".into(),
-                    media_type: "application/xml".into(),
-                    data: Cow::Borrowed(urdf.as_bytes()),
-                })
-                .map_err(|e| io(path, e))?;
-            let desc = robot_description_channel(&ctx).map_err(|e| io(path, e))?;
-            let body = robot_description(urdf);
-            desc.log_with_meta(body.as_bytes(), PartialMetadata::with_log_time(0));
+            out.attach("robot.urdf", "application/xml", urdf.as_bytes())
+                .map_err(e)?;
+            let (name, encoding, data) = ROBOT_DESCRIPTION_SCHEMA;
+            let schema = out.add_schema(name, encoding, data).map_err(e)?;
+            let desc = out
+                .add_channel(schema, "/robot_description", "json")
+                .map_err(e)?;
+            out.message(desc, 0, robot_description(urdf).as_bytes())
+                .map_err(e)?;
         }
         if !spec.metadata.is_empty() {
-            writer
-                .write_metadata("run", spec.metadata.clone())
-                .map_err(|e| io(path, e))?;
+            out.metadata("run", &spec.metadata).map_err(e)?;
         }
         let topics = spec.raw.iter().map(|t| t.topic.clone()).collect();
-        let links = spec.links.clone();
-        let name = spec.name.clone();
-        let queue = spec.queue.max(1);
-        let (tx, rx) = bounded::<Entry>(queue);
+        // The queue: `queue` largest messages' bytes in batches of at most BATCH_BYTES, at
+        // least 4 of them (the open one, the writer's spare, two in flight).
+        let bytes = spec.queue.max(1) * ENTRY_BYTES;
+        let batch_bytes = (bytes / 4).clamp(RECORD_HEAD + RAW_MAX, BATCH_BYTES);
+        let batches = bytes.div_ceil(batch_bytes).max(4);
+        let (full_tx, full_rx) = bounded::<Batch>(batches);
+        let (free_tx, free_rx) = bounded::<Batch>(batches);
+        for _ in 2..batches {
+            let _ = free_tx.send(Batch::new(batch_bytes));
+        }
+        let open = Arc::new(Mutex::new(Batch::new(batch_bytes)));
+        let shared_open = open.clone();
+        let mut spare = Some(Batch::new(batch_bytes));
+        let mut w = Writer {
+            file: out,
+            raw,
+            events,
+            tf,
+            links: spec.links.clone(),
+            name: spec.name.clone(),
+            scratch: Vec::new(),
+            poses: Vec::new(),
+            messages: 0,
+            t_last: 0,
+        };
         let file = path.to_path_buf();
         let (tid_tx, tid_rx) = bounded::<libc::pid_t>(1);
         let handle = std::thread::Builder::new()
@@ -343,96 +494,81 @@ impl Logbook {
             .spawn(move || {
                 // SAFETY: gettid on the calling thread, no memory involved.
                 let _ = tid_tx.send(unsafe { libc::syscall(libc::SYS_gettid) } as libc::pid_t);
-                // The channels log only while their context lives.
-                let _ctx = ctx;
                 // Below the loop that feeds it: a logger never takes a core from the loop (the
                 // queue holds what it has not written yet).
                 lower_priority();
-                let write = |e: Entry| match e {
-                    Entry::Raw {
-                        topic,
-                        time_ns,
-                        len,
-                        data,
-                    } => raw[topic].log_with_meta(
-                        &data[..usize::from(len)],
-                        PartialMetadata::with_log_time(time_ns),
-                    ),
-                    Entry::Event {
-                        time_ns,
-                        level,
-                        text,
-                    } => events.log_with_meta(
-                        &Log {
-                            timestamp: Some(stamp(time_ns)),
-                            level: match level {
-                                Level::Info => LogLevel::Info,
-                                Level::Warning => LogLevel::Warning,
-                                Level::Error => LogLevel::Error,
-                            } as i32,
-                            message: text,
-                            name: name.clone(),
-                            ..Default::default()
-                        },
-                        PartialMetadata::with_log_time(time_ns),
-                    ),
-                    Entry::Poses { time_ns, poses } => tf.log_with_meta(
-                        &frame_transforms(time_ns, &poses, &links),
-                        PartialMetadata::with_log_time(time_ns),
-                    ),
-                };
-                let (mut messages, mut max_backlog) = (0u64, 0u64);
+                let name = w.name.clone();
+                let mut max_backlog = 0u64;
                 let (mut pending, mut flushed) = (0u64, std::time::Instant::now());
-                // Log times (ns) of the newest message handed to the file, and of the newest
-                // in a committed chunk.
-                let (mut t_last, mut t_kept) = (0u64, 0u64);
+                // Log time (ns) of the newest message in a committed chunk.
+                let mut t_kept = 0u64;
                 let mut stopped = None;
+                // A write that failed other than in the file (the compressor).
+                let mut broken: Option<std::io::Error> = None;
                 // What was written before the first message (header, attachment, metadata)
                 // is the first commit.
-                writer.flush().map_err(|e| io(&file, e))?;
+                if let Err(e) = w.file.flush() {
+                    broken = Some(e);
+                }
                 // A commit the disk has no room to reserve the end of.
                 let mut no_room = tail.commit(shared.pos()).err().map(|e| e.0);
-                let mut open = no_room.is_none() && shared.failure().is_none();
-                // A batch is at most a queue's worth: a loop that refills the queue as fast as
-                // it is written (in-process, faster than real time) still gets its chunks
-                // committed. A batch cut short is followed by the next at once.
-                let (batch, mut cut) = (queue, false);
+                let mut open = no_room.is_none() && shared.failure().is_none() && broken.is_none();
+                let mut got = std::collections::VecDeque::with_capacity(batches);
                 while open {
-                    if !cut {
-                        std::thread::sleep(BATCH_EVERY);
+                    // Every full batch and, with the loop's lock, the open one after them.
+                    let take = |got: &mut std::collections::VecDeque<Batch>| loop {
+                        match full_rx.try_recv() {
+                            Ok(b) => got.push_back(b),
+                            Err(TryRecvError::Empty) => return true,
+                            Err(TryRecvError::Disconnected) => return false,
+                        }
+                    };
+                    match shared_open.try_lock() {
+                        Ok(mut o) => {
+                            open = take(&mut got);
+                            if o.messages > 0 {
+                                if let Some(s) = spare.take() {
+                                    got.push_back(std::mem::replace(&mut *o, s));
+                                }
+                            }
+                        }
+                        // The loop holds it (perhaps waiting for an empty batch): the full
+                        // ones only.
+                        Err(_) => open = take(&mut got),
                     }
-                    cut = false;
-                    max_backlog = max_backlog.max(rx.len() as u64);
-                    let mut taken = 0;
-                    loop {
-                        if taken == batch {
-                            cut = true;
+                    let mut backlog = 0;
+                    while let Some(mut b) = got.pop_front() {
+                        backlog += b.messages;
+                        pending += b.messages;
+                        let r = w.batch(&b);
+                        b.clear();
+                        if spare.is_none() {
+                            spare = Some(b);
+                        } else {
+                            let _ = free_tx.try_send(b);
+                        }
+                        if let Err(e) = r {
+                            broken = Some(e);
                             break;
                         }
-                        taken += 1;
-                        let e = match rx.try_recv() {
-                            Ok(e) => e,
-                            Err(TryRecvError::Empty) => break,
-                            Err(TryRecvError::Disconnected) => {
-                                open = false;
-                                break;
-                            }
-                        };
-                        messages += 1;
-                        pending += 1;
-                        t_last = t_last.max(entry_time(&e));
-                        write(e);
+                    }
+                    max_backlog = max_backlog.max(backlog);
+                    if broken.is_some() {
+                        break;
                     }
                     // What was logged reaches the file (a finished chunk) every FLUSH_AFTER,
                     // so a killed process leaves a readable log.
                     let due = flushed.elapsed() >= FLUSH_AFTER
                         || shared.pos().saturating_sub(tail.committed) >= COMMIT_BYTES
-                        || t_last.saturating_sub(t_kept) >= COMMIT_SIM_NS;
+                        || w.t_last.saturating_sub(t_kept) >= COMMIT_SIM_NS;
                     if open && pending > 0 && due {
-                        writer.flush().map_err(|e| io(&file, e))?;
+                        if let Err(e) = w.file.flush() {
+                            broken = Some(e);
+                            break;
+                        }
                         if shared.failure().is_none() {
                             match tail.commit(shared.pos()) {
-                                Ok(()) => t_kept = t_last,
+                                Ok(()) => t_kept = w.t_last,
                                 Err(e) => no_room = Some(e.0),
                             }
                         }
@@ -441,15 +577,24 @@ impl Logbook {
                     if shared.failure().is_some() || no_room.is_some() {
                         break;
                     }
+                    if open {
+                        // Woken early by a loop that filled half the queue, or at its end.
+                        std::thread::park_timeout(BATCH_EVERY);
+                    }
                 }
                 // The loop's messages from now on are not logged (a closed queue).
-                drop(rx);
-                if shared.failure().is_none() && no_room.is_none() {
-                    writer.close().map_err(|e| io(&file, e))?;
+                drop(full_rx);
+                drop(free_tx);
+                if shared.failure().is_none() && no_room.is_none() && broken.is_none() {
+                    if let Err(e) = w.file.close() {
+                        broken = Some(e);
+                    }
                 }
                 let failure = shared
                     .failure()
-                    .or_else(|| no_room.map(|e| (e.to_string(), e.raw_os_error())));
+                    .or_else(|| no_room.map(|e| (e.to_string(), e.raw_os_error())))
+                    .or_else(|| broken.map(|e| (e.to_string(), e.raw_os_error())));
+                let t_last = w.t_last;
                 if let Some((text, errno)) = failure {
                     let kept = match tail.finish_at_commit() {
                         Ok(end) => format!(
@@ -475,7 +620,7 @@ impl Logbook {
                 }
                 let bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
                 Ok(LogStats {
-                    messages,
+                    messages: w.messages,
                     bytes,
                     max_backlog,
                     stopped,
@@ -483,8 +628,15 @@ impl Logbook {
                 })
             })
             .map_err(|e| io(path, e))?;
+        let feed = Feed {
+            open,
+            full: full_tx,
+            free: free_rx,
+            writer: handle.thread().clone(),
+            wake_at: batches.div_ceil(2),
+        };
         Ok(Self {
-            tx: Some(tx),
+            feed: Some(feed),
             handle: Some(handle),
             topics,
             path: path.to_path_buf(),
@@ -499,7 +651,7 @@ impl Logbook {
     /// no-op and [`finish`](Self::finish) reports nothing written.
     pub fn off() -> Self {
         Self {
-            tx: None,
+            feed: None,
             handle: None,
             topics: vec![],
             path: PathBuf::new(),
@@ -532,7 +684,7 @@ impl Logbook {
 
     /// Whether it writes a file (not [`off`](Self::off)).
     pub fn is_on(&self) -> bool {
-        self.tx.is_some()
+        self.feed.is_some()
     }
 
     /// The file (empty when [`off`](Self::off)).
@@ -545,19 +697,14 @@ impl Logbook {
         if !self.is_on() {
             return Ok(());
         }
-        if bytes.len() > RAW_MAX {
+        if bytes.len() > RAW_MAX || topic >= self.topics.len() {
             return Err(LogError::TooLarge {
                 topic: self.topics.get(topic).cloned().unwrap_or_default(),
                 len: bytes.len(),
             });
         }
-        let mut data = [0u8; RAW_MAX];
-        data[..bytes.len()].copy_from_slice(bytes);
-        self.send(Entry::Raw {
-            topic,
-            time_ns,
-            len: bytes.len() as u16,
-            data,
+        self.push(KIND_RAW, topic as u16, time_ns, bytes.len(), |b| {
+            b.extend_from_slice(bytes)
         });
         Ok(())
     }
@@ -574,31 +721,77 @@ impl Logbook {
 
     /// Logs an event.
     pub fn event(&self, time_ns: u64, level: Level, text: impl Into<String>) {
-        self.send(Entry::Event {
-            time_ns,
-            level,
-            text: text.into(),
+        let text = text.into();
+        self.push(KIND_EVENT, level.tag(), time_ns, text.len(), |b| {
+            b.extend_from_slice(text.as_bytes())
         });
     }
 
     /// Logs the world poses of the spec's links, each `[x, y, z, qw, qx, qy, qz]` (m; unit
     /// quaternion).
     pub fn poses(&self, time_ns: u64, poses: Vec<[f64; 7]>) {
-        self.send(Entry::Poses { time_ns, poses });
+        self.push(KIND_POSES, 0, time_ns, 56 * poses.len(), |b| {
+            for x in poses.iter().flatten() {
+                b.extend_from_slice(&x.to_le_bytes());
+            }
+        });
     }
 
-    fn send(&self, e: Entry) {
-        if let Some(tx) = &self.tx {
-            // A writer that stopped on an error reports it from `finish`.
-            if let Err(TrySendError::Full(e)) = tx.try_send(e) {
+    /// Packs a message (its header, then `len` bytes `fill` appends) into the open batch,
+    /// handing the batch over first if the message does not fit.
+    fn push(&self, kind: u8, tag: u16, time_ns: u64, len: usize, fill: impl FnOnce(&mut Vec<u8>)) {
+        let Some(f) = &self.feed else { return };
+        let mut open = f.open.lock().unwrap_or_else(|e| e.into_inner());
+        let need = RECORD_HEAD + len;
+        if !open.bytes.is_empty()
+            && open.bytes.len() + need > open.bytes.capacity()
+            && !self.hand_over(f, &mut open)
+        {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        let mut head = [0u8; RECORD_HEAD];
+        head[0] = kind;
+        head[2..4].copy_from_slice(&tag.to_le_bytes());
+        head[4..8].copy_from_slice(&(len as u32).to_le_bytes());
+        head[8..16].copy_from_slice(&time_ns.to_le_bytes());
+        open.bytes.extend_from_slice(&head);
+        fill(&mut open.bytes);
+        open.messages += 1;
+    }
+
+    /// Hands the open batch to the writer for an empty one. Without an empty batch, waits
+    /// for one (or, in real time, returns false: the message is dropped). A writer that
+    /// stopped (a full disk) takes no more: the open batch is emptied and its messages are
+    /// not logged.
+    fn hand_over(&self, f: &Feed, open: &mut Batch) -> bool {
+        let fresh = match f.free.try_recv() {
+            Ok(b) => b,
+            Err(TryRecvError::Empty) => {
+                f.writer.unpark();
                 if self.realtime.load(Ordering::Relaxed) {
-                    self.dropped.fetch_add(1, Ordering::Relaxed);
-                } else {
-                    self.waits.fetch_add(1, Ordering::Relaxed);
-                    let _ = tx.send(e);
+                    return false;
+                }
+                self.waits.fetch_add(1, Ordering::Relaxed);
+                match f.free.recv() {
+                    Ok(b) => b,
+                    Err(_) => {
+                        open.clear();
+                        return true;
+                    }
                 }
             }
+            Err(TryRecvError::Disconnected) => {
+                open.clear();
+                return true;
+            }
+        };
+        let full = std::mem::replace(open, fresh);
+        let _ = f.full.try_send(full);
+        if f.full.len() >= f.wake_at {
+            f.writer.unpark();
         }
+        true
     }
 
     /// Writes what is queued, closes the file and reports what was written.
@@ -607,7 +800,17 @@ impl Logbook {
     }
 
     fn close(&mut self) -> Result<LogStats, LogError> {
-        drop(self.tx.take());
+        if let Some(f) = self.feed.take() {
+            {
+                let mut open = f.open.lock().unwrap_or_else(|e| e.into_inner());
+                if open.messages > 0 {
+                    let last = std::mem::replace(&mut *open, Batch::new(0));
+                    let _ = f.full.try_send(last);
+                }
+            }
+            drop(f.full);
+            f.writer.unpark();
+        }
         let stats = match self.handle.take() {
             Some(h) => h
                 .join()
@@ -628,14 +831,12 @@ impl Drop for Logbook {
     }
 }
 
-/// The log time of a queued message, ns.
-fn entry_time(e: &Entry) -> u64 {
-    match e {
-        Entry::Raw { time_ns, .. }
-        | Entry::Event { time_ns, .. }
-        | Entry::Poses { time_ns, .. } => *time_ns,
-    }
-}
+/// The schema of [`robot_description_channel`]: name, encoding, data.
+const ROBOT_DESCRIPTION_SCHEMA: (&str, &str, &[u8]) = (
+    "robot_description",
+    "jsonschema",
+    br#"{"type":"object","properties":{"urdf":{"type":"string"}}}"#,
+);
 
 /// The `/robot_description` channel of `ctx`: JSON `{"urdf": "<robot>…"}`, the robot model
 /// Foxglove's 3-D panel draws the `/tf` frames with.
@@ -645,9 +846,9 @@ pub fn robot_description_channel(
     ctx.channel_builder("/robot_description")
         .message_encoding("json")
         .schema(Schema::new(
-            "robot_description",
-            "jsonschema",
-            br#"{"type":"object","properties":{"urdf":{"type":"string"}}}"#.to_vec(),
+            ROBOT_DESCRIPTION_SCHEMA.0,
+            ROBOT_DESCRIPTION_SCHEMA.1,
+            ROBOT_DESCRIPTION_SCHEMA.2.to_vec(),
         ))
         .build_raw()
 }

@@ -148,8 +148,10 @@ fn a_loop_ahead_of_the_writer_by_a_whole_queue_waits_and_loses_nothing() {
         stats.waits > 0,
         "the loop never found the queue full: {stats:?}"
     );
-    assert_eq!(
-        stats.max_backlog, queue as u64,
+    // The queue holds `queue` messages of the largest size (logbook::ENTRY_BYTES), more of
+    // smaller ones.
+    assert!(
+        stats.max_backlog >= queue as u64,
         "the writer woke to a full queue: {stats:?}"
     );
     let back: Vec<TorqueCmd> = Recording::read(&path)
@@ -174,7 +176,8 @@ fn a_real_time_loop_ahead_of_the_writer_by_a_whole_queue_drops_and_counts_and_ne
     )
     .expect("create");
     eprintln!("{}", book.realtime());
-    let n = 2000u64;
+    // Enough that a loop doing nothing else outruns the writer (woken as the queue fills).
+    let n = 200_000u64;
     for i in 0..n {
         book.message(0, time_ns(i as f64 * 1e-3), &cmd(i))
             .expect("log");
@@ -189,5 +192,51 @@ fn a_real_time_loop_ahead_of_the_writer_by_a_whole_queue_drops_and_counts_and_ne
         .collect();
     assert_eq!(back.len() as u64, stats.messages);
     assert!(back.windows(2).all(|w| w[0].seq < w[1].seq), "in order");
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn a_finished_file_has_a_summary_indexing_every_chunk_channel_attachment_and_metadata() {
+    let d = dir("summary");
+    let path = d.join("t.mcap");
+    let mut s = spec();
+    s.urdf = Some("<robot name=\"r\"/>".into());
+    s.metadata.insert("config".into(), "walk".into());
+    s.links = vec!["a".into(), "b".into()];
+    let book = Logbook::create(&path, s).expect("create");
+    let n = 30_000u64;
+    for i in 0..n {
+        book.message(0, time_ns(i as f64 * 1e-3), &cmd(i))
+            .expect("log");
+    }
+    book.poses(time_ns(0.5), vec![[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]; 2]);
+    book.event(time_ns(0.7), Level::Info, "switch");
+    book.finish().expect("finish");
+    let bytes = std::fs::read(&path).expect("read");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("a summary that parses")
+        .expect("a summary");
+    let stats = summary.stats.clone().expect("statistics");
+    // The torques, a pose, an event, the robot description.
+    assert_eq!(stats.message_count, n + 3);
+    assert_eq!(summary.channels.len(), 4);
+    assert!(!summary.chunk_indexes.is_empty());
+    assert_eq!(summary.attachment_indexes.len(), 1);
+    assert_eq!(summary.metadata_indexes.len(), 1);
+    // Every message through the chunk indexes, as indexed readers find them.
+    let mut indexed = 0;
+    for c in &summary.chunk_indexes {
+        indexed += summary
+            .read_message_indexes(&bytes, c)
+            .expect("message indexes")
+            .values()
+            .map(Vec::len)
+            .sum::<usize>();
+    }
+    assert_eq!(indexed as u64, n + 3);
+    let rec = Recording::read(&path).expect("read");
+    assert_eq!(rec.metadata.get("config").map(String::as_str), Some("walk"));
+    assert_eq!(rec.topic("/tf").count(), 1);
+    assert_eq!(rec.topic("/events").count(), 1);
     std::fs::remove_dir_all(&d).ok();
 }
