@@ -2,9 +2,10 @@
 // timed the same way (warm-up, then `batches` batches of `reps` passes over all states; each
 // batch gives one per-call time). Built and run by plant/benches/dynamics.rs against the
 // headers and libraries the PyPI `pin` wheel ships (cmeel.prefix/, plus the header-only
-// cmeel-eigen and cmeel-urdfdom-headers), compiled with g++ -O3 -march=native -DNDEBUG. The
+// cmeel-eigen and cmeel-urdfdom-headers), compiled with g++ -O3 -march=x86-64 -DNDEBUG: the
+// baseline x86-64 our Rust build targets, so both sides get the same instruction set. The
 // algorithms are instantiated here from the headers (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION is
-// not defined), so they get -march=native; only the URDF parser runs from the wheel's library,
+// not defined), so they get those flags; only the URDF parser runs from the wheel's library,
 // which is why Eigen's alignment is held at the wheel's 16 bytes (see dynamics.rs).
 //
 // Usage: pin_bench MODEL.urdf STATES.txt BATCHES REPS WARMUP_PASSES

@@ -162,7 +162,10 @@ fn build_pin_bench(root: &Path, dir: &Path, prefix: &Path) -> Result<PathBuf> {
     let lib = prefix.join("lib");
     let mut args: Vec<String> = [
         "-O3",
-        "-march=native",
+        // The same instruction set as ours (cargo's default target, baseline x86-64: SSE2, no
+        // AVX, no FMA), so that the two compilers are compared, not two CPUs' features.
+        "-march=x86-64",
+        "-mtune=generic",
         "-DNDEBUG",
         "-std=c++17",
         // pinocchio::pinocchio_headers' interface definitions (its CMake config).
@@ -175,9 +178,9 @@ fn build_pin_bench(root: &Path, dir: &Path, prefix: &Path) -> Result<PathBuf> {
         "-DPINOCCHIO_URDFDOM_HEADERS_MINOR_VERSION=0",
         "-DPINOCCHIO_URDFDOM_HEADERS_PATCH_VERSION=0",
         // The wheel's libraries (the URDF parser fills our Model) are built for baseline x86-64,
-        // where Eigen aligns to 16 bytes and frees with plain free(); -march=native would make
-        // Eigen align to 32/64 and free through its own header: a crash when the library's
-        // vectors are freed here. Keep Eigen's ABI at 16 bytes; AVX still vectorises the maths.
+        // where Eigen aligns to 16 bytes and frees with plain free(); held at 16 bytes here
+        // too, whatever flags are tried (-march=native would make Eigen align to 32/64 and
+        // free through its own header: a crash when the library's vectors are freed here).
         "-DEIGEN_MAX_ALIGN_BYTES=16",
         "-DEIGEN_MAX_STATIC_ALIGN_BYTES=16",
         "-DEIGEN_MALLOC_ALREADY_ALIGNED=1",
@@ -221,7 +224,7 @@ fn build_pin_bench(root: &Path, dir: &Path, prefix: &Path) -> Result<PathBuf> {
         _ => bail!("g++ not found: Pinocchio's C++ benchmark needs it (`apt-get install g++`)"),
     }
     eprintln!(
-        "compiling {} with g++ -O3 -march=native (1-4 minutes; cached in {}) ...",
+        "compiling {} with g++ -O3 -march=x86-64 (1-4 minutes; cached in {}) ...",
         source.display(),
         dir.display()
     );
@@ -386,8 +389,8 @@ fn run() -> Result<()> {
          {ROUNDS} rounds x {BATCHES} batches x {REPS} passes"
     );
     println!(
-        "Pinocchio {} (Eigen {}): g++ -O3 -march=native; ours: the cargo bench profile \
-         (target-cpu as RUSTFLAGS say, by default baseline x86-64 without AVX)",
+        "Pinocchio {} (Eigen {}): g++ -O3 -march=x86-64; ours: the cargo bench profile \
+         (no target-cpu): both baseline x86-64, SSE2 without AVX or FMA",
         pin_out["pinocchio"].as_str().unwrap_or("?"),
         pin_out["eigen"].as_str().unwrap_or("?")
     );

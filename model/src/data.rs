@@ -32,14 +32,23 @@ pub struct Data {
     pub(crate) comp_mass: Vec<f64>,
     /// Composite first moment m·c, root frame, kg·m.
     pub(crate) comp_first: Vec<Vector3<f64>>,
-    /// Composite rotational inertia about the root origin, root frame, kg·m².
-    pub(crate) comp_inertia: Vec<Matrix3<f64>>,
     /// Joint axes in the root frame.
     pub(crate) world_axis: Vec<Vector3<f64>>,
-    /// Motion subspace of each joint about the root origin: angular part.
-    pub(crate) motion_w: Vec<Vector3<f64>>,
-    /// Motion subspace of each joint about the root origin: linear part.
-    pub(crate) motion_v: Vec<Vector3<f64>>,
+    /// Motion subspace of each joint about the root origin, root frame: (ω, v₀).
+    pub(crate) motion: Vec<[f64; 6]>,
+    /// Composite rotational inertia's six entries (xx, yy, zz, xy, xz, yz), kg·m², beside
+    /// `comp_first` and `comp_mass` (the mass matrix sums these).
+    pub(crate) comp_sym: Vec<[f64; 6]>,
+    /// For each joint i, `path[path_start[i]..path_start[i + 1]]` is i and its ancestors, i
+    /// first, the root joint last.
+    pub(crate) path: Vec<usize>,
+    pub(crate) path_start: Vec<usize>,
+    /// For a revolute joint about a coordinate axis of its own frame, placed without
+    /// rotation: the axis's index (0, 1, 2) and sign; its rotation is then set from
+    /// `cos_sin` by the kinematics without a general 3×3 product.
+    pub(crate) coordinate_axis: Vec<Option<(usize, f64)>>,
+    /// cos and sign·sin of each such joint's angle (filled by the relative poses).
+    pub(crate) cos_sin: Vec<[f64; 2]>,
     /// Joint-space mass matrix M(q) (filled by [`crate::crba`]), n×n.
     pub mass_matrix: DMatrix<f64>,
     /// Its sparse L^T D L factor (filled by [`crate::forward_dynamics`]), n×n.
@@ -66,7 +75,7 @@ impl Data {
         Self {
             rot: m3.clone(),
             pos: v3.clone(),
-            world_rot: m3.clone(),
+            world_rot: m3,
             world_pos: v3.clone(),
             omega: v3.clone(),
             vel: v3.clone(),
@@ -76,10 +85,33 @@ impl Data {
             moment: v3.clone(),
             comp_mass: vec![0.0; n],
             comp_first: v3.clone(),
-            comp_inertia: m3,
-            world_axis: v3.clone(),
-            motion_w: v3.clone(),
-            motion_v: v3,
+            world_axis: v3,
+            motion: vec![[0.0; 6]; n],
+            comp_sym: vec![[0.0; 6]; n],
+            path: (0..n)
+                .flat_map(|i| {
+                    std::iter::successors(Some(i), |&j| model.joints[j].parent).collect::<Vec<_>>()
+                })
+                .collect(),
+            path_start: std::iter::once(0)
+                .chain((0..n).scan(0, |acc, i| {
+                    *acc += std::iter::successors(Some(i), |&j| model.joints[j].parent).count();
+                    Some(*acc)
+                }))
+                .collect(),
+            coordinate_axis: model
+                .joints
+                .iter()
+                .map(|j| {
+                    let unit = (0..3).find(|&k| j.axis[k].abs() == 1.0)?;
+                    let others_zero = (0..3).all(|k| k == unit || j.axis[k] == 0.0);
+                    (j.kind == crate::tree::JointKind::Revolute
+                        && others_zero
+                        && j.placement_rot == Matrix3::identity())
+                    .then(|| (unit, j.axis[unit]))
+                })
+                .collect(),
+            cos_sin: vec![[1.0, 0.0]; n],
             mass_matrix: DMatrix::zeros(n, n),
             factor: DMatrix::zeros(n, n),
             tau: vec![0.0; n],

@@ -33,9 +33,55 @@ pub fn forward_dynamics(
         data.qdd[i] = tau[i] - data.bias[i];
     }
     data.factor.copy_from(&data.mass_matrix);
-    ltdl(model, &mut data.factor)?;
-    ltdl_solve(model, &data.factor, &mut data.qdd);
+    ltdl_on_paths(data)?;
+    solve_on_paths(data);
     Ok(())
+}
+
+/// [`ltdl`] of `data.factor`, walking each joint's ancestors from `data.path` (the same
+/// operations in the same order).
+fn ltdl_on_paths(data: &mut Data) -> Result<(), DynamicsError> {
+    let n = data.parent.len();
+    let h = data.factor.as_mut_slice();
+    for k in (0..n).rev() {
+        let d = h[k + k * n];
+        if d.is_nan() || d <= 0.0 || d.is_infinite() {
+            return Err(DynamicsError::NotPositiveDefinite { joint: k, pivot: d });
+        }
+        // k's ancestors; an ancestor's own are the rest of k's path.
+        let up = &data.path[data.path_start[k] + 1..data.path_start[k + 1]];
+        for (at, &ii) in up.iter().enumerate() {
+            let a = h[k + ii * n] / d;
+            for &jj in &up[at..] {
+                h[ii + jj * n] -= a * h[k + jj * n];
+            }
+            h[k + ii * n] = a;
+        }
+    }
+    Ok(())
+}
+
+/// [`ltdl_solve`] of `data.qdd` with `data.factor`, on `data.path`.
+fn solve_on_paths(data: &mut Data) {
+    let n = data.parent.len();
+    let h = data.factor.as_slice();
+    let b = &mut data.qdd;
+    for i in (0..n).rev() {
+        let bi = b[i];
+        for &jj in &data.path[data.path_start[i] + 1..data.path_start[i + 1]] {
+            b[jj] -= h[i + jj * n] * bi;
+        }
+    }
+    for (i, bi) in b.iter_mut().enumerate() {
+        *bi /= h[i + i * n];
+    }
+    for i in 0..n {
+        let mut acc = b[i];
+        for &jj in &data.path[data.path_start[i] + 1..data.path_start[i + 1]] {
+            acc -= h[i + jj * n] * b[jj];
+        }
+        b[i] = acc;
+    }
 }
 
 /// In-place sparse factorisation H = Lᵀ D L (RBDA Table 6.3): afterwards `h[(k, k)]` holds

@@ -24,6 +24,19 @@ pub(crate) fn check(what: &'static str, v: &[f64], n: usize) -> Result<(), Dynam
 pub fn relative_poses(model: &Model, data: &mut Data, q: &[f64]) {
     for (i, j) in model.joints.iter().enumerate() {
         match j.kind {
+            JointKind::Revolute if data.coordinate_axis[i].is_some() => {
+                // axis_angle's short way, its cos and sin kept for world_poses.
+                let (k, sign) = data.coordinate_axis[i].unwrap_or((0, 1.0));
+                let (s, c) = q[i].sin_cos();
+                let s = s * sign;
+                data.cos_sin[i] = [c, s];
+                data.rot[i] = match k {
+                    0 => Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c),
+                    1 => Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c),
+                    _ => Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0),
+                };
+                data.pos[i] = j.placement_pos;
+            }
             JointKind::Revolute => {
                 let r = axis_angle(&j.axis, q[i]);
                 data.rot[i] = if data.placement_identity[i] {
@@ -58,9 +71,26 @@ pub fn world_poses(model: &Model, data: &mut Data) {
             Some(p) => (data.world_rot[p], data.world_pos[p]),
             None => (Matrix3::identity(), Vector3::zeros()),
         };
-        data.world_rot[i] = r * data.rot[i];
+        data.world_rot[i] = match data.coordinate_axis[i] {
+            // R times a rotation about its own axis k: column k kept, the other two mixed
+            // (the products with the rotation's zeros left out).
+            Some((k, sign)) => {
+                let [c, s] = data.cos_sin[i];
+                let (a, b) = ((k + 1) % 3, (k + 2) % 3);
+                let (ra, rb) = (r.column(a).into_owned(), r.column(b).into_owned());
+                let mut w = r;
+                w.set_column(a, &(ra * c + rb * s));
+                w.set_column(b, &(rb * c - ra * s));
+                data.world_axis[i] = r.column(k) * sign;
+                w
+            }
+            None => {
+                let w = r * data.rot[i];
+                data.world_axis[i] = w * j.axis;
+                w
+            }
+        };
         data.world_pos[i] = p + r * data.pos[i];
-        data.world_axis[i] = data.world_rot[i] * j.axis;
     }
 }
 
