@@ -3,8 +3,9 @@
 //! A [`Logbook`] is fed by the process loop over a queue and written by a thread of its own
 //! (zstd-compressed chunks, `file`), so logging does not block the loop. The loop packs each
 //! message (a 16-byte header and its bytes) into a batch of the queue and hands the batch
-//! over when it is full; the writer wakes every 20 ms (or when half the queue is full),
-//! takes the full batches and the one being filled, and builds the file's chunks from them.
+//! over when it is full; the writer wakes every 20 ms (or, unless in real time, when half the
+//! queue is full), takes the full batches and the one being filled, and builds the file's
+//! chunks from them.
 //! A message thus costs the loop a copy of its bytes and an uncontended lock, no system call
 //! and no allocation. The queue is of a fixed size, allocated at the start
 //! ([`LogbookSpec::queue`]): a writer falling behind costs no memory, and a loop that finds it
@@ -767,11 +768,11 @@ impl Logbook {
     fn hand_over(&self, f: &Feed, open: &mut Batch) -> bool {
         let fresh = match f.free.try_recv() {
             Ok(b) => b,
+            // In real time the writer (SCHED_FIFO) is never woken by the loop: a wake-up is a
+            // system call in the loop, and the queue holds a second of logging.
+            Err(TryRecvError::Empty) if self.realtime.load(Ordering::Relaxed) => return false,
             Err(TryRecvError::Empty) => {
                 f.writer.unpark();
-                if self.realtime.load(Ordering::Relaxed) {
-                    return false;
-                }
                 self.waits.fetch_add(1, Ordering::Relaxed);
                 match f.free.recv() {
                     Ok(b) => b,
@@ -788,7 +789,7 @@ impl Logbook {
         };
         let full = std::mem::replace(open, fresh);
         let _ = f.full.try_send(full);
-        if f.full.len() >= f.wake_at {
+        if f.full.len() >= f.wake_at && !self.realtime.load(Ordering::Relaxed) {
             f.writer.unpark();
         }
         true
