@@ -55,54 +55,31 @@ pub fn bias_passes(model: &Model, data: &mut Data, qd: &[f64]) {
     data.zeros = zeros;
 }
 
-/// `data.rot[i]` (or, with `transpose`, its transpose) times `v`: for a joint about a
-/// coordinate axis (`Data::coordinate_axis`) from its cos and sin, two components mixed.
-#[inline(always)]
-fn rotate(data: &Data, i: usize, v: &Vector3<f64>, transpose: bool) -> Vector3<f64> {
-    match data.coordinate_axis[i] {
-        Some((k, _)) => {
-            let [c, s] = data.cos_sin[i];
-            let s = if transpose { -s } else { s };
-            let (a, b) = ((k + 1) % 3, (k + 2) % 3);
-            let mut out = *v;
-            out[a] = c * v[a] - s * v[b];
-            out[b] = s * v[a] + c * v[b];
-            out
-        }
-        None if transpose => data.rot[i].tr_mul(v),
-        None => data.rot[i] * v,
-    }
-}
-
 /// Both passes, with `data.rot`/`data.pos` already set for q.
 pub fn rnea_passes(model: &Model, data: &mut Data, qd: &[f64], qdd: &[f64]) {
     let g = model.gravity;
     for (i, j) in model.joints.iter().enumerate() {
+        let rt = data.rot[i].transpose();
         let (w_p, wd_p, a_p) = match j.parent {
             Some(p) => (data.omega[p], data.omega_dot[p], data.acc[p]),
             None => (Vector3::zeros(), Vector3::zeros(), -g),
         };
         let r = data.pos[i];
-        let w_in = rotate(data, i, &w_p, true);
-        let a_origin = rotate(
-            data,
-            i,
-            &(a_p + wd_p.cross(&r) + w_p.cross(&w_p.cross(&r))),
-            true,
-        );
+        let w_in = rt * w_p;
+        let a_origin = rt * (a_p + wd_p.cross(&r) + w_p.cross(&w_p.cross(&r)));
         let z = j.axis;
         let (w, wd, a) = match j.kind {
             JointKind::Revolute => {
                 let w = w_in + z * qd[i];
                 (
                     w,
-                    rotate(data, i, &wd_p, true) + w_in.cross(&(z * qd[i])) + z * qdd[i],
+                    rt * wd_p + w_in.cross(&(z * qd[i])) + z * qdd[i],
                     a_origin,
                 )
             }
             JointKind::Prismatic => (
                 w_in,
-                rotate(data, i, &wd_p, true),
+                rt * wd_p,
                 a_origin + w_in.cross(&(z * qd[i])) * 2.0 + z * qdd[i],
             ),
         };
@@ -124,8 +101,8 @@ pub fn rnea_passes(model: &Model, data: &mut Data, qd: &[f64], qdd: &[f64]) {
         };
         if let Some(p) = j.parent {
             // Eqs. (3)–(4): a parent collects the force and moment of every child.
-            let f = rotate(data, i, &data.force[i], false);
-            let m = rotate(data, i, &data.moment[i], false) + data.pos[i].cross(&f);
+            let f = data.rot[i] * data.force[i];
+            let m = data.rot[i] * data.moment[i] + data.pos[i].cross(&f);
             data.force[p] += f;
             data.moment[p] += m;
         }
