@@ -149,6 +149,15 @@ pub struct Outcome {
 }
 
 impl Outcome {
+    /// The step lengths as Fig. 7's points: (step number from 1, length m).
+    pub fn step_points(&self) -> Vec<(f64, f64)> {
+        self.step_lengths
+            .iter()
+            .enumerate()
+            .map(|(i, l)| ((i + 1) as f64, *l))
+            .collect()
+    }
+
     /// The series of the paper's phase portraits, in the order of its Figs. 4–6: the waist
     /// (joint 8), the right shoulder (joint 11), the left shoulder (joint 14).
     pub fn portraits(&self) -> [&Series; 3] {

@@ -195,12 +195,7 @@ pub fn write_pictures(
         .map(|(k, (d, o))| svg::Line {
             name: format!("D = {d} N·m"),
             color: svg::RUN_COLORS[k % svg::RUN_COLORS.len()],
-            points: o
-                .step_lengths
-                .iter()
-                .enumerate()
-                .map(|(i, l)| ((i + 1) as f64, *l))
-                .collect(),
+            points: o.step_points(),
             markers: true,
         })
         .collect();

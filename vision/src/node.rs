@@ -101,6 +101,18 @@ fn resume(tracker: &mut Tracker, file: &PoseFile, h: &FrameHeader, summary: &mut
     }
 }
 
+/// Counts a refused frame and says why: the first three, then at most every 2 s.
+fn refuse(summary: &mut Summary, note: &mut Instant, why: &str) {
+    summary.refused_frames += 1;
+    if summary.refused_frames <= 3 || note.elapsed().as_secs() >= 2 {
+        eprintln!(
+            "vision: refused: {why} ({} refused so far)",
+            summary.refused_frames
+        );
+        *note = Instant::now();
+    }
+}
+
 /// Run until SIGINT/SIGTERM (or, with `--once`, the end of the plant's run).
 pub fn run(args: &RunArgs) -> Result<Summary> {
     let file = ConfigFile::load(&args.peer.config)?;
@@ -204,14 +216,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
                 }
                 Err(e) => {
                     summary.frames += 1;
-                    summary.refused_frames += 1;
-                    if summary.refused_frames <= 3 || refused_note.elapsed().as_secs() >= 2 {
-                        eprintln!(
-                            "vision: refused: {e} ({} refused so far)",
-                            summary.refused_frames
-                        );
-                        refused_note = Instant::now();
-                    }
+                    refuse(&mut summary, &mut refused_note, &e);
                     continue;
                 }
             }
@@ -236,14 +241,7 @@ pub fn run(args: &RunArgs) -> Result<Summary> {
             continue;
         };
         if let Err(e) = tracker.check_frame(&h, frame.pixels().len()) {
-            summary.refused_frames += 1;
-            if summary.refused_frames <= 3 || refused_note.elapsed().as_secs() >= 2 {
-                eprintln!(
-                    "vision: refused: {e} ({} refused so far)",
-                    summary.refused_frames
-                );
-                refused_note = Instant::now();
-            }
+            refuse(&mut summary, &mut refused_note, &e);
             continue;
         }
         // The estimator reads the pixels in the shared-memory sample itself: no copy.

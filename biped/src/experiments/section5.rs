@@ -802,12 +802,7 @@ pub fn write_figures(dir: &Path, sets: &[DSet], nominal: &[Outcome], label: &str
         .map(|(k, (set, o))| svg::Line {
             name: format!("D = {} N·m", set.d),
             color: svg::RUN_COLORS[k % 2],
-            points: o
-                .step_lengths
-                .iter()
-                .enumerate()
-                .map(|(i, l)| ((i + 1) as f64, *l))
-                .collect(),
+            points: o.step_points(),
             markers: true,
         })
         .collect();
