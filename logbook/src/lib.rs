@@ -538,6 +538,10 @@ impl Logbook {
                         Err(_) => open = take(&mut got),
                     }
                     let mut backlog = 0;
+                    // After every batch (a writer behind by many takes several at once): what
+                    // was logged reaches the file (a finished chunk) every FLUSH_AFTER, so a
+                    // killed process leaves a readable log, and is committed by bytes and by
+                    // simulated time, so a full disk loses at most COMMIT_SIM_NS of it.
                     while let Some(mut b) = got.pop_front() {
                         backlog += b.messages;
                         pending += b.messages;
@@ -552,17 +556,32 @@ impl Logbook {
                             broken = Some(e);
                             break;
                         }
+                        let due = flushed.elapsed() >= FLUSH_AFTER
+                            || shared.pos().saturating_sub(tail.committed) >= COMMIT_BYTES
+                            || w.t_last.saturating_sub(t_kept) >= COMMIT_SIM_NS;
+                        if open && pending > 0 && due {
+                            if let Err(e) = w.file.flush() {
+                                broken = Some(e);
+                                break;
+                            }
+                            if shared.failure().is_none() {
+                                match tail.commit(shared.pos()) {
+                                    Ok(()) => t_kept = w.t_last,
+                                    Err(e) => no_room = Some(e.0),
+                                }
+                            }
+                            (pending, flushed) = (0, std::time::Instant::now());
+                            if no_room.is_some() {
+                                break;
+                            }
+                        }
                     }
                     max_backlog = max_backlog.max(backlog);
                     if broken.is_some() {
                         break;
                     }
-                    // What was logged reaches the file (a finished chunk) every FLUSH_AFTER,
-                    // so a killed process leaves a readable log.
-                    let due = flushed.elapsed() >= FLUSH_AFTER
-                        || shared.pos().saturating_sub(tail.committed) >= COMMIT_BYTES
-                        || w.t_last.saturating_sub(t_kept) >= COMMIT_SIM_NS;
-                    if open && pending > 0 && due {
+                    // A quiet loop's last messages too, after FLUSH_AFTER.
+                    if open && pending > 0 && flushed.elapsed() >= FLUSH_AFTER {
                         if let Err(e) = w.file.flush() {
                             broken = Some(e);
                             break;
