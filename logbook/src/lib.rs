@@ -538,23 +538,30 @@ impl Logbook {
                         Err(_) => open = take(&mut got),
                     }
                     let mut backlog = 0;
-                    // After every batch (a writer behind by many takes several at once): what
-                    // was logged reaches the file (a finished chunk) every FLUSH_AFTER, so a
-                    // killed process leaves a readable log, and is committed by bytes and by
-                    // simulated time, so a full disk loses at most COMMIT_SIM_NS of it.
-                    while let Some(mut b) = got.pop_front() {
-                        backlog += b.messages;
-                        pending += b.messages;
-                        let r = w.batch(&b);
-                        b.clear();
-                        if spare.is_none() {
-                            spare = Some(b);
-                        } else {
-                            let _ = free_tx.try_send(b);
-                        }
-                        if let Err(e) = r {
-                            broken = Some(e);
-                            break;
+                    // After every batch (a writer behind by many takes several at once), and
+                    // once with none (a quiet loop): what was logged reaches the file (a
+                    // finished chunk) every FLUSH_AFTER, so a killed process leaves a readable
+                    // log, and is committed by bytes and by simulated time, so a full disk
+                    // loses at most COMMIT_SIM_NS of it.
+                    let mut taken = false;
+                    while !taken {
+                        match got.pop_front() {
+                            Some(mut b) => {
+                                backlog += b.messages;
+                                pending += b.messages;
+                                let r = w.batch(&b);
+                                b.clear();
+                                if spare.is_none() {
+                                    spare = Some(b);
+                                } else {
+                                    let _ = free_tx.try_send(b);
+                                }
+                                if let Err(e) = r {
+                                    broken = Some(e);
+                                    break;
+                                }
+                            }
+                            None => taken = true,
                         }
                         let due = flushed.elapsed() >= FLUSH_AFTER
                             || shared.pos().saturating_sub(tail.committed) >= COMMIT_BYTES
@@ -579,20 +586,6 @@ impl Logbook {
                     max_backlog = max_backlog.max(backlog);
                     if broken.is_some() {
                         break;
-                    }
-                    // A quiet loop's last messages too, after FLUSH_AFTER.
-                    if open && pending > 0 && flushed.elapsed() >= FLUSH_AFTER {
-                        if let Err(e) = w.file.flush() {
-                            broken = Some(e);
-                            break;
-                        }
-                        if shared.failure().is_none() {
-                            match tail.commit(shared.pos()) {
-                                Ok(()) => t_kept = w.t_last,
-                                Err(e) => no_room = Some(e.0),
-                            }
-                        }
-                        (pending, flushed) = (0, std::time::Instant::now());
                     }
                     if shared.failure().is_some() || no_room.is_some() {
                         break;
